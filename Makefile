@@ -1,0 +1,40 @@
+# mpo-lightning: `make help` lists the targets.
+PYTHON_SYS ?= python3
+VENV       ?= .venv
+PY         := $(VENV)/bin/python
+TORCH_SPEC ?= torch==2.13.0
+ARGS       ?=
+
+.DEFAULT_GOAL := help
+.PHONY: help install test train tensorboard lint clean
+
+help:  ## list the targets
+	@grep -E '^[a-zA-Z0-9_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-16s %s\n", $$1, $$2}'
+
+install:  ## .venv + torch (CPU wheel) + this package with dev extras + Open3D's libusb
+	@if ! ldconfig -p | grep -q 'libusb-1.0.so.0'; then \
+	  echo "installing libusb-1.0-0 (needed by Open3D)"; \
+	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+	  $$SUDO apt-get update -qq && $$SUDO apt-get install -y -qq libusb-1.0-0 >/dev/null; \
+	fi
+	$(PYTHON_SYS) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q "$(TORCH_SPEC)"
+	$(PY) -m pip install -q -e ".[dev]"
+	$(PY) -c "import torch, open3d, lightning, hydra, captum; print('ok: torch', torch.__version__, '| open3d', open3d.__version__, '| lightning', lightning.__version__)"
+
+test:  ## the whole test suite (CI runs exactly this)
+	$(PY) -m pytest -q -x --durations=10 tests
+
+train:  ## one fold with the defaults (ARGS="model=vgg_hcc fold=3" to override)
+	$(PY) -m mpo_lightning.train $(ARGS)
+
+tensorboard:  ## TensorBoard over every run in outputs/
+	$(VENV)/bin/tensorboard --logdir outputs
+
+lint:  ## ruff
+	$(VENV)/bin/ruff check src tests
+
+clean:  ## remove caches and build litter (keeps outputs/ and data/)
+	rm -rf .pytest_cache .ruff_cache build src/*.egg-info
+	find . -name __pycache__ -type d -prune -exec rm -rf {} +

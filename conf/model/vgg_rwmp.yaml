@@ -1,0 +1,4 @@
+defaults:
+  - vgg
+  - _self_
+name: vgg_rwmp

@@ -1,0 +1,23 @@
+# Entry config of `python -m mpo_lightning.train`. Every run writes to
+#   <paths.output_root>/<experiment>/<model>/<modality>/fold=<k>/
+defaults:
+  - paths: default
+  - data: synthetic
+  - model: vgg
+  - trainer: default
+  - callbacks: default
+  - logger: tensorboard
+  - hydra: default
+  - _self_
+  - optional experiment: null
+
+experiment: default
+fold: 0
+seed: 0
+run_dir: ${paths.output_root}/${experiment}/${model.name}/${data.modality}/fold=${fold}
+
+# The paper's recipe (section "Training").
+optim:
+  lr: 1.0e-4
+  momentum: 0.9
+  weight_decay: 5.0e-4

@@ -1,0 +1,72 @@
+"""LightningModule with the paper's recipe: cross-entropy, SGD (lr 1e-4, momentum 0.9, weight
+decay 5e-4); torchmetrics accuracy in total and per category."""
+
+from __future__ import annotations
+
+import lightning as L
+import torch
+import torch.nn.functional as F
+from torch import nn
+from torchmetrics.classification import MulticlassAccuracy, MulticlassConfusionMatrix
+
+from . import CATEGORIES
+
+
+class PlaceClassifier(L.LightningModule):
+    def __init__(self, net: nn.Module, lr: float = 1e-4, momentum: float = 0.9,
+                 weight_decay: float = 5e-4, class_names: list[str] | None = None,
+                 model_name: str = "", modality: str = ""):
+        super().__init__()
+        self.save_hyperparameters(ignore=["net"])
+        self.net = net
+        self.class_names = list(class_names or CATEGORIES)
+        k = len(self.class_names)
+        self.train_acc = MulticlassAccuracy(k, average="micro")
+        self.val_acc = MulticlassAccuracy(k, average="micro")
+        self.test_acc = MulticlassAccuracy(k, average="micro")
+        self.test_per_class = MulticlassAccuracy(k, average="none")
+        self.test_confusion = MulticlassConfusionMatrix(k)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(x)
+
+    def training_step(self, batch, batch_idx):
+        x, y = batch
+        logits = self(x)
+        loss = F.cross_entropy(logits, y)
+        self.train_acc(logits, y)
+        self.log("train/loss", loss, on_step=True, on_epoch=True, prog_bar=True)
+        self.log("train/acc", self.train_acc, on_step=False, on_epoch=True)
+        return loss
+
+    def validation_step(self, batch, batch_idx):
+        x, y = batch
+        logits = self(x)
+        self.val_acc(logits, y)
+        self.log("val/loss", F.cross_entropy(logits, y), on_epoch=True, prog_bar=True)
+        self.log("val/acc", self.val_acc, on_epoch=True, prog_bar=True)
+
+    def test_step(self, batch, batch_idx):
+        x, y = batch
+        logits = self(x)
+        self.test_acc(logits, y)
+        self.test_per_class.update(logits, y)
+        self.test_confusion.update(logits, y)
+        self.log("test/loss", F.cross_entropy(logits, y), on_epoch=True)
+        self.log("test/acc", self.test_acc, on_epoch=True)
+
+    def on_test_epoch_end(self) -> None:
+        per_class = self.test_per_class.compute()
+        for name, acc in zip(self.class_names, per_class):
+            self.log(f"test/acc_{name}", acc)
+        self.test_results = {
+            "per_category": {n: float(a) * 100 for n, a in zip(self.class_names, per_class)},
+            "confusion": self.test_confusion.compute().tolist(),
+        }
+        self.test_per_class.reset()
+        self.test_confusion.reset()
+
+    def configure_optimizers(self):
+        h = self.hparams
+        return torch.optim.SGD(self.parameters(), lr=h.lr, momentum=h.momentum,
+                               weight_decay=h.weight_decay)

@@ -1,0 +1,42 @@
+"""The paper's two layers for panoramas: horizontal circular convolution (HCC) and row-wise
+max pooling (RWMP)."""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+
+class HCConv2d(nn.Conv2d):
+    """Convolution padded circularly along the width (azimuth) and with zeros along the
+    height, so features and gradients flow across the 0/360 degree seam."""
+
+    def __init__(self, in_channels: int, out_channels: int, kernel_size: int = 3, **kwargs):
+        pad = kernel_size // 2
+        super().__init__(in_channels, out_channels, kernel_size, padding=(pad, 0), **kwargs)
+        self.circular_pad = pad
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        x = F.pad(x, (self.circular_pad, self.circular_pad, 0, 0), mode="circular")
+        return super().forward(x)
+
+
+class RowWiseMaxPool(nn.Module):
+    """Maximum over each row of the feature map: (N, C, H, W) -> (N, C, H, 1). Invariant to
+    horizontal shifts (Shi et al., DeepPano)."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.amax(x, dim=-1, keepdim=True)
+
+
+def conv3x3(in_channels: int, out_channels: int, hcc: bool = False) -> nn.Conv2d:
+    if hcc:
+        return HCConv2d(in_channels, out_channels, 3, bias=False)
+    return nn.Conv2d(in_channels, out_channels, 3, padding=1, bias=False)
+
+
+class ConvBNReLU(nn.Sequential):
+    def __init__(self, in_channels: int, out_channels: int, hcc: bool = False):
+        super().__init__(conv3x3(in_channels, out_channels, hcc), nn.BatchNorm2d(out_channels),
+                         nn.ReLU(inplace=True))

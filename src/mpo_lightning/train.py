@@ -1,0 +1,99 @@
+"""``python -m mpo_lightning.train``: fit and test one fold; ``-m fold=0..9`` sweeps folds.
+
+Writes ``metrics.json`` (atomically), checkpoints and TensorBoard events into
+``<paths.output_root>/<experiment>/<model>/<modality>/fold=<k>/``.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+import sys
+import time
+from pathlib import Path
+
+import hydra
+from omegaconf import DictConfig, OmegaConf
+
+from .errors import MPOError
+from .utils import atomic_write_json, default_precision
+
+log = logging.getLogger("mpo_lightning.train")
+OmegaConf.register_new_resolver("mpo_precision", default_precision, replace=True)
+
+_RANGE = re.compile(r"^([A-Za-z_][\w.@/+~-]*)=(-?\d+)\.\.(-?\d+)$")
+
+
+def rewrite_ranges(argv: list[str]) -> list[str]:
+    """``key=a..b`` -> ``key=range(a,b+1)`` (inclusive), which Hydra's grammar understands."""
+    out = []
+    for arg in argv:
+        m = _RANGE.match(arg)
+        out.append(f"{m[1]}=range({m[2]},{int(m[3]) + 1})" if m else arg)
+    return out
+
+
+def train(cfg: DictConfig) -> dict:
+    import lightning as L
+    from hydra.utils import instantiate
+
+    from . import CATEGORIES
+    from .data.datamodule import CHANNELS
+    from .lit import PlaceClassifier
+    from .models import create
+
+    run_dir = Path(cfg.run_dir)
+    L.seed_everything(cfg.seed, workers=True)
+    model_kwargs = {k: v for k, v in OmegaConf.to_container(cfg.model).items() if k != "name"}
+    net = create(cfg.model.name, in_channels=len(CHANNELS.get(cfg.data.modality, [0])),
+                 num_classes=len(CATEGORIES), **model_kwargs)
+    datamodule = instantiate(cfg.data)
+    module = PlaceClassifier(net, **cfg.optim, class_names=list(CATEGORIES),
+                             model_name=cfg.model.name, modality=cfg.data.modality)
+    callbacks = [instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c]
+    loggers = [instantiate(c) for c in (cfg.get("logger") or {}).values() if c]
+    trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
+
+    start = time.time()
+    trainer.fit(module, datamodule=datamodule)
+    best = getattr(trainer.checkpoint_callback, "best_model_path", "") or None
+    trainer.test(module, datamodule=datamodule, ckpt_path=best, weights_only=False)
+    results = module.test_results
+    metrics = {
+        "model": cfg.model.name,
+        "modality": cfg.data.modality,
+        "fold": int(cfg.fold),
+        "total": float(trainer.callback_metrics["test/acc"]) * 100,
+        "per_category": results["per_category"],
+        "confusion": results["confusion"],
+        "n_test": datamodule.counts["test"],
+        "n_train": datamodule.counts["train"],
+        "n_val": datamodule.counts["val"],
+        "epochs": int(trainer.current_epoch),
+        "best_checkpoint": best,
+        "precision": str(trainer.precision),
+        "wall_s": round(time.time() - start, 2),
+        "config": OmegaConf.to_container(cfg, resolve=True),
+    }
+    atomic_write_json(run_dir / "metrics.json", metrics)
+    log.info("fold %d %s/%s: test accuracy %.2f %% -> %s", cfg.fold, cfg.model.name,
+             cfg.data.modality, metrics["total"], run_dir / "metrics.json")
+    return metrics
+
+
+@hydra.main(version_base="1.3", config_path="conf", config_name="train")
+def _hydra_main(cfg: DictConfig) -> float | None:
+    try:
+        return train(cfg)["total"]
+    except MPOError as exc:  # a user-fixable problem: one line, no stack trace
+        log.error("%s", exc)
+        sys.exit(2)
+
+
+def main() -> None:
+    sys.argv = [sys.argv[0], *rewrite_ranges(sys.argv[1:])]
+    _hydra_main()
+
+
+if __name__ == "__main__":
+    main()
