@@ -15,7 +15,8 @@ from . import CATEGORIES
 class PlaceClassifier(L.LightningModule):
     def __init__(self, net: nn.Module, lr: float = 1e-4, momentum: float = 0.9,
                  weight_decay: float = 5e-4, class_names: list[str] | None = None,
-                 model_name: str = "", modality: str = ""):
+                 model_name: str = "", modality: str = "", in_channels: int = 1,
+                 model_kwargs: dict | None = None):
         super().__init__()
         self.save_hyperparameters(ignore=["net"])
         self.net = net
@@ -26,6 +27,9 @@ class PlaceClassifier(L.LightningModule):
         self.test_acc = MulticlassAccuracy(k, average="micro")
         self.test_per_class = MulticlassAccuracy(k, average="none")
         self.test_confusion = MulticlassConfusionMatrix(k)
+        # adaptive fusion: per-category sums of the gate's (w_d, w_r), and counts
+        self.register_buffer("_gate_sum", torch.zeros(k, 2), persistent=False)
+        self.register_buffer("_gate_n", torch.zeros(k), persistent=False)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(x)
@@ -45,6 +49,10 @@ class PlaceClassifier(L.LightningModule):
         self.val_acc(logits, y)
         self.log("val/loss", F.cross_entropy(logits, y), on_epoch=True, prog_bar=True)
         self.log("val/acc", self.val_acc, on_epoch=True, prog_bar=True)
+        self._accumulate_gate(y)
+
+    def on_validation_epoch_end(self) -> None:
+        self._log_gate("val")
 
     def test_step(self, batch, batch_idx):
         x, y = batch
@@ -54,6 +62,26 @@ class PlaceClassifier(L.LightningModule):
         self.test_confusion.update(logits, y)
         self.log("test/loss", F.cross_entropy(logits, y), on_epoch=True)
         self.log("test/acc", self.test_acc, on_epoch=True)
+        self._accumulate_gate(y)
+
+    def _accumulate_gate(self, y: torch.Tensor) -> None:
+        w = getattr(self.net, "last_weights", None)
+        if w is not None:
+            self._gate_sum.index_add_(0, y, w.to(self._gate_sum))
+            self._gate_n += torch.bincount(y, minlength=len(self.class_names)).to(self._gate_n)
+
+    def _log_gate(self, stage: str) -> dict | None:
+        if not self._gate_n.any():
+            return None
+        mean = self._gate_sum / self._gate_n.clamp_min(1)[:, None]
+        out = {}
+        for name, (wd, wr) in zip(self.class_names, mean.tolist()):
+            self.log(f"{stage}/gate_depth_{name}", wd)
+            self.log(f"{stage}/gate_reflectance_{name}", wr)
+            out[name] = {"depth": wd, "reflectance": wr}
+        self._gate_sum.zero_()
+        self._gate_n.zero_()
+        return out
 
     def on_test_epoch_end(self) -> None:
         per_class = self.test_per_class.compute()
@@ -63,10 +91,14 @@ class PlaceClassifier(L.LightningModule):
             "per_category": {n: float(a) * 100 for n, a in zip(self.class_names, per_class)},
             "confusion": self.test_confusion.compute().tolist(),
         }
+        gate = self._log_gate("test")
+        if gate:
+            self.test_results["gate_weights"] = gate
         self.test_per_class.reset()
         self.test_confusion.reset()
 
     def configure_optimizers(self):
         h = self.hparams
-        return torch.optim.SGD(self.parameters(), lr=h.lr, momentum=h.momentum,
+        trainable = [p for p in self.parameters() if p.requires_grad]  # fusion: the gate only
+        return torch.optim.SGD(trainable, lr=h.lr, momentum=h.momentum,
                                weight_decay=h.weight_decay)

@@ -33,6 +33,16 @@ def rewrite_ranges(argv: list[str]) -> list[str]:
     return out
 
 
+def _quiet_lightning_console() -> None:
+    """Lightning adds its own console handlers; under Hydra its records already reach the
+    root logger (console and the run's log file), so every line would print twice."""
+    for name in ("lightning.pytorch", "lightning.fabric"):
+        lg = logging.getLogger(name)
+        for h in list(lg.handlers):
+            if isinstance(h, logging.StreamHandler) and not isinstance(h, logging.FileHandler):
+                lg.removeHandler(h)
+
+
 def train(cfg: DictConfig) -> dict:
     import lightning as L
     from hydra.utils import instantiate
@@ -42,21 +52,29 @@ def train(cfg: DictConfig) -> dict:
     from .lit import PlaceClassifier
     from .models import create
 
+    _quiet_lightning_console()
     run_dir = Path(cfg.run_dir)
     L.seed_everything(cfg.seed, workers=True)
-    model_kwargs = {k: v for k, v in OmegaConf.to_container(cfg.model).items() if k != "name"}
-    net = create(cfg.model.name, in_channels=len(CHANNELS.get(cfg.data.modality, [0])),
-                 num_classes=len(CATEGORIES), **model_kwargs)
+    model_kwargs = {k: v for k, v in OmegaConf.to_container(cfg.model, resolve=True).items()
+                    if k != "name"}
+    in_channels = len(CHANNELS.get(cfg.data.modality, [0]))
+    net = create(cfg.model.name, in_channels=in_channels, num_classes=len(CATEGORIES),
+                 **model_kwargs)
     datamodule = instantiate(cfg.data)
     module = PlaceClassifier(net, **cfg.optim, class_names=list(CATEGORIES),
-                             model_name=cfg.model.name, modality=cfg.data.modality)
+                             model_name=cfg.model.name, modality=cfg.data.modality,
+                             in_channels=in_channels, model_kwargs=model_kwargs)
     callbacks = [instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c]
     loggers = [instantiate(c) for c in (cfg.get("logger") or {}).values() if c]
     trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
 
     start = time.time()
-    trainer.fit(module, datamodule=datamodule)
-    best = getattr(trainer.checkpoint_callback, "best_model_path", "") or None
+    best = None
+    if getattr(net, "trainable", True):
+        trainer.fit(module, datamodule=datamodule)
+        best = getattr(trainer.checkpoint_callback, "best_model_path", "") or None
+    else:  # softmax average: nothing to train, evaluate the members' mean
+        log.info("%s has no trainable parameters: testing only", cfg.model.name)
     trainer.test(module, datamodule=datamodule, ckpt_path=best, weights_only=False)
     results = module.test_results
     metrics = {
@@ -66,6 +84,7 @@ def train(cfg: DictConfig) -> dict:
         "total": float(trainer.callback_metrics["test/acc"]) * 100,
         "per_category": results["per_category"],
         "confusion": results["confusion"],
+        **({"gate_weights": results["gate_weights"]} if "gate_weights" in results else {}),
         "n_test": datamodule.counts["test"],
         "n_train": datamodule.counts["train"],
         "n_val": datamodule.counts["val"],

@@ -1,23 +1,81 @@
-"""The model zoo: ``create(name, in_channels, num_classes)`` returns an ``nn.Module`` of logits."""
+"""The model zoo: ``create(name, in_channels, num_classes)`` returns an ``nn.Module`` of logits
+(log-probabilities for the two fusions of trained members)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import torch
 from torch import nn
 
 from ..errors import ConfigError
+from .fusion import AdaptiveFusion, LateFusion, SoftmaxAverage, early_fusion, late_fusion
+from .resnet import ResNet20, resnet20
 from .vgg import VGG, vgg, vgg_hcc, vgg_hcc_rwmp, vgg_rwmp
 
-MODELS = {"vgg": vgg, "vgg_hcc": vgg_hcc, "vgg_rwmp": vgg_rwmp, "vgg_hcc_rwmp": vgg_hcc_rwmp}
+UNIMODAL = {"vgg": vgg, "vgg_hcc": vgg_hcc, "vgg_rwmp": vgg_rwmp, "vgg_hcc_rwmp": vgg_hcc_rwmp,
+            "resnet20": resnet20}
+MODELS = {**UNIMODAL, "early_fusion": early_fusion, "late_fusion": late_fusion}
+MEMBER_FUSIONS = {"softmax_average": SoftmaxAverage, "adaptive_fusion": AdaptiveFusion}
+ALL = [*MODELS, *MEMBER_FUSIONS]
+MULTIMODAL = {"early_fusion", "late_fusion", *MEMBER_FUSIONS}
 
 
 def create(name: str, in_channels: int = 1, num_classes: int = 6, **kwargs) -> nn.Module:
-    if name not in MODELS:
-        raise ConfigError(f"model={name!r} does not exist: choose one of {', '.join(MODELS)}")
-    return MODELS[name](in_channels=in_channels, num_classes=num_classes, **kwargs)
+    if name not in ALL:
+        raise ConfigError(f"model={name!r} does not exist: choose one of {', '.join(ALL)}")
+    if name in MULTIMODAL and in_channels != 2:
+        raise ConfigError(f"model={name} fuses depth and reflectance: it needs data.modality=both")
+    if name in MEMBER_FUSIONS:
+        members = kwargs.pop("members", None) or {}
+        missing = {"depth", "reflectance"} - set(members)
+        if missing:
+            raise ConfigError(f"model.members.{sorted(missing)[0]} is not set (a checkpoint of the "
+                              f"fold's uni-modal model)")
+        nets = [load_member(members[m], m) for m in ("depth", "reflectance")]
+        return MEMBER_FUSIONS[name](*nets, **kwargs)
+    try:
+        return MODELS[name](in_channels=in_channels, num_classes=num_classes, **kwargs)
+    except TypeError as exc:  # an unknown model.* key
+        raise ConfigError(f"model={name}: {exc}") from exc
+
+
+def load_member(spec: dict, modality: str) -> nn.Module:
+    """A trained uni-modal model from ``spec = {model, ckpt}``; says how to make a missing one."""
+    path = Path(spec["ckpt"])
+    if not path.is_file():
+        hint = spec.get("make") or (f"python -m mpo_lightning.train model={spec.get('model')} "
+                                    f"data.modality={modality}")
+        raise ConfigError(f"model.members.{modality}.ckpt: {path} does not exist; train it first "
+                          f"with `{hint}`")
+    net, hp = load_checkpoint_model(path)
+    if spec.get("model") and hp["model_name"] != spec["model"]:
+        raise ConfigError(f"{path} holds a {hp['model_name']} model, but "
+                          f"model.members.{modality}.model is {spec['model']}")
+    if hp.get("modality") and hp["modality"] != modality:
+        raise ConfigError(f"{path} was trained on {hp['modality']}, not {modality}")
+    return net
+
+
+def load_checkpoint_model(path: str | Path) -> tuple[nn.Module, dict]:
+    """Rebuild the network of a PlaceClassifier checkpoint (its hyper-parameters name it)."""
+    path = Path(path)
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+        hp = dict(ckpt["hyper_parameters"])
+        state = {k.removeprefix("net."): v for k, v in ckpt["state_dict"].items()
+                 if k.startswith("net.")}
+    except Exception as exc:
+        raise ConfigError(f"{path}: not a mpo_lightning checkpoint ({type(exc).__name__}: {exc})") from exc
+    net = create(hp["model_name"], in_channels=hp["in_channels"], num_classes=len(hp["class_names"]),
+                 **dict(hp.get("model_kwargs") or {}))
+    net.load_state_dict(state)
+    return net.eval(), hp
 
 
 def count_parameters(module: nn.Module) -> int:
     return sum(p.numel() for p in module.parameters())
 
 
-__all__ = ["MODELS", "VGG", "count_parameters", "create"]
+__all__ = ["ALL", "MODELS", "AdaptiveFusion", "LateFusion", "ResNet20", "SoftmaxAverage", "VGG",
+           "count_parameters", "create", "load_checkpoint_model"]

@@ -1,4 +1,4 @@
-"""``python -m mpo_lightning.models``: parameter counts of every model, 1 and 2 input channels."""
+"""``python -m mpo_lightning.models``: parameter counts of every trainable architecture."""
 
 from . import MODELS, count_parameters, create
 
@@ -6,8 +6,11 @@ from . import MODELS, count_parameters, create
 def main() -> None:
     print(f"{'model':16s} {'1 channel':>12s} {'2 channels':>12s}")
     for name in MODELS:
-        counts = [count_parameters(create(name, in_channels=c)) for c in (1, 2)]
-        print(f"{name:16s} {counts[0]:>12,d} {counts[1]:>12,d}")
+        counts = [count_parameters(create(name, in_channels=c)) if (c == 2 or "fusion" not in name)
+                  else None for c in (1, 2)]
+        print(f"{name:16s} " + " ".join(f"{c:>12,d}" if c else f"{'-':>12s}" for c in counts))
+    print("softmax_average / adaptive_fusion: the two members (vgg on depth + vgg_hcc_rwmp on "
+          "reflectance), plus the gate for adaptive_fusion")
 
 
 if __name__ == "__main__":

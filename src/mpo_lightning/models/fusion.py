@@ -1,0 +1,106 @@
+"""The paper's four ways to fuse depth and reflectance (input N x 2 x 32 x 384, channel 0 =
+depth, 1 = reflectance): early fusion, late fusion, softmax average, adaptive fusion."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from .vgg import VGG
+
+
+def early_fusion(in_channels: int = 2, num_classes: int = 6, base: str = "vgg", **kw) -> VGG:
+    """The uni-modal network (any VGG variant) on the 2-channel stack, trained end to end."""
+    from . import MODELS
+
+    return MODELS[base](in_channels=in_channels, num_classes=num_classes, **kw)
+
+
+class LateFusion(nn.Module):
+    """Two convolution streams up to pool5, one per modality, joined in shared fc1 / fc2."""
+
+    def __init__(self, in_channels: int = 2, num_classes: int = 6, base: str = "vgg",
+                 width: float = 1.0, fc_units: int = 128, dropout: float = 0.5, **kw):
+        super().__init__()
+        from . import MODELS
+
+        streams = [MODELS[base](in_channels=1, num_classes=num_classes, width=width, **kw)
+                   for _ in range(2)]
+        self.depth, self.reflectance = (s.features for s in streams)
+        self.rwmp_layer = streams[0].rwmp_layer
+        fc_in = 2 * streams[0].fc1[0].in_features
+        self.fc1 = nn.Sequential(nn.Linear(fc_in, fc_units, bias=False), nn.BatchNorm1d(fc_units),
+                                 nn.ReLU(inplace=True))
+        self.drop = nn.Dropout(dropout)
+        self.fc2 = nn.Linear(fc_units, num_classes)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        fd = torch.flatten(self.rwmp_layer(self.depth(x[:, 0:1])), 1)
+        fr = torch.flatten(self.rwmp_layer(self.reflectance(x[:, 1:2])), 1)
+        return self.fc2(self.drop(self.fc1(torch.cat([fd, fr], 1))))
+
+
+def late_fusion(**kw) -> LateFusion:
+    return LateFusion(**kw)
+
+
+class _FrozenPair(nn.Module):
+    """Two trained uni-modal models, frozen and kept in eval mode."""
+
+    def __init__(self, depth: nn.Module, reflectance: nn.Module):
+        super().__init__()
+        self.depth_model, self.reflectance_model = depth, reflectance
+        for p in self.members().parameters():
+            p.requires_grad_(False)
+
+    def members(self) -> nn.ModuleList:
+        return nn.ModuleList([self.depth_model, self.reflectance_model])
+
+    def train(self, mode: bool = True):
+        super().train(mode)
+        self.members().eval()  # BN statistics and dropout of trained members stay fixed
+        return self
+
+    def member_probs(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return (self.depth_model(x[:, 0:1]).float().softmax(-1),
+                self.reflectance_model(x[:, 1:2]).float().softmax(-1))
+
+
+class SoftmaxAverage(_FrozenPair):
+    """P(x) = (f_d(x_d) + f_r(x_r)) / 2. Returns log P, so argmax and cross-entropy apply."""
+
+    trainable = False
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        pd, pr = self.member_probs(x)
+        return torch.log((pd + pr) / 2 + 1e-12)
+
+
+class AdaptiveFusion(_FrozenPair):
+    """P(x) = w_d f_d(x_d) + w_r f_r(x_r), (w_d, w_r) = g(pool5_d, pool5_r) (Mees et al. 2016).
+    Only the gate trains; returning log P makes cross-entropy the negative log of the weighted
+    probability of the correct label."""
+
+    def __init__(self, depth: nn.Module, reflectance: nn.Module, hidden: int = 128,
+                 dropout: float = 0.5):
+        super().__init__(depth, reflectance)
+        with torch.no_grad():
+            probe = torch.zeros(1, 1, 32, 384)
+            n_in = sum(m.forward_features(probe).numel() for m in (depth, reflectance))
+        self.gate = nn.Sequential(nn.Linear(n_in, hidden), nn.ReLU(inplace=True),
+                                  nn.Dropout(dropout), nn.Linear(hidden, 2))
+        self.last_weights: torch.Tensor | None = None
+
+    def weights(self, x: torch.Tensor) -> torch.Tensor:
+        with torch.no_grad():
+            fd = torch.flatten(self.depth_model.forward_features(x[:, 0:1]), 1)
+            fr = torch.flatten(self.reflectance_model.forward_features(x[:, 1:2]), 1)
+        # The gate is small: run it in fp32 so that (w_d, w_r) sums to 1 under bf16 autocast.
+        with torch.autocast(x.device.type, enabled=False):
+            return self.gate(torch.cat([fd, fr], 1).float()).softmax(-1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        w = self.weights(x)
+        self.last_weights = w.detach()
+        pd, pr = self.member_probs(x)
+        return torch.log(w[:, 0:1] * pd + w[:, 1:2] * pr + 1e-12)

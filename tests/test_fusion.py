@@ -1,0 +1,93 @@
+import json
+
+import pytest
+import torch
+from tests.conftest import run_train
+
+from mpo_lightning.errors import ConfigError
+from mpo_lightning.models import AdaptiveFusion, SoftmaxAverage, create
+
+
+def members():
+    torch.manual_seed(0)
+    return create("vgg", width=0.125).eval(), create("vgg_hcc_rwmp", width=0.125).eval()
+
+
+def test_softmax_average_is_mean_of_member_probabilities():
+    d, r = members()
+    fused = SoftmaxAverage(d, r).eval()
+    x = torch.rand(4, 2, 32, 384)
+    with torch.no_grad():
+        expected = (d(x[:, :1]).softmax(-1) + r(x[:, 1:]).softmax(-1)) / 2
+        torch.testing.assert_close(fused(x).exp(), expected, rtol=1e-5, atol=1e-6)
+
+
+def test_gate_weights_are_a_distribution_and_only_the_gate_trains():
+    d, r = members()
+    fused = AdaptiveFusion(d, r).train()
+    assert not d.training and not r.training  # members stay in eval mode
+    x = torch.rand(5, 2, 32, 384)
+    w = fused.weights(x)
+    assert w.shape == (5, 2) and (w >= 0).all()
+    torch.testing.assert_close(w.sum(-1), torch.ones(5))
+    trainable = {n for n, p in fused.named_parameters() if p.requires_grad}
+    assert trainable and all(n.startswith("gate.") for n in trainable)
+    logp = fused(x)
+    torch.testing.assert_close(logp.exp().sum(-1), torch.ones(5), rtol=1e-4, atol=1e-4)
+
+
+def test_late_fusion_sees_both_modalities():
+    torch.manual_seed(0)
+    net = create("late_fusion", in_channels=2, width=0.125).eval()
+    x = torch.rand(2, 2, 32, 384)
+    y = x.clone()
+    y[:, 1] = torch.rand(2, 32, 384)
+    with torch.no_grad():
+        assert not torch.allclose(net(x), net(y))
+        z = x.clone()
+        z[:, 0] = torch.rand(2, 32, 384)
+        assert not torch.allclose(net(x), net(z))
+
+
+def test_fusion_needs_both_modalities():
+    with pytest.raises(ConfigError, match="data.modality=both"):
+        create("early_fusion", in_channels=1)
+
+
+@pytest.mark.e2e
+def test_every_trainable_config_trains_and_tests(cache_dir, tmp_path):
+    names = "vgg,vgg_hcc,vgg_rwmp,vgg_hcc_rwmp,resnet20,early_fusion,late_fusion"
+    r = run_train(f"model={names}", cache_dir=cache_dir, output_root=tmp_path, multirun=True,
+                  timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    found = {json.loads(p.read_text())["model"]: json.loads(p.read_text())["modality"]
+             for p in tmp_path.rglob("metrics.json")}
+    assert found == {"vgg": "depth", "vgg_hcc": "depth", "vgg_rwmp": "depth",
+                     "vgg_hcc_rwmp": "depth", "resnet20": "depth", "early_fusion": "both",
+                     "late_fusion": "both"}
+
+
+@pytest.mark.e2e
+def test_member_fusions_from_checkpoints(cache_dir, tmp_path):
+    # a fusion run before its members exist: one line naming the file and the command
+    r = run_train("model=softmax_average", cache_dir=cache_dir, output_root=tmp_path, width=None)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    out = r.stdout + r.stderr
+    assert "vgg/depth/fold=0/checkpoints/best.ckpt does not exist" in out
+    assert "python -m mpo_lightning.train model=vgg data.modality=depth fold=0" in out
+
+    for model, modality in (("vgg", "depth"), ("vgg_hcc_rwmp", "reflectance")):
+        r = run_train(f"model={model}", f"data.modality={modality}", cache_dir=cache_dir,
+                      output_root=tmp_path)
+        assert r.returncode == 0, r.stderr[-3000:]
+    r = run_train("model=softmax_average,adaptive_fusion", cache_dir=cache_dir,
+                  output_root=tmp_path, multirun=True, width=None)
+    assert r.returncode == 0, r.stderr[-3000:]
+    root = tmp_path / "default"
+    avg = json.loads((root / "softmax_average" / "both" / "fold=0" / "metrics.json").read_text())
+    ada = json.loads((root / "adaptive_fusion" / "both" / "fold=0" / "metrics.json").read_text())
+    assert avg["epochs"] == 0 and avg["n_test"] == 24
+    assert ada["epochs"] >= 1 and set(ada["gate_weights"]) == set(avg["per_category"])
+    for w in ada["gate_weights"].values():
+        assert w["depth"] >= 0 and w["reflectance"] >= 0
+        assert w["depth"] + w["reflectance"] == pytest.approx(1, abs=1e-4)

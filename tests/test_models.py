@@ -1,0 +1,66 @@
+import pytest
+import torch
+
+from mpo_lightning.errors import ConfigError
+from mpo_lightning.models import MODELS, count_parameters, create
+from mpo_lightning.models.layers import HCConv2d
+
+
+def test_vgg_parameter_count_matches_paper_arithmetic():
+    # convs (3x3, BN without bias) + BN + fc1 (6144 -> 128, BN) + fc2: about 10.0 M
+    convs = [(1, 64), (64, 128), (128, 256), (256, 256), (256, 512), (512, 512), (512, 512),
+             (512, 512)]
+    expected = sum(9 * i * o + 2 * o for i, o in convs) + 512 * 12 * 128 + 2 * 128 + 128 * 6 + 6
+    n = count_parameters(create("vgg", in_channels=1))
+    assert n == expected and 9.9e6 < n < 10.1e6
+
+
+def test_layer_names_follow_the_paper():
+    names = dict(create("vgg").named_modules())
+    for layer in ["features.conv1", "features.pool1", "features.conv3_2", "features.conv5_2",
+                  "features.pool5", "fc1", "drop", "fc2"]:
+        assert layer in names
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+@pytest.mark.parametrize("channels", [1, 2])
+def test_output_shape(name, channels):
+    if "fusion" in name and channels == 1:
+        pytest.skip("fusion models take both modalities")
+    net = create(name, in_channels=channels, width=0.125).eval()
+    assert net(torch.rand(3, channels, 32, 384)).shape == (3, 6)
+
+
+def test_hcc_commutes_with_circular_shift():
+    torch.manual_seed(0)
+    conv = HCConv2d(2, 4, 3)
+    x = torch.rand(2, 2, 8, 40)
+    for s in (1, 7, 39):
+        torch.testing.assert_close(conv(torch.roll(x, s, -1)), torch.roll(conv(x), s, -1))
+
+
+def test_vgg_hcc_rwmp_is_shift_invariant_and_vgg_is_not():
+    torch.manual_seed(0)
+    x = torch.rand(2, 1, 32, 384)
+    inv = create("vgg_hcc_rwmp", width=0.25).eval()
+    plain = create("vgg", width=0.25).eval()
+    with torch.no_grad():
+        for s in (32, 96, 352):
+            torch.testing.assert_close(inv(torch.roll(x, s, -1)), inv(x), rtol=1e-4, atol=1e-5)
+        assert not torch.allclose(plain(torch.roll(x, 96, -1)), plain(x), atol=1e-4)
+
+
+def test_resnet20_is_the_cifar_resnet():
+    net = create("resnet20")
+    assert 0.26e6 < count_parameters(net) < 0.28e6  # He et al.: 0.27 M
+    convs = [m for m in net.modules() if isinstance(m, torch.nn.Conv2d)]
+    assert len(convs) == 19  # + fc = 20 weighted layers
+    hcc = create("resnet20", hcc=True, width=0.5).eval()
+    x = torch.rand(1, 1, 32, 384)
+    with torch.no_grad():  # global average pooling + circular convs: invariant to 4-px shifts
+        torch.testing.assert_close(hcc(torch.roll(x, 4, -1)), hcc(x), rtol=1e-4, atol=1e-5)
+
+
+def test_unknown_model_names_choices():
+    with pytest.raises(ConfigError, match="vgg19.*vgg_hcc"):
+        create("vgg19")

@@ -1,0 +1,75 @@
+import numpy as np
+import pytest
+from tests.conftest import beam_grid_points
+
+from mpo_lightning.data import HDL32E, Sensor, to_panorama
+
+# Full resolution (no resize) so that a pixel is one beam x one firing.
+FULL = Sensor(height=32, width=2166)
+
+
+def point(azimuth_deg, elevation_deg, r, intensity=50.0):
+    az, el = np.radians(azimuth_deg), np.radians(elevation_deg)
+    return [r * np.cos(el) * np.sin(az), r * np.cos(el) * np.cos(az), r * np.sin(el), intensity]
+
+
+@pytest.mark.parametrize("row,col", [(0, 0), (5, 100), (16, 1083), (31, 2165), (20, 1500)])
+def test_point_lands_in_expected_pixel(row, col):
+    yaw = 360.0 * col / FULL.n_columns + 180.0  # the real panoramas' convention
+    pano = to_panorama(np.array([point(yaw, FULL.elevations[row], 20.0, 51.0)]), FULL)
+    hits = np.argwhere(pano[0] > 0)
+    assert hits.tolist() == [[row, col]]
+    assert pano[0, row, col] == pytest.approx(20.0 / 100.0, rel=1e-5)
+    assert pano[1, row, col] == pytest.approx(51.0 / 255.0, abs=1e-4)
+
+
+def test_row_bins_are_centred_on_beams():
+    # Half a beam spacing off the top beam still lands in row 0; beyond the FOV it drops.
+    spacing = (HDL32E.fov_up - HDL32E.fov_down) / 31
+    inside = to_panorama(np.array([point(180, HDL32E.fov_up + 0.45 * spacing, 10)]), FULL)
+    outside = to_panorama(np.array([point(180, HDL32E.fov_up + 0.55 * spacing, 10)]), FULL)
+    assert inside[0, 0].max() > 0 and outside.max() == 0
+
+
+def test_nearest_return_wins_whatever_the_order():
+    pts = np.array([point(200, 0.0, 30.0, 10.0), point(200, 0.0, 5.0, 200.0),
+                    point(200, 0.0, 12.0, 90.0)], np.float32)
+    for perm in ([0, 1, 2], [2, 1, 0], [1, 0, 2]):
+        pano = to_panorama(pts[perm], FULL)
+        assert pano[0].max() == pytest.approx(0.05, rel=1e-5)
+        assert pano[1].max() == pytest.approx(200 / 255, abs=1e-4)
+        assert (pano[0] > 0).sum() == 1
+
+
+def test_empty_pixels_are_zero_and_bad_points_dropped():
+    pts = np.array([point(10, 0, 0.3), point(10, 0, 150.0), [np.nan, 1, 1, 5], [np.inf, 0, 0, 1],
+                    point(10, 40.0, 10.0)], np.float32)  # too close, too far, NaN, inf, above FOV
+    pano = to_panorama(pts)
+    assert pano.shape == (2, 32, 384) and pano.dtype == np.float32
+    assert not pano.any()
+
+
+def test_full_beam_grid_fills_panorama():
+    pano = to_panorama(beam_grid_points(10.0))
+    assert (pano[0] > 0).mean() >= 0.97
+    assert np.allclose(pano[0][pano[0] > 0], 0.1, atol=1e-5)
+
+
+def test_bilinear_resize_matches_torch():
+    import torch
+    import torch.nn.functional as F
+
+    rng = np.random.default_rng(0)
+    image = rng.random((2, 32, 2166)).astype(np.float32)
+    from mpo_lightning.data.projection import resize_bilinear
+
+    ours = resize_bilinear(image, 32, 384)
+    ref = F.interpolate(torch.from_numpy(image)[None], size=(32, 384), mode="bilinear",
+                        align_corners=False, antialias=False)[0].numpy()
+    np.testing.assert_allclose(ours, ref, atol=1e-5)
+
+
+def test_ring_field_sets_the_row():
+    pts = np.array([point(180, 0.0, 10), point(180, 0.0, 10)], np.float32)
+    pano = to_panorama(pts, FULL, rows=np.array([3, 30]))
+    assert set(np.argwhere(pano[0] > 0)[:, 0]) == {3, 30}

@@ -1,0 +1,43 @@
+import numpy as np
+import pytest
+
+from mpo_lightning import CATEGORIES
+from mpo_lightning.data import simulate_scan, to_panorama
+from mpo_lightning.errors import ConfigError
+
+
+def test_deterministic_and_shaped():
+    a = simulate_scan("urban", 3, 7, seed=0)
+    b = simulate_scan("urban", 3, 7, seed=0)
+    assert a.dtype == np.float32 and a.ndim == 2 and a.shape[1] == 4 and len(a) > 20000
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, simulate_scan("urban", 3, 8, seed=0))
+    assert not np.array_equal(a, simulate_scan("urban", 4, 7, seed=0))
+
+
+def test_sensor_model_limits():
+    pts = simulate_scan("forest", 0, 0)
+    r = np.linalg.norm(pts[:, :3], axis=1)
+    assert r.max() < 100.0
+    # Returns off the vehicle itself come only from the lowest beam; projection drops them.
+    elevation = np.degrees(np.arcsin(pts[:, 2] / r))
+    assert np.allclose(elevation[r < 0.5], -30.67, atol=0.01) and (r < 0.5).any()
+    assert 0 <= pts[:, 3].min() and pts[:, 3].max() <= 255
+
+
+@pytest.mark.parametrize("category", CATEGORIES)
+def test_categories_look_like_their_descriptions(category):
+    pano = np.mean([to_panorama(simulate_scan(category, s, 0)) for s in range(3)], axis=0)
+    top_missing = (pano[0, :4] == 0).mean()
+    assert (pano[0, -1] == 0).all()  # the lowest ring hits the vehicle, as in real panoramas
+    if category == "parking_in":
+        assert top_missing < 0.05  # a ceiling above: no sky
+    if category in ("coast", "parking_out"):
+        assert top_missing > 0.3  # open sky
+    depth = pano[0][pano[0] > 0]
+    assert 0.01 < np.median(depth) < 0.3
+
+
+def test_unknown_category():
+    with pytest.raises(ConfigError, match="beach"):
+        simulate_scan("beach", 0, 0)

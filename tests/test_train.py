@@ -1,0 +1,88 @@
+"""End-to-end runs of the real entry point (Hydra + Lightning) on the tiny synthetic MPO."""
+
+import json
+
+import pytest
+from tests.conftest import run_train
+
+from mpo_lightning import CATEGORIES
+from mpo_lightning.train import rewrite_ranges
+
+pytestmark = pytest.mark.e2e
+
+
+def test_rewrite_ranges():
+    assert rewrite_ranges(["fold=0..9", "model=vgg", "seed=-1..1", "a.b=3..3"]) == [
+        "fold=range(0,10)", "model=vgg", "seed=range(-1,2)", "a.b=range(3,4)"]
+
+
+def test_single_run_writes_metrics_checkpoints_and_events(cache_dir, tmp_path):
+    r = run_train("fold=3", "data.modality=reflectance", cache_dir=cache_dir, output_root=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    run = tmp_path / "default" / "vgg" / "reflectance" / "fold=3"
+    m = json.loads((run / "metrics.json").read_text())
+    assert (m["model"], m["modality"], m["fold"], m["n_test"]) == ("vgg", "reflectance", 3, 24)
+    assert 0 <= m["total"] <= 100 and set(m["per_category"]) == set(CATEGORIES)
+    assert m["epochs"] >= 1 and m["wall_s"] > 0 and m["config"]["model"]["width"] == 0.125
+    assert sum(map(sum, m["confusion"])) == 24
+    # the confusion matrix and the total agree
+    assert m["total"] == pytest.approx(100 * sum(m["confusion"][i][i] for i in range(6)) / 24)
+    assert (run / "checkpoints" / "best.ckpt").is_file() and (run / "checkpoints" / "last.ckpt").is_file()
+
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = list(run.rglob("events.out.tfevents.*"))
+    assert events
+    acc = EventAccumulator(str(events[0].parent))
+    acc.Reload()
+    tags = set(acc.Tags()["scalars"])
+    assert {"train/loss_epoch", "val/loss", "val/acc", "test/acc"} <= tags
+
+
+def test_multirun_folds(cache_dir, tmp_path):
+    r = run_train("fold=0..1", "model=vgg_hcc", cache_dir=cache_dir, output_root=tmp_path,
+                  multirun=True)
+    assert r.returncode == 0, r.stderr[-3000:]
+    folds = sorted(json.loads(p.read_text())["fold"]
+                   for p in (tmp_path / "default" / "vgg_hcc" / "depth").glob("fold=*/metrics.json"))
+    assert folds == [0, 1]
+
+
+def test_unknown_model_is_one_clear_line(cache_dir, tmp_path):
+    r = run_train("model=nope", cache_dir=cache_dir, output_root=tmp_path)
+    assert r.returncode != 0
+    assert "nope" in r.stderr and "Traceback" not in r.stderr
+    assert not list(tmp_path.rglob("metrics.json"))
+
+
+def test_unknown_model_name_key(cache_dir, tmp_path):
+    r = run_train("model.name=vgg99", cache_dir=cache_dir, output_root=tmp_path)
+    assert r.returncode == 2
+    assert "model='vgg99' does not exist" in r.stderr + r.stdout
+    assert "Traceback" not in r.stderr
+
+
+def test_bad_dataset_root_names_the_folder(cache_dir, tmp_path):
+    root = tmp_path / "mpo"
+    (root / "coast" / "set01").mkdir(parents=True)
+    (root / "coast" / "set01" / "scan0.bin").write_bytes(b"\0" * 32)
+    r = run_train("data=mpo_sparse", f"data.root={root}", cache_dir=cache_dir, output_root=tmp_path)
+    assert r.returncode == 2
+    assert "'forest' is missing" in r.stderr + r.stdout and "Traceback" not in r.stderr
+    assert not list(tmp_path.rglob("metrics.json")) and not list(cache_dir.glob("mpo-*"))
+
+
+def test_help_documents_ranges(cache_dir, tmp_path):
+    r = run_train("--help", cache_dir=cache_dir, output_root=tmp_path)
+    assert r.returncode == 0 and "range(a,b+1)" in r.stdout
+
+
+def test_configs_found_from_any_directory(tmp_path):
+    # the package carries its configs: the entry point composes them outside the repository
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "mpo_lightning.train", "--cfg", "job",
+                        "model=vgg_hcc_rwmp"], cwd=tmp_path, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "name: vgg_hcc_rwmp" in r.stdout and "patience: 10" in r.stdout
