@@ -1,0 +1,20 @@
+# The embedded synthetic MPO: simulated on first use (progress bar), then reused from the cache.
+_target_: mpo_lightning.data.datamodule.MPODataModule
+source: synthetic
+root: null
+preset: small            # tiny | small | full (the paper's 34,200 scans)
+sim_seed: 0
+cache_dir: ${paths.cache_dir}
+modality: depth          # depth | reflectance | both
+fold: ${fold}
+batch_size: 64           # the paper's
+eval_batch_size: 256
+val_split: random        # random (stratified 10 %) | set (one more whole set per category)
+val_fraction: 0.1
+split_seed: ${seed}
+flip: true
+shift: true
+workers: 0               # processes for simulation / ingest; 0 = one per core
+on_bad_scan: raise       # raise | skip
+category_dirs: {}
+sensor: {}               # overrides of mpo_lightning.data.Sensor (HDL-32E by default)

@@ -1,0 +1,283 @@
+"""Datasets as one array file N x 2 x 32 x 384 (float16) plus an index table.
+
+A cache is a folder ``panoramas.npy``, ``index.csv``, ``meta.json``, built under a temporary
+name and renamed into place, so an interrupted build is never used. It is reused while its
+fingerprint (the source listing, or the simulator's parameters, and the sensor) is unchanged.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import logging
+import os
+import re
+import shutil
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from .. import CATEGORIES
+from ..errors import DatasetError, ScanError
+from .io import PANORAMA_SUFFIXES, SCAN_SUFFIXES, load_scan, read_panorama
+from .projection import HDL32E, Sensor, to_panorama
+
+log = logging.getLogger(__name__)
+
+CACHE_VERSION = 1
+# Folder names of the categories as found in the wild (the real distribution capitalises).
+DEFAULT_CATEGORY_DIRS = {
+    "coast": ["coast", "Coast"],
+    "forest": ["forest", "Forest"],
+    "parking_in": ["parking_in", "ParkingIn", "parkingin", "Parking_in", "indoor_parking"],
+    "parking_out": ["parking_out", "ParkingOut", "parkingout", "Parking_out", "outdoor_parking"],
+    "residential": ["residential", "Residential", "ResidentialArea"],
+    "urban": ["urban", "Urban", "UrbanArea"],
+}
+_FLAT = re.compile(r"class(\d+)_set(\d+)_scan(\d+)\.npy$")
+
+
+@dataclass
+class Cache:
+    panoramas: np.ndarray  # (N, 2, H, W) float16: depth, reflectance
+    category: np.ndarray  # (N,) int, index into CATEGORIES
+    set: np.ndarray  # (N,) int, 0-based set (area) of the category
+    scan: np.ndarray  # (N,) int
+    source: list[str]
+    path: Path
+
+
+def load_cache(path: Path, mmap: bool = False) -> Cache:
+    path = Path(path)
+    pano = np.load(path / "panoramas.npy", mmap_mode="r" if mmap else None)
+    with open(path / "index.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    cat = np.array([CATEGORIES.index(r["category"]) for r in rows], np.int64)
+    return Cache(pano, cat, np.array([int(r["set"]) for r in rows]),
+                 np.array([int(r["scan"]) for r in rows]), [r["source"] for r in rows], path)
+
+
+def _fingerprint(payload: dict) -> str:
+    blob = json.dumps(payload, sort_keys=True, default=str).encode()
+    return hashlib.sha1(blob).hexdigest()[:12]
+
+
+def _is_current(path: Path, fingerprint: str) -> bool:
+    try:
+        meta = json.loads((path / "meta.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return meta.get("fingerprint") == fingerprint and (path / "panoramas.npy").is_file()
+
+
+def _write_cache(path: Path, panoramas: np.ndarray, rows: list[tuple], meta: dict) -> Path:
+    """Write into ``<path>.tmp-<pid>`` and rename: readers see all of it or nothing."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f"{path.name}.tmp-{os.getpid()}")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    np.save(tmp / "panoramas.npy", panoramas)
+    with open(tmp / "index.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["category", "set", "scan", "source"])
+        w.writerows(rows)
+    (tmp / "meta.json").write_text(json.dumps(meta, indent=2, default=str))
+    if path.exists():
+        old = path.with_name(f"{path.name}.old-{os.getpid()}")
+        os.replace(path, old)
+        os.replace(tmp, path)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.replace(tmp, path)
+    return path
+
+
+def _pool(workers: int):
+    # spawn, not fork: Open3D's and torch's thread pools do not survive a fork.
+    return ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"))
+
+
+def _run_jobs(fn, jobs: list, workers: int, desc: str, total: int) -> list:
+    results = [None] * len(jobs)
+    with tqdm(total=total, desc=desc, unit="scan", dynamic_ncols=True) as bar:
+        if workers <= 1:
+            for i, job in enumerate(jobs):
+                results[i] = fn(*job)
+                bar.update(len(results[i][0]))
+        else:
+            with _pool(workers) as pool:
+                futures = {pool.submit(fn, *job): i for i, job in enumerate(jobs)}
+                from concurrent.futures import as_completed
+
+                for fut in as_completed(futures):
+                    results[futures[fut]] = fut.result()
+                    bar.update(len(results[futures[fut]][0]))
+    return results
+
+
+# ---------------------------------------------------------------- synthetic MPO
+
+
+def _simulate_set(category: str, set_index: int, n: int, seed: int, sensor: Sensor):
+    from .simulator import simulate_scan
+
+    out = np.empty((n, 2, sensor.height, sensor.width), np.float16)
+    for i in range(n):
+        out[i] = to_panorama(simulate_scan(category, set_index, i, seed, sensor), sensor)
+    return out, [(category, set_index, i, f"synthetic:{category}/{set_index}/{i}") for i in range(n)]
+
+
+def build_synthetic(path: Path, preset: str = "small", seed: int = 0, sensor: Sensor = HDL32E,
+                    workers: int = 0) -> Path:
+    """The embedded synthetic MPO, simulated straight into a cache (reused when current)."""
+    from .simulator import SIM_VERSION, scans_per_set
+
+    counts = scans_per_set(preset)
+    fingerprint = _fingerprint({"v": CACHE_VERSION, "sim": SIM_VERSION, "preset": preset,
+                                "seed": seed, "sensor": asdict(sensor)})
+    path = Path(path)
+    if _is_current(path, fingerprint):
+        return path
+    jobs = [(c, s, int(counts[ci, s]), seed, sensor)
+            for ci, c in enumerate(CATEGORIES) for s in range(counts.shape[1])]
+    workers = workers or min(os.cpu_count() or 1, 8)
+    log.info("simulating the synthetic MPO (%s, %d scans) into %s", preset, counts.sum(), path)
+    results = _run_jobs(_simulate_set, jobs, workers, f"synthetic MPO ({preset})", int(counts.sum()))
+    panoramas = np.concatenate([r[0] for r in results])
+    rows = [row for r in results for row in r[1]]
+    meta = {"fingerprint": fingerprint, "kind": "synthetic", "preset": preset, "seed": seed,
+            "sensor": asdict(sensor), "n": len(rows)}
+    return _write_cache(path, panoramas, rows, meta)
+
+
+# ---------------------------------------------------------------- real scan folders
+
+
+def _natural_key(name: str):
+    return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", name)]
+
+
+def list_dataset(root: Path, category_dirs: dict | None = None) -> list[tuple]:
+    """(category, set, scan, file) of every scan under ``root``, in either layout:
+    ``<root>/<category>/<set>/<scan>`` or flat ``class{c}_set{sss}_scan{nnnnn}.npy`` files."""
+    root = Path(root)
+    if not root.is_dir():
+        raise DatasetError(f"data.root={root}: no such directory")
+    flat = sorted(p for p in root.iterdir() if p.is_file() and _FLAT.search(p.name))
+    if flat:
+        return _list_flat(root, flat)
+    names = {**DEFAULT_CATEGORY_DIRS, **(category_dirs or {})}
+    entries = []
+    for category in CATEGORIES:
+        found = [root / n for n in names[category] if (root / n).is_dir()]
+        if not found:
+            raise DatasetError(
+                f"{root}: category {category!r} is missing (looked for a folder named "
+                f"{' or '.join(names[category])}; map other names with data.category_dirs)")
+        cat_dir = found[0]
+        set_dirs = sorted((p for p in cat_dir.iterdir() if p.is_dir()), key=lambda p: _natural_key(p.name))
+        if not set_dirs:
+            raise DatasetError(f"{cat_dir}: no set folders (expected <category>/<set>/<scan>)")
+        for s, set_dir in enumerate(set_dirs):
+            scans = sorted((p for p in set_dir.iterdir()
+                            if p.is_file() and p.suffix.lower() in SCAN_SUFFIXES + PANORAMA_SUFFIXES),
+                           key=lambda p: _natural_key(p.name))
+            if not scans:
+                raise DatasetError(f"{set_dir}: empty set (no .pcd/.ply/.bin/.npy/.npz scans)")
+            entries += [(category, s, i, p) for i, p in enumerate(scans)]
+    _check_sets(root, entries)
+    return entries
+
+
+def _list_flat(root: Path, files: list[Path]) -> list[tuple]:
+    parsed = [(tuple(int(g) for g in _FLAT.search(p.name).groups()), p) for p in files]
+    classes = sorted({c for (c, _, _), _ in parsed})
+    if len(classes) != len(CATEGORIES):
+        raise DatasetError(f"{root}: flat layout has classes {classes}, expected {len(CATEGORIES)}")
+    sets = sorted({s for (_, s, _), _ in parsed})
+    seen = set()
+    entries = []
+    for (c, s, n), p in parsed:
+        if (c, s, n) in seen:
+            raise DatasetError(f"{p}: duplicate scan id class{c} set{s} scan{n}")
+        seen.add((c, s, n))
+        entries.append((CATEGORIES[classes.index(c)], sets.index(s), n, p))
+    _check_sets(root, entries)
+    return entries
+
+
+def _check_sets(root: Path, entries: list[tuple]) -> None:
+    per_cat = {c: {e[1] for e in entries if e[0] == c} for c in CATEGORIES}
+    n_sets = max(len(s) for s in per_cat.values())
+    for c, sets in per_cat.items():
+        if len(sets) != n_sets:
+            raise DatasetError(f"{root}: category {c!r} has {len(sets)} sets, others {n_sets}; "
+                               "every category needs the same sets for the folds")
+
+
+def _read_any(path: Path, sensor: Sensor) -> np.ndarray:
+    """A scan file as a (2, H, W) panorama: preprocessed panoramas are read as they are,
+    point clouds (and organised H x W x >=3 arrays) are projected."""
+    if path.suffix.lower() in (".npy", ".npz"):
+        shape = None
+        if path.suffix.lower() == ".npy":
+            try:
+                shape = np.load(path, mmap_mode="r", allow_pickle=False).shape
+            except Exception as exc:
+                raise ScanError(f"{path}: cannot read ({type(exc).__name__}: {exc})") from exc
+        is_points = shape is not None and (len(shape) == 2 and shape[1] >= 3 or
+                                           len(shape) == 3 and shape[2] >= 3 and shape[0] > 4)
+        if not is_points:
+            pano = read_panorama(path, sensor.height, sensor.width)
+            out = np.zeros((2, sensor.height, sensor.width), np.float32)
+            out[: min(2, len(pano))] = pano[:2]
+            return out
+    scan = load_scan(path, n_rings=sensor.n_rings)
+    return to_panorama(scan.points, sensor, rows=scan.rows)
+
+
+def _ingest_chunk(entries: list[tuple], sensor: Sensor, on_bad_scan: str):
+    out = np.empty((len(entries), 2, sensor.height, sensor.width), np.float16)
+    rows, bad, k = [], [], 0
+    for category, s, n, path in entries:
+        try:
+            out[k] = _read_any(Path(path), sensor)
+        except ScanError as exc:
+            if on_bad_scan != "skip":
+                raise
+            bad.append(str(exc))
+            continue
+        rows.append((category, s, n, str(path)))
+        k += 1
+    return out[:k], rows, bad
+
+
+def ingest(root: Path, path: Path, sensor: Sensor = HDL32E, workers: int = 0,
+           on_bad_scan: str = "raise", category_dirs: dict | None = None) -> Path:
+    """Project every scan under ``root`` into a cache at ``path`` (reused when current)."""
+    entries = list_dataset(root, category_dirs)
+    listing = [(str(Path(p).relative_to(root)), Path(p).stat().st_size, Path(p).stat().st_mtime_ns)
+               for *_, p in entries]
+    fingerprint = _fingerprint({"v": CACHE_VERSION, "listing": listing, "sensor": asdict(sensor),
+                                "on_bad_scan": on_bad_scan})
+    path = Path(path)
+    if _is_current(path, fingerprint):
+        return path
+    workers = workers or min(os.cpu_count() or 1, 8)
+    chunk = max(16, len(entries) // (workers * 8) or 1)
+    jobs = [(entries[i:i + chunk], sensor, on_bad_scan) for i in range(0, len(entries), chunk)]
+    results = _run_jobs(_ingest_chunk, jobs, workers if len(jobs) > 1 else 1,
+                        f"ingesting {root}", len(entries))
+    bad = [b for r in results for b in r[2]]
+    for b in bad:
+        log.warning("skipped bad scan: %s", b)
+    panoramas = np.concatenate([r[0] for r in results])
+    rows = [row for r in results for row in r[1]]
+    meta = {"fingerprint": fingerprint, "kind": "scans", "root": str(root), "n": len(rows),
+            "sensor": asdict(sensor), "skipped": bad}
+    return _write_cache(path, panoramas, rows, meta)

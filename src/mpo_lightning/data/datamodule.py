@@ -1,0 +1,121 @@
+"""LightningDataModule of one fold and one modality of a cached MPO dataset."""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+from pathlib import Path
+
+import lightning as L
+import numpy as np
+import torch
+from torch.utils.data import BatchSampler, DataLoader, Dataset, RandomSampler, SequentialSampler
+
+from .. import CATEGORIES, MODALITIES
+from ..errors import ConfigError
+from .augment import random_flip_shift
+from .cache import build_synthetic, ingest, load_cache
+from .folds import fold_split
+from .projection import Sensor
+
+log = logging.getLogger(__name__)
+CHANNELS = {"depth": [0], "reflectance": [1], "both": [0, 1]}
+
+
+class _Batches(Dataset):
+    """In-memory tensors indexed a whole batch at a time (no per-sample Python)."""
+
+    def __init__(self, x: torch.Tensor, y: torch.Tensor):
+        self.x, self.y = x, y
+
+    def __len__(self) -> int:
+        return len(self.y)
+
+    def __getitem__(self, idx):
+        idx = torch.as_tensor(idx)
+        return self.x[idx].float(), self.y[idx]
+
+
+class MPODataModule(L.LightningDataModule):
+    """Fold ``fold`` of the synthetic MPO (``source="synthetic"``) or of scans under ``root``.
+
+    Panoramas are kept in memory as float16 and batches are augmented on the device after
+    transfer (random flip + random circular shift, as in the paper), training only.
+    """
+
+    def __init__(self, source: str = "synthetic", root: str | None = None, preset: str = "small",
+                 sim_seed: int = 0, cache_dir: str = "data/cache", modality: str = "depth",
+                 fold: int = 0, batch_size: int = 64, eval_batch_size: int = 256,
+                 val_split: str = "random", val_fraction: float = 0.1, split_seed: int = 0,
+                 flip: bool = True, shift: bool = True, workers: int = 0,
+                 on_bad_scan: str = "raise", category_dirs: dict | None = None,
+                 sensor: dict | None = None):
+        super().__init__()
+        if modality not in MODALITIES:
+            raise ConfigError(f"data.modality={modality!r}: choose one of {', '.join(MODALITIES)}")
+        if source not in ("synthetic", "scans"):
+            raise ConfigError(f"data.source={source!r}: choose 'synthetic' or 'scans'")
+        if source == "scans" and not root:
+            raise ConfigError("data.root is not set: point it at a Sparse MPO folder")
+        if on_bad_scan not in ("raise", "skip"):
+            raise ConfigError(f"data.on_bad_scan={on_bad_scan!r}: choose 'raise' or 'skip'")
+        self.save_hyperparameters(ignore=["category_dirs"])
+        self.category_dirs = dict(category_dirs or {})
+        self.sensor = Sensor(**(sensor or {}))
+        self.modality = modality
+        self.in_channels = len(CHANNELS[modality])
+        self.class_names = list(CATEGORIES)
+        self.cache_path: Path | None = None
+
+    # -- data on disk
+    def _cache_path(self) -> Path:
+        h = self.hparams
+        if h.source == "synthetic":
+            return Path(h.cache_dir) / f"synthetic-{h.preset}-seed{h.sim_seed}"
+        key = hashlib.sha1(str(Path(h.root).resolve()).encode()).hexdigest()[:8]
+        return Path(h.cache_dir) / f"{Path(h.root).resolve().name}-{key}"
+
+    def prepare_data(self) -> None:
+        h = self.hparams
+        if h.source == "synthetic":
+            self.cache_path = build_synthetic(self._cache_path(), h.preset, h.sim_seed, self.sensor,
+                                              h.workers)
+        else:
+            self.cache_path = ingest(Path(h.root), self._cache_path(), self.sensor, h.workers,
+                                     h.on_bad_scan, self.category_dirs)
+
+    def setup(self, stage: str | None = None) -> None:
+        if getattr(self, "_split", None) is not None:
+            return
+        h = self.hparams
+        cache = load_cache(self.cache_path or self._cache_path())
+        split = fold_split(cache.category, cache.set, h.fold, h.val_split, h.val_fraction,
+                           h.split_seed)
+        x = torch.from_numpy(np.ascontiguousarray(cache.panoramas[:, CHANNELS[self.modality]]))
+        y = torch.from_numpy(cache.category)
+        self._split = {k: _Batches(x[v], y[v]) for k, v in split.items()}
+        self.counts = {k: len(v) for k, v in split.items()}
+        log.info("fold %d (%s): train %d, val %d, test %d scans", h.fold, self.modality,
+                 *self.counts.values())
+
+    # -- loaders
+    def _loader(self, name: str, train: bool) -> DataLoader:
+        ds = self._split[name]
+        sampler = RandomSampler(ds) if train else SequentialSampler(ds)
+        bs = self.hparams.batch_size if train else self.hparams.eval_batch_size
+        return DataLoader(ds, sampler=BatchSampler(sampler, bs, drop_last=False), batch_size=None)
+
+    def train_dataloader(self):
+        return self._loader("train", True)
+
+    def val_dataloader(self):
+        return self._loader("val", False)
+
+    def test_dataloader(self):
+        return self._loader("test", False)
+
+    def on_after_batch_transfer(self, batch, dataloader_idx: int):
+        if self.trainer is not None and self.trainer.training:
+            x, y = batch
+            batch = random_flip_shift(x, 0.5 if self.hparams.flip else 0.0, self.hparams.shift), y
+        return batch

@@ -1,0 +1,142 @@
+"""A Velodyne HDL-32E simulator: Open3D ray casting of procedural areas, with a sensor model.
+
+Sensor model (after CARLA's and BlenSor's LiDAR models): Gaussian range noise plus a fixed
+per-laser bias, random drop-out plus a per-material no-return chance (glass, fences, foliage),
+intensity from the material's reflectivity, the incidence angle and a range fall-off,
+retro-reflectors reading high, and the roof of the vehicle under the sensor (closer than the
+minimum range, so the lowest ring reads nothing, as in the real panoramas).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from .. import CATEGORIES
+from .projection import HDL32E, Sensor, beam_directions
+from .scenes import BUILDERS, DROP, REFLECTIVITY
+
+SENSOR_HEIGHT = 1.9  # metres above the road: roof mount on a car
+RANGE_SIGMA = 0.015  # metres
+LASER_BIAS_SIGMA = 0.01  # metres, fixed per laser
+BASE_DROP = 0.01
+STEP = 5.0  # metres between scans: 36 km/h at the 2 Hz the paper recorded at
+
+# Scans per set (rows: categories, columns: sets 1-10): the Sparse MPO distribution table.
+PAPER_COUNTS = np.array([
+    [511, 254, 571, 221, 314, 376, 872, 506, 386, 287],
+    [440, 824, 980, 707, 730, 720, 439, 311, 797, 531],
+    [520, 357, 274, 873, 583, 343, 466, 592, 344, 428],
+    [874, 579, 388, 370, 477, 536, 581, 563, 460, 617],
+    [674, 787, 667, 724, 563, 973, 717, 720, 977, 662],
+    [490, 572, 587, 487, 410, 566, 712, 565, 606, 739],
+])
+SIM_VERSION = 1  # bump when the scenes or the sensor model change: caches rebuild
+PRESETS = {"tiny": 4, "small": 30, "full": None}
+
+
+def scans_per_set(preset: str) -> np.ndarray:
+    """(6, 10) scan counts of a size preset: ``tiny``, ``small`` or ``full`` (the paper's)."""
+    if preset not in PRESETS:
+        from ..errors import ConfigError
+
+        raise ConfigError(f"data.preset={preset!r}: choose one of {', '.join(PRESETS)}")
+    n = PRESETS[preset]
+    return PAPER_COUNTS.copy() if n is None else np.full_like(PAPER_COUNTS, n)
+
+
+@dataclass
+class _Scene:
+    raycaster: object
+    materials: np.ndarray
+    x_range: tuple[float, float]
+    lane: float
+
+
+@lru_cache(maxsize=8)
+def _scene(category: str, set_index: int, seed: int) -> _Scene:
+    import open3d as o3d
+    import open3d.core as o3c
+
+    rng = np.random.default_rng([seed, CATEGORIES.index(category), set_index, 1])
+    area = BUILDERS[category](rng)
+    vertices, triangles, materials = area.parts.merged()
+    raycaster = o3d.t.geometry.RaycastingScene()
+    raycaster.add_triangles(o3c.Tensor(vertices), o3c.Tensor(triangles))
+    return _Scene(raycaster, materials, area.x_range, area.lane)
+
+
+@lru_cache(maxsize=4)
+def _rays(sensor: Sensor, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Beam directions (sensor frame), the range at which the vehicle blocks each, and the
+    per-laser range bias of this simulated unit."""
+    d = beam_directions(sensor)
+    # The mount hides the lowest beam: it meets the vehicle closer than the minimum range.
+    t_roof = np.full(len(d), np.inf, np.float32)
+    t_roof[-sensor.n_columns:] = 0.8 * sensor.min_range
+    bias = np.random.default_rng([seed, 99]).normal(0, LASER_BIAS_SIGMA, sensor.n_rings)
+    return d, t_roof, np.repeat(bias, sensor.n_columns).astype(np.float32)
+
+
+def _pose(scene: _Scene, rng: np.random.Generator, scan_index: int) -> tuple[float, float, float]:
+    """Back and forth along the area's road: x, y, yaw of the vehicle for this scan."""
+    x0, x1 = scene.x_range
+    span = max(x1 - x0, 1.0)
+    travelled = scan_index * STEP + rng.uniform(0, STEP)
+    lap, along = divmod(travelled, span)
+    forward = int(lap) % 2 == 0
+    x = x0 + (along if forward else span - along)
+    y = rng.uniform(-scene.lane, scene.lane) + (-1.0 if forward else 1.0) * min(scene.lane, 1.5)
+    yaw = (0.0 if forward else np.pi) + rng.normal(0, 0.12)
+    return x, y, yaw
+
+
+def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
+                  sensor: Sensor = HDL32E) -> np.ndarray:
+    """One simulated scan of ``category``'s area ``set_index``: float32 (N, 4) points
+    (x, y, z in the sensor frame, metres; intensity 0-255). Deterministic in its arguments."""
+    import open3d.core as o3c
+
+    if category not in BUILDERS:
+        from ..errors import ConfigError
+
+        raise ConfigError(f"unknown category {category!r}: choose from {', '.join(CATEGORIES)}")
+    scene = _scene(category, int(set_index), int(seed))
+    rng = np.random.default_rng([seed, CATEGORIES.index(category), set_index, 2, scan_index])
+    x, y, yaw = _pose(scene, rng, scan_index)
+    d, t_roof, bias = _rays(sensor, int(seed))
+
+    c, s = np.cos(yaw), np.sin(yaw)
+    world = np.empty((len(d), 6), np.float32)
+    world[:, 0], world[:, 1], world[:, 2] = x, y, SENSOR_HEIGHT
+    # Sensor frame to world: +y ahead of the vehicle (yaw 0 drives along +x).
+    world[:, 3] = c * d[:, 1] + s * d[:, 0]
+    world[:, 4] = s * d[:, 1] - c * d[:, 0]
+    world[:, 5] = d[:, 2]
+    hit = scene.raycaster.cast_rays(o3c.Tensor(world))
+    t = hit["t_hit"].numpy()
+    prim = hit["primitive_ids"].numpy()
+    normal = hit["primitive_normals"].numpy()
+
+    hit_scene = np.isfinite(t)
+    material = np.where(hit_scene, scene.materials[np.where(hit_scene, prim, 0)], 0)
+    cos_inc = np.abs(np.einsum("ij,ij->i", normal, world[:, 3:]))
+    reflect = REFLECTIVITY[material]
+    drop = rng.random(len(t)) < (BASE_DROP + np.where(hit_scene, DROP[material], 0.0))
+
+    roof = t_roof < t
+    t = np.where(roof, t_roof, t)
+    reflect = np.where(roof, 0.3, reflect)
+    cos_inc = np.where(roof, np.abs(d[:, 2]), cos_inc)
+    keep = np.isfinite(t) & ~(drop & ~roof) & (t < sensor.max_range)
+
+    t = t[keep] + bias[keep] + rng.normal(0, RANGE_SIGMA, int(keep.sum())).astype(np.float32)
+    falloff = 1.0 - 0.35 * (t / sensor.max_range)
+    intensity = 255.0 * reflect[keep] * (0.3 + 0.7 * cos_inc[keep]) * falloff
+    intensity = np.clip(intensity + rng.normal(0, 2.0, len(t)), 0, 255)
+    points = np.empty((len(t), 4), np.float32)
+    points[:, :3] = d[keep] * t[:, None]
+    points[:, 3] = intensity
+    return points
