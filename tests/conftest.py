@@ -7,8 +7,18 @@ import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED = REPO.parent / "shared"
+SHARED = Path(os.environ.get("MPO_SHARED_DIR", REPO.parent / "shared"))
 REAL_PANORAMA = SHARED / "real" / "sparse_mpo_depth_sample.npy"
+
+
+@pytest.fixture
+def real_panorama() -> Path:
+    """The one real Sparse MPO panorama, in ../shared beside the checkout (CI has it)."""
+    if not REAL_PANORAMA.is_file():
+        if os.environ.get("CI"):
+            pytest.fail(f"{REAL_PANORAMA} is missing (set MPO_SHARED_DIR)")
+        pytest.skip(f"{REAL_PANORAMA} not found beside this checkout")
+    return REAL_PANORAMA
 
 
 @pytest.fixture(scope="session")

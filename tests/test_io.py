@@ -1,6 +1,5 @@
 import numpy as np
 import pytest
-from tests.conftest import REAL_PANORAMA
 
 from mpo_lightning.data import ScanError, load_scan, read_panorama, read_scan
 from mpo_lightning.data.generate import write_pcd
@@ -69,11 +68,11 @@ def test_missing_intensity_when_required(tmp_path):
         read_scan(tmp_path / "xyz.npy", require_intensity=True)
 
 
-def test_real_panorama_loads():
-    pano = read_panorama(REAL_PANORAMA)
+def test_real_panorama_loads(real_panorama):
+    pano = read_panorama(real_panorama)
     assert pano.shape == (1, 32, 384) and pano.dtype == np.float32
     assert 0 <= pano.min() and pano.max() <= 1
-    raw = np.load(REAL_PANORAMA)[..., 0]
+    raw = np.load(real_panorama)[..., 0]
     np.testing.assert_allclose(pano[0], raw, atol=1e-6)
 
 
