@@ -68,15 +68,17 @@ def to_panorama(points: np.ndarray, sensor: Sensor = HDL32E, rows: np.ndarray | 
         row = np.asarray(rows, dtype=np.float32)
     valid &= (row >= 0) & (row < sensor.n_rings)
 
-    # yaw = atan2(x, y) in (-pi, pi]; column 0 looks along yaw = 180 deg.
+    # yaw = atan2(x, y) in (-pi, pi]; column 0 looks along yaw = 180 deg. Rounding can give
+    # column n_columns (yaw = 180 deg exactly): the grid has one spare column for it, folded
+    # into column 0 after the scatter, which saves two passes over the points.
     col = np.arctan2(x, y)
     col *= np.float32(sensor.n_columns / (2 * np.pi))
     col += np.float32(sensor.n_columns / 2)
     np.rint(col, out=col)
-    col[col >= sensor.n_columns] -= sensor.n_columns
 
-    n_pix = sensor.n_rings * sensor.n_columns
-    row *= sensor.n_columns
+    stride = sensor.n_columns + 1
+    n_pix = sensor.n_rings * stride
+    row *= stride
     row += col
     row[~valid] = n_pix  # invalid points go to a spare slot past the image
     pix = row.astype(np.intp)
@@ -93,9 +95,11 @@ def to_panorama(points: np.ndarray, sensor: Sensor = HDL32E, rows: np.ndarray | 
     best = np.full(n_pix + 1, _EMPTY, dtype=np.uint64)
     np.minimum.at(best, pix, key.view(np.uint64).reshape(-1))
 
+    grid = best[:n_pix].reshape(sensor.n_rings, stride)
+    np.minimum(grid[:, 0], grid[:, -1], out=grid[:, 0])
     # Decode only the columns that the bilinear resize reads (about a third of them).
     cols, j0, j1, w1 = _column_taps(sensor.n_columns, sensor.width)
-    halves = np.take(best[:n_pix].reshape(sensor.n_rings, sensor.n_columns), cols, axis=1)
+    halves = np.take(grid, cols, axis=1)
     halves = halves.view(np.uint32).reshape(sensor.n_rings, len(cols), 2)
     empty = halves[..., 1] == 0xFFFFFFFF
     image = np.empty((2, sensor.n_rings, len(cols)), np.float32)
