@@ -9,9 +9,8 @@ defaults:
   - logger: tensorboard
   - hydra: default
   - _self_
-  - optional experiment: null
 
-experiment: default
+experiment: default     # names the output folder: <output_root>/<experiment>/<model>/...
 fold: 0
 seed: 0
 run_dir: ${paths.output_root}/${experiment}/${model.name}/${data.modality}/fold=${fold}

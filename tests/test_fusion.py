@@ -2,10 +2,10 @@ import json
 
 import pytest
 import torch
-from tests.conftest import run_train
 
 from mpo_lightning.errors import ConfigError
 from mpo_lightning.models import AdaptiveFusion, SoftmaxAverage, create
+from tests.conftest import run_train
 
 
 def members():

@@ -3,10 +3,10 @@
 import json
 
 import pytest
-from tests.conftest import run_train
 
 from mpo_lightning import CATEGORIES
 from mpo_lightning.train import rewrite_ranges
+from tests.conftest import run_train
 
 pytestmark = pytest.mark.e2e
 

@@ -32,3 +32,6 @@ help:
     $CONFIG
 
     ${hydra.help.footer}
+callbacks:
+  sweep_summary:
+    _target_: mpo_lightning.sweep.SweepSummary

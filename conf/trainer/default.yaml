@@ -5,4 +5,5 @@ devices: 1
 precision: ${mpo_precision:}   # bf16-mixed where the CPU/GPU does bf16 fast, else 32-true
 log_every_n_steps: 10
 num_sanity_val_steps: 0
+deterministic: warn     # deterministic algorithms where PyTorch has them (cheap on CPU)
 default_root_dir: ${run_dir}

@@ -6,6 +6,8 @@ Writes ``metrics.json`` (atomically), checkpoints and TensorBoard events into
 
 from __future__ import annotations
 
+import hashlib
+import json
 import logging
 import re
 import sys
@@ -16,6 +18,7 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from .errors import MPOError
+from .sweep import record_failure, summarize, write_status
 from .utils import atomic_write_json, default_precision
 
 log = logging.getLogger("mpo_lightning.train")
@@ -43,6 +46,24 @@ def _quiet_lightning_console() -> None:
                 lg.removeHandler(h)
 
 
+def config_key(cfg: DictConfig) -> str:
+    """What decides a run's result: the resolved config without paths and worker counts."""
+    c = OmegaConf.to_container(cfg, resolve=True)
+    for k in ("paths", "run_dir"):
+        c.pop(k, None)
+    c.get("data", {}).pop("cache_dir", None)
+    c.get("data", {}).pop("workers", None)
+    return hashlib.sha1(json.dumps(c, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def _finished(metrics_path: Path, key: str) -> dict | None:
+    try:
+        old = json.loads(metrics_path.read_text())
+    except (OSError, ValueError):
+        return None
+    return old if old.get("config_key") == key else None
+
+
 def train(cfg: DictConfig) -> dict:
     import lightning as L
     from hydra.utils import instantiate
@@ -54,6 +75,12 @@ def train(cfg: DictConfig) -> dict:
 
     _quiet_lightning_console()
     run_dir = Path(cfg.run_dir)
+    key = config_key(cfg)
+    done = _finished(run_dir / "metrics.json", key)
+    if done is not None:
+        log.info("skipping: %s exists for this config (delete it to run again)",
+                 run_dir / "metrics.json")
+        return {**done, "skipped": True}
     L.seed_everything(cfg.seed, workers=True)
     model_kwargs = {k: v for k, v in OmegaConf.to_container(cfg.model, resolve=True).items()
                     if k != "name"}
@@ -71,7 +98,11 @@ def train(cfg: DictConfig) -> dict:
     start = time.time()
     best = None
     if getattr(net, "trainable", True):
-        trainer.fit(module, datamodule=datamodule)
+        last = run_dir / "checkpoints" / "last.ckpt"
+        resume = str(last) if last.is_file() else None
+        if resume:
+            log.info("resuming from %s", last)
+        trainer.fit(module, datamodule=datamodule, ckpt_path=resume, weights_only=False)
         best = getattr(trainer.checkpoint_callback, "best_model_path", "") or None
     else:  # softmax average: nothing to train, evaluate the members' mean
         log.info("%s has no trainable parameters: testing only", cfg.model.name)
@@ -82,6 +113,7 @@ def train(cfg: DictConfig) -> dict:
         "modality": cfg.data.modality,
         "fold": int(cfg.fold),
         "total": float(trainer.callback_metrics["test/acc"]) * 100,
+        "test_loss": float(trainer.callback_metrics["test/loss"]),
         "per_category": results["per_category"],
         "confusion": results["confusion"],
         **({"gate_weights": results["gate_weights"]} if "gate_weights" in results else {}),
@@ -92,6 +124,7 @@ def train(cfg: DictConfig) -> dict:
         "best_checkpoint": best,
         "precision": str(trainer.precision),
         "wall_s": round(time.time() - start, 2),
+        "config_key": key,
         "config": OmegaConf.to_container(cfg, resolve=True),
     }
     atomic_write_json(run_dir / "metrics.json", metrics)
@@ -102,16 +135,36 @@ def train(cfg: DictConfig) -> dict:
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="train")
 def _hydra_main(cfg: DictConfig) -> float | None:
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    hc = HydraConfig.get()
+    run_dir = Path(cfg.run_dir)
     try:
-        return train(cfg)["total"]
-    except MPOError as exc:  # a user-fixable problem: one line, no stack trace
-        log.error("%s", exc)
-        sys.exit(2)
+        metrics = train(cfg)
+    except Exception as exc:
+        record_failure(run_dir, exc, list(hc.overrides.task))
+        if hc.mode == RunMode.MULTIRUN:
+            log.error("job failed: %s (see %s)", exc, run_dir / "error.txt")
+            raise  # Hydra records the failure; the other jobs of the sweep still run
+        if isinstance(exc, MPOError):  # a user-fixable problem: one line, no stack trace
+            log.error("%s", exc)
+            sys.exit(2)
+        raise
+    write_status(run_dir, "skipped" if metrics.get("skipped") else "completed",
+                 overrides=list(hc.overrides.task), total=metrics["total"])
+    return metrics["total"]
 
 
 def main() -> None:
     sys.argv = [sys.argv[0], *rewrite_ranges(sys.argv[1:])]
-    _hydra_main()
+    code = 0
+    try:
+        _hydra_main()
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else 1
+    failed = summarize()
+    sys.exit(code or (1 if failed else 0))
 
 
 if __name__ == "__main__":

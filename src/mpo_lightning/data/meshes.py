@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 
@@ -31,7 +31,7 @@ class MeshParts:
                 np.concatenate(self.materials))
 
 
-@lru_cache(maxsize=None)
+@cache
 def _template(kind: str) -> tuple[np.ndarray, np.ndarray]:
     """Unit shapes: box [-.5,.5]^2 x [0,1]; cylinder r=1, z in [0,1]; blob = unit sphere;
     prism = gable roof over [-.5,.5]^2, ridge along x at z=1."""

@@ -329,7 +329,8 @@ def urban(rng) -> Area:
     n = rng.poisson(LENGTH / rng.uniform(6, 20))
     cars(p, rng, rng.uniform(0, LENGTH, n), rng.uniform(-road + 1, road - 1, n))
     n = rng.poisson(LENGTH / rng.uniform(3, 15))
-    people(p, rng, rng.uniform(0, LENGTH, n), rng.choice([-1, 1], n) * rng.uniform(road + 0.5, road + walk, n))
+    side = rng.choice([-1, 1], n)
+    people(p, rng, rng.uniform(0, LENGTH, n), side * rng.uniform(road + 0.5, road + walk, n))
     return Area(p, (40.0, LENGTH - 40.0), road * 0.6)
 
 
