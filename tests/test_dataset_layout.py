@@ -93,3 +93,32 @@ def test_truncated_scan_stops_ingest_and_writes_no_cache(tree, tmp_path):
     assert not (tmp_path / "cache").exists()
     cache = load_cache(ingest(root, tmp_path / "cache", workers=1, on_bad_scan="skip"))
     assert len(cache.source) == 23 and str(bad) not in cache.source
+
+
+def test_scans_without_intensity_fail_only_for_reflectance(tmp_path):
+    from mpo_lightning.data.datamodule import MPODataModule
+
+    root = tmp_path / "root"
+    for c in CATEGORIES:
+        for s in range(2):
+            (root / c / f"set{s}").mkdir(parents=True)
+            np.save(root / c / f"set{s}" / "scan0.npy", simulate_scan(c, s, 0)[:, :3])  # xyz only
+    kw = dict(source="scans", root=str(root), cache_dir=str(tmp_path / "cache"), workers=1)
+    dm = MPODataModule(modality="depth", **kw)
+    dm.prepare_data()
+    dm.setup()
+    dm = MPODataModule(modality="reflectance", **kw)
+    dm.prepare_data()
+    with pytest.raises(ScanError, match=r"scan0.npy: no intensity field.*data.modality=reflectance"):
+        dm.setup()
+
+
+def test_duplicate_scan_ids_and_custom_category_names(tmp_path):
+    names = {**REAL_NAMES, "coast": "Kaigan"}
+    root = make_tree(tmp_path / "root", n_sets=1, n_scans=1, names=names)
+    with pytest.raises(DatasetError, match="'coast' is missing.*data.category_dirs"):
+        list_dataset(root)
+    assert len(list_dataset(root, {"coast": ["Kaigan"]})) == 6
+    simulate_scan("urban", 0, 0).tofile(root / "Urban" / "set01" / "scan00000.bin")
+    with pytest.raises(DatasetError, match="duplicate scan id 'scan00000'"):
+        list_dataset(root, {"coast": ["Kaigan"]})

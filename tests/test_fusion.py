@@ -84,6 +84,12 @@ def test_member_fusions_from_checkpoints(cache_dir, tmp_path):
                   output_root=tmp_path, multirun=True, width=None)
     assert r.returncode == 0, r.stderr[-3000:]
     root = tmp_path / "default"
+    # a checkpoint of a different model where a member is expected: one clear line
+    wrong = root / "vgg_hcc_rwmp" / "reflectance" / "fold=0" / "checkpoints" / "best.ckpt"
+    r = run_train("model=softmax_average", f"model.members.depth.ckpt='{wrong}'", "experiment=x",
+                  cache_dir=cache_dir, output_root=tmp_path, width=None)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert "holds a vgg_hcc_rwmp model, but model.members.depth.model is vgg" in r.stdout + r.stderr
     avg = json.loads((root / "softmax_average" / "both" / "fold=0" / "metrics.json").read_text())
     ada = json.loads((root / "adaptive_fusion" / "both" / "fold=0" / "metrics.json").read_text())
     assert avg["epochs"] == 0 and avg["n_test"] == 24

@@ -29,7 +29,7 @@ from .projection import HDL32E, Sensor, to_panorama
 
 log = logging.getLogger(__name__)
 
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 # Folder names of the categories as found in the wild (the real distribution capitalises).
 DEFAULT_CATEGORY_DIRS = {
     "coast": ["coast", "Coast"],
@@ -50,6 +50,7 @@ class Cache:
     scan: np.ndarray  # (N,) int
     source: list[str]
     path: Path
+    reflectance: np.ndarray | None = None  # (N,) bool: the scan had an intensity field
 
 
 def load_cache(path: Path, mmap: bool = False) -> Cache:
@@ -58,8 +59,9 @@ def load_cache(path: Path, mmap: bool = False) -> Cache:
     with open(path / "index.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     cat = np.array([CATEGORIES.index(r["category"]) for r in rows], np.int64)
+    refl = np.array([r.get("reflectance", "1") == "1" for r in rows], bool)
     return Cache(pano, cat, np.array([int(r["set"]) for r in rows]),
-                 np.array([int(r["scan"]) for r in rows]), [r["source"] for r in rows], path)
+                 np.array([int(r["scan"]) for r in rows]), [r["source"] for r in rows], path, refl)
 
 
 def _fingerprint(payload: dict) -> str:
@@ -84,7 +86,7 @@ def _write_cache(path: Path, panoramas: np.ndarray, rows: list[tuple], meta: dic
     np.save(tmp / "panoramas.npy", panoramas)
     with open(tmp / "index.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["category", "set", "scan", "source"])
+        w.writerow(["category", "set", "scan", "source", "reflectance"])
         w.writerows(rows)
     (tmp / "meta.json").write_text(json.dumps(meta, indent=2, default=str))
     if path.exists():
@@ -129,7 +131,8 @@ def _simulate_set(category: str, set_index: int, n: int, seed: int, sensor: Sens
     out = np.empty((n, 2, sensor.height, sensor.width), np.float16)
     for i in range(n):
         out[i] = to_panorama(simulate_scan(category, set_index, i, seed, sensor), sensor)
-    return out, [(category, set_index, i, f"synthetic:{category}/{set_index}/{i}") for i in range(n)]
+    return out, [(category, set_index, i, f"synthetic:{category}/{set_index}/{i}", 1)
+                 for i in range(n)]
 
 
 def build_synthetic(path: Path, preset: str = "small", seed: int = 0, sensor: Sensor = HDL32E,
@@ -189,6 +192,11 @@ def list_dataset(root: Path, category_dirs: dict | None = None) -> list[tuple]:
                            key=lambda p: _natural_key(p.name))
             if not scans:
                 raise DatasetError(f"{set_dir}: empty set (no .pcd/.ply/.bin/.npy/.npz scans)")
+            stems = [p.stem for p in scans]
+            if len(set(stems)) != len(stems):
+                dup = next(p for p in scans if stems.count(p.stem) > 1)
+                raise DatasetError(f"{dup}: duplicate scan id {dup.stem!r} in {set_dir} "
+                                   "(two files for one scan)")
             entries += [(category, s, i, p) for i, p in enumerate(scans)]
     _check_sets(root, entries)
     return entries
@@ -220,9 +228,10 @@ def _check_sets(root: Path, entries: list[tuple]) -> None:
                                "every category needs the same sets for the folds")
 
 
-def _read_any(path: Path, sensor: Sensor) -> np.ndarray:
-    """A scan file as a (2, H, W) panorama: preprocessed panoramas are read as they are,
-    point clouds (and organised H x W x >=3 arrays) are projected."""
+def _read_any(path: Path, sensor: Sensor) -> tuple[np.ndarray, bool, int]:
+    """A scan file as a (2, H, W) panorama, whether it had reflectance, and how many NaN / inf
+    points were dropped: preprocessed panoramas are read as they are, point clouds (and
+    organised H x W x >=3 arrays) are projected."""
     if path.suffix.lower() in (".npy", ".npz"):
         shape = None
         if path.suffix.lower() == ".npy":
@@ -236,25 +245,26 @@ def _read_any(path: Path, sensor: Sensor) -> np.ndarray:
             pano = read_panorama(path, sensor.height, sensor.width)
             out = np.zeros((2, sensor.height, sensor.width), np.float32)
             out[: min(2, len(pano))] = pano[:2]
-            return out
+            return out, len(pano) >= 2, 0
     scan = load_scan(path, n_rings=sensor.n_rings)
-    return to_panorama(scan.points, sensor, rows=scan.rows)
+    return to_panorama(scan.points, sensor, rows=scan.rows), scan.has_intensity, scan.n_dropped
 
 
 def _ingest_chunk(entries: list[tuple], sensor: Sensor, on_bad_scan: str):
     out = np.empty((len(entries), 2, sensor.height, sensor.width), np.float16)
-    rows, bad, k = [], [], 0
+    rows, bad, k, dropped = [], [], 0, 0
     for category, s, n, path in entries:
         try:
-            out[k] = _read_any(Path(path), sensor)
+            out[k], has_reflectance, n_nan = _read_any(Path(path), sensor)
         except ScanError as exc:
             if on_bad_scan != "skip":
                 raise
             bad.append(str(exc))
             continue
-        rows.append((category, s, n, str(path)))
+        rows.append((category, s, n, str(path), int(has_reflectance)))
+        dropped += n_nan
         k += 1
-    return out[:k], rows, bad
+    return out[:k], rows, bad, dropped
 
 
 def ingest(root: Path, path: Path, sensor: Sensor = HDL32E, workers: int = 0,
@@ -276,8 +286,11 @@ def ingest(root: Path, path: Path, sensor: Sensor = HDL32E, workers: int = 0,
     bad = [b for r in results for b in r[2]]
     for b in bad:
         log.warning("skipped bad scan: %s", b)
+    n_nan = sum(r[3] for r in results)
+    if n_nan:
+        log.info("dropped %d NaN / inf points (no-return markers of organised clouds)", n_nan)
     panoramas = np.concatenate([r[0] for r in results])
     rows = [row for r in results for row in r[1]]
     meta = {"fingerprint": fingerprint, "kind": "scans", "root": str(root), "n": len(rows),
-            "sensor": asdict(sensor), "skipped": bad}
+            "sensor": asdict(sensor), "skipped": bad, "nan_points_dropped": n_nan}
     return _write_cache(path, panoramas, rows, meta)

@@ -12,7 +12,7 @@ import torch
 from torch.utils.data import BatchSampler, DataLoader, Dataset, RandomSampler, SequentialSampler
 
 from .. import CATEGORIES, MODALITIES
-from ..errors import ConfigError
+from ..errors import ConfigError, ScanError
 from .augment import random_flip_shift
 from .cache import build_synthetic, ingest, load_cache
 from .folds import fold_split
@@ -89,6 +89,10 @@ class MPODataModule(L.LightningDataModule):
             return
         h = self.hparams
         cache = load_cache(self.cache_path or self._cache_path())
+        if 1 in CHANNELS[self.modality] and cache.reflectance is not None and not cache.reflectance.all():
+            missing = [src for src, ok in zip(cache.source, cache.reflectance) if not ok]
+            raise ScanError(f"{missing[0]}: no intensity field, but data.modality={self.modality} "
+                            f"needs reflectance ({len(missing)} scans lack it; use data.modality=depth)")
         split = fold_split(cache.category, cache.set, h.fold, h.val_split, h.val_fraction,
                            h.split_seed)
         x = torch.from_numpy(np.ascontiguousarray(cache.panoramas[:, CHANNELS[self.modality]]))
