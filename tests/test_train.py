@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pytest
 
 from mpo_lightning import CATEGORIES
@@ -37,6 +38,52 @@ def test_single_run_writes_metrics_checkpoints_and_events(cache_dir, tmp_path):
     acc.Reload()
     tags = set(acc.Tags()["scalars"])
     assert {"train/loss_epoch", "val/loss", "val/acc", "test/acc"} <= tags
+    acc = EventAccumulator(str(events[0].parent), size_guidance={"images": 0})
+    acc.Reload()
+    images = " ".join(acc.Tags()["images"])
+    assert "gradcam" in images and "confusion" in images and "rotation" in images
+    figures = {p.name for p in (run / "figures").iterdir()}
+    assert {"confusion.png", "gradcam_average.npy", "test_gradcam_average.png",
+            "test_gradcam_examples.png", "test_gradcam_rotation.png", "rotation.png"} <= figures
+    avg = np.load(run / "figures" / "gradcam_average.npy")
+    assert avg.shape == (6, 32, 384) and 0 <= avg.min() and avg.max() <= 1
+    rotation = (run / "rotation.csv").read_text().splitlines()
+    assert rotation[0] == "angle_deg,accuracy" and len(rotation) == 1 + 13  # 0..360 by 30
+    assert m["confusion"] and len(m["rotation"]["angle"]) == 13
+
+
+def test_explain_and_predict(cache_dir, tmp_path, real_panorama):
+    import subprocess
+    import sys
+
+    from mpo_lightning.data.generate import write_pcd
+    from mpo_lightning.data.simulator import simulate_scan
+
+    r = run_train(cache_dir=cache_dir, output_root=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    ckpt = tmp_path / "default" / "vgg" / "depth" / "fold=0" / "checkpoints" / "best.ckpt"
+    out = tmp_path / "real.png"
+    r = subprocess.run([sys.executable, "-m", "mpo_lightning.explain", f"ckpt={ckpt}",
+                        f"input={real_panorama}", f"out={out}"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert out.stat().st_size > 1000 and "predicted:" in r.stdout
+    assert sum(float(line.split()[1]) for line in r.stdout.splitlines()[1:7]) == pytest.approx(100, abs=0.1)
+
+    scans = tmp_path / "scans"
+    scans.mkdir()
+    for i, c in enumerate(CATEGORIES):
+        write_pcd(scans / f"{c}.pcd", simulate_scan(c, 0, i))
+    csv_path = tmp_path / "pred.csv"
+    r = subprocess.run([sys.executable, "-m", "mpo_lightning.predict", f"ckpt={ckpt}",
+                        f"input={scans}", f"out={csv_path}", "batch_size=4"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    rows = csv_path.read_text().splitlines()
+    assert len(rows) == 7 and rows[0].startswith("file,category,p_coast")
+    r = subprocess.run([sys.executable, "-m", "mpo_lightning.predict", f"ckpt={ckpt}",
+                        f"input={tmp_path}/nothing*.pcd", f"out={csv_path}"], capture_output=True,
+                       text=True)
+    assert r.returncode == 2 and "no scan files found" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_multirun_folds(cache_dir, tmp_path):

@@ -12,3 +12,14 @@ early_stopping:
   monitor: val/loss
   mode: min
   patience: 10
+# Grad-CAM (Captum LayerGradCam) at the end of test: examples, per-category averages, rotations.
+gradcam:
+  _target_: mpo_lightning.callbacks.GradCAM
+  layer: pool5
+  examples: 2
+  every_n_val_epochs: 0    # > 0: also every N validation epochs (on a few val batches)
+  rotations: true
+# Test accuracy against the horizontal rotation of the input (rotation.csv + plot).
+rotation:
+  _target_: mpo_lightning.callbacks.RotationRobustness
+  step_deg: 30

@@ -94,12 +94,39 @@ def bench_simulator() -> dict:
     return {"simulator_scans_per_s": n / (time.perf_counter() - t)}
 
 
+def bench_callbacks(n: int = 256) -> dict:
+    """Extra test-time work of the default callbacks, full-width vgg, this machine."""
+    import torch
+
+    from .gradcam import gradcam
+    from .models import create
+    from .utils import default_precision
+
+    net = create("vgg").eval()
+    x = torch.rand(n, 1, 32, 384)
+    y = torch.randint(0, 6, (n,))
+    t = time.perf_counter()
+    for i in range(0, n, 64):
+        gradcam(net, x[i:i + 64], y[i:i + 64])
+    cam = time.perf_counter() - t
+    bf16 = default_precision() == "bf16-mixed"
+    t = time.perf_counter()
+    with torch.inference_mode(), torch.autocast("cpu", torch.bfloat16, enabled=bf16):
+        for shift in range(0, 384, 32):  # RotationRobustness(step_deg=30): 12 distinct shifts
+            for i in range(0, n, 256):
+                net(torch.roll(x[i:i + 256], shift, -1))
+    rot = time.perf_counter() - t
+    return {"gradcam_s_per_1000_test_images": cam / n * 1000,
+            "rotation_s_per_1000_test_images": rot / n * 1000}
+
+
 GOALS = {
     "projection_ms_per_scan": ("<=", 1.0),
     "projection_speedup_vs_loop": (">=", 200.0),
     "simulator_scans_per_s": (">=", 50.0),
 }
-BENCHES = {"projection": bench_projection, "simulator": bench_simulator}
+BENCHES = {"projection": bench_projection, "simulator": bench_simulator,
+           "callbacks": bench_callbacks}
 
 
 def main(argv: list[str] | None = None) -> int:

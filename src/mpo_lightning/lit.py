@@ -94,8 +94,23 @@ class PlaceClassifier(L.LightningModule):
         gate = self._log_gate("test")
         if gate:
             self.test_results["gate_weights"] = gate
-        self.test_per_class.reset()
+        self._confusion_figure()
         self.test_confusion.reset()
+
+    def _confusion_figure(self) -> None:
+        """torchmetrics' own plot of the confusion matrix, to TensorBoard and the run dir."""
+        if self.trainer is None or not self.trainer.is_global_zero:
+            return
+        from pathlib import Path
+
+        from .figures import log_figure, save
+
+        fig, _ = self.test_confusion.plot(labels=self.class_names)
+        fig.set_size_inches(6.5, 5.5)
+        fig.tight_layout()
+        log_figure(self.trainer, "test/confusion", fig)
+        save(fig, Path(self.trainer.default_root_dir) / "figures" / "confusion.png")
+        self.test_per_class.reset()
 
     def configure_optimizers(self):
         h = self.hparams

@@ -117,6 +117,7 @@ def train(cfg: DictConfig) -> dict:
         "per_category": results["per_category"],
         "confusion": results["confusion"],
         **({"gate_weights": results["gate_weights"]} if "gate_weights" in results else {}),
+        **({"rotation": module.rotation_results} if hasattr(module, "rotation_results") else {}),
         "n_test": datamodule.counts["test"],
         "n_train": datamodule.counts["train"],
         "n_val": datamodule.counts["val"],

@@ -67,7 +67,10 @@ def load_checkpoint_model(path: str | Path) -> tuple[nn.Module, dict]:
                  if k.startswith("net.")}
     except Exception as exc:
         raise ConfigError(f"{path}: not a mpo_lightning checkpoint ({type(exc).__name__}: {exc})") from exc
-    net = create(hp["model_name"], in_channels=hp["in_channels"], num_classes=len(hp["class_names"]),
+    if not hp.get("model_name"):
+        raise ConfigError(f"{path}: not a mpo_lightning checkpoint (no model name in it)")
+    in_channels = hp.get("in_channels") or (2 if hp.get("modality") == "both" else 1)
+    net = create(hp["model_name"], in_channels=in_channels, num_classes=len(hp["class_names"]),
                  **dict(hp.get("model_kwargs") or {}))
     net.load_state_dict(state)
     return net.eval(), hp

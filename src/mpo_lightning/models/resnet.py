@@ -37,6 +37,8 @@ class BasicBlock(nn.Module):
 
 
 class ResNet20(nn.Module):
+    gradcam_default = "layers"  # no pool5 here: Grad-CAM on the last stage's output (8 x 96)
+
     def __init__(self, in_channels: int = 1, num_classes: int = 6, width: float = 1.0,
                  hcc: bool = False, blocks: int = 3):
         super().__init__()

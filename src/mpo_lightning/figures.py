@@ -1,0 +1,75 @@
+"""Matplotlib figures (headless) for panoramas, Grad-CAM maps, confusion and rotation curves."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def overlay(ax, panorama: np.ndarray, cam: np.ndarray | None = None, title: str = "") -> None:
+    ax.imshow(panorama, cmap="gray", aspect="auto", vmin=0, vmax=max(float(panorama.max()), 1e-6))
+    if cam is not None:
+        ax.imshow(cam, cmap="jet", alpha=0.45, vmin=0, vmax=1, aspect="auto")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    if title:
+        ax.set_title(title, fontsize=8, loc="left")
+
+
+def grid(panels: list[list[tuple]], col_titles: list[str] | None = None, suptitle: str = ""):
+    """``panels[row][col] = (panorama, cam or None, title)``; panoramas are 12:1 strips."""
+    rows, cols = len(panels), max(len(r) for r in panels)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 0.75 * rows + 0.6), squeeze=False)
+    for r, row in enumerate(panels):
+        for c in range(cols):
+            ax = axes[r][c]
+            if c < len(row):
+                overlay(ax, *row[c])
+            else:
+                ax.axis("off")
+    if col_titles:
+        for c, t in enumerate(col_titles):
+            axes[0][c].set_title(t, fontsize=9)
+    if suptitle:
+        fig.suptitle(suptitle, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def save(fig, path: Path) -> Path:
+    """PNG written beside and renamed into place."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    tmp.replace(path)
+    return path
+
+
+def rotation_curves(curves: dict[str, tuple[np.ndarray, np.ndarray]], title: str = ""):
+    """Test accuracy against the horizontal rotation angle, one line per run."""
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    for label, (angle, acc) in curves.items():
+        ax.plot(angle, acc, marker="o", ms=3, label=label)
+    ax.set_xlabel("rotation [deg]")
+    ax.set_ylabel("test accuracy [%]")
+    ax.set_xticks(np.arange(0, 361, 45))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    if title:
+        ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def log_figure(trainer, tag: str, fig) -> None:
+    from lightning.pytorch.loggers import TensorBoardLogger
+
+    for lg in trainer.loggers:
+        if isinstance(lg, TensorBoardLogger):
+            lg.experiment.add_figure(tag, fig, global_step=trainer.global_step, close=False)

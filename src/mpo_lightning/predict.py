@@ -1,0 +1,54 @@
+"""``python -m mpo_lightning.predict ckpt=<file> input=<file, dir or glob> out=<csv>``: the
+category and class probabilities of every scan, batched, with a progress bar."""
+
+from __future__ import annotations
+
+import csv
+import io
+from concurrent.futures import ThreadPoolExecutor
+
+import torch
+from tqdm.auto import tqdm
+
+from .inference import expand_inputs, load_model, parse_args, read_input, run_cli
+from .utils import atomic_write_text
+
+USAGE = __doc__.strip() + "\n  optional: batch_size=64"
+
+
+def predict(argv: list[str]) -> list[dict]:
+    args = parse_args(argv, ("ckpt", "input", "out"), {"batch_size": "64"}, USAGE)
+    net, hp = load_model(args["ckpt"])
+    names = list(hp["class_names"])
+    files = expand_inputs(args["input"])
+    bs = int(args["batch_size"])
+    log_probs = hp["model_name"] in ("softmax_average", "adaptive_fusion")
+    rows = []
+    # Reading and projecting overlaps with the forward passes (I/O and NumPy release the GIL).
+    with ThreadPoolExecutor(max_workers=2) as pool, tqdm(total=len(files), desc="predict",
+                                                         unit="scan") as bar:
+        for start in range(0, len(files), bs):
+            chunk = files[start:start + bs]
+            x = torch.stack(list(pool.map(lambda f: read_input(f, hp), chunk)))
+            with torch.inference_mode():
+                out = net(x).float()
+                probs = out.exp() if log_probs else out.softmax(-1)
+            for f, p in zip(chunk, probs.tolist()):
+                rows.append({"file": str(f), "category": names[max(range(len(p)), key=p.__getitem__)],
+                             **{f"p_{n}": round(v, 6) for n, v in zip(names, p)}})
+            bar.update(len(chunk))
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    w.writeheader()
+    w.writerows(rows)
+    atomic_write_text(args["out"], buf.getvalue())
+    print(f"wrote {len(rows)} predictions to {args['out']}")
+    return rows
+
+
+def main() -> None:
+    run_cli(predict)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,112 @@
+"""Grad-CAM maps that mean something: they find a planted blob, follow a rotation, wrap."""
+
+import numpy as np
+import pytest
+import torch
+import torch.nn.functional as F
+
+from mpo_lightning.gradcam import gradcam, gradcam_layers, upsample_circular
+from mpo_lightning.models import create
+
+
+def blob_data(n, generator):
+    """Class 1 carries a bright 8 x 24 blob at a random column; class 0 is noise only."""
+    x = torch.rand(n, 1, 32, 384, generator=generator) * 0.3
+    y = torch.arange(n) % 2
+    cols = torch.randint(0, 384 - 24, (n,), generator=generator)
+    for i in torch.nonzero(y == 1).flatten().tolist():  # test data, not a hot path
+        x[i, 0, 12:20, cols[i]:cols[i] + 24] = 1.0
+    return x, y, cols
+
+
+@pytest.fixture(scope="module")
+def blob_model():
+    """A tiny vgg_hcc_rwmp trained to tell noise (0) from noise with a blob (1)."""
+    g = torch.Generator().manual_seed(0)
+    torch.manual_seed(0)
+    net = create("vgg_hcc_rwmp", width=0.125, num_classes=2)
+    opt = torch.optim.Adam(net.parameters(), lr=1e-3)
+    x, y, _ = blob_data(256, g)
+    net.train()
+    for _ in range(8):  # BN's running statistics need ~50 steps before eval mode agrees
+        for i in range(0, 256, 32):
+            loss = F.cross_entropy(net(x[i:i + 32]), y[i:i + 32])
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+    return net.eval(), g
+
+
+def test_peak_lies_inside_a_planted_blob(blob_model):
+    net, g = blob_model
+    xt, yt, cols = blob_data(40, g)
+    with torch.no_grad():
+        assert (net(xt).argmax(1) == yt).float().mean() > 0.9
+    maps = gradcam(net, xt, torch.ones(40, dtype=torch.long))[""]
+    hits = []
+    for i in torch.nonzero(yt == 1).flatten().tolist():
+        peak = int(maps[i].sum(0).argmax())
+        hits.append(cols[i] - 16 <= peak <= cols[i] + 24 + 16)  # within pool5's 32-px cell
+    assert np.mean(hits) >= 0.9
+
+
+def test_map_of_shifted_input_shifted_back_matches(blob_model):
+    net, g = blob_model
+    x, y, _ = blob_data(6, g)
+    x = x[y == 1]
+    target = torch.ones(len(x), dtype=torch.long)
+    base = gradcam(net, x, target)[""]
+    for shift in (32, 160, 224):
+        moved = gradcam(net, torch.roll(x, shift, -1), target)[""]
+        back = torch.roll(moved, -shift, -1)
+        for a, b in zip(base, back):
+            assert a.max() > 0
+            corr = np.corrcoef(a.flatten().numpy(), b.flatten().numpy())[0, 1]
+            assert corr >= 0.9
+
+
+def test_upsampling_wraps_across_the_seam():
+    cam = torch.zeros(1, 1, 1, 12)
+    cam[..., 0] = 1.0
+    up = upsample_circular(cam, (32, 384))[0, 0, 0]
+    assert up.shape == (384,) and float(up.max()) > 0.98  # peak between pixel centres 15, 16
+    assert abs(float(up[0]) - float(up[-1])) < 0.05  # continuous across 0/360 deg
+    plain = F.interpolate(cam, size=(32, 384), mode="bilinear")[0, 0, 0]
+    assert float(plain[-1]) == 0.0 and float(plain[0]) == 1.0  # the seam the wrap repairs
+
+
+def test_one_map_per_stream_for_fusions():
+    torch.manual_seed(0)
+    assert set(gradcam_layers(create("late_fusion", in_channels=2, width=0.125))) == {
+        "depth", "reflectance"}
+    assert set(gradcam_layers(create("early_fusion", in_channels=2, width=0.125))) == {""}
+    net = create("late_fusion", in_channels=2, width=0.125).eval()
+    maps = gradcam(net, torch.rand(2, 2, 32, 384), torch.tensor([0, 3]))
+    assert {k: tuple(v.shape) for k, v in maps.items()} == {"depth": (2, 32, 384),
+                                                            "reflectance": (2, 32, 384)}
+    assert not net.training
+
+
+def test_rotation_overlay_averages_folds(tmp_path):
+    import json
+
+    from mpo_lightning.plots import load_curves, main
+
+    for fold, acc in ((0, [90, 50, 90]), (1, [70, 30, 70])):
+        run = tmp_path / f"fold={fold}"
+        run.mkdir()
+        (run / "metrics.json").write_text(json.dumps({"model": "vgg", "modality": "depth", "fold": fold}))
+        (run / "rotation.csv").write_text("angle_deg,accuracy\n" + "".join(
+            f"{a},{v}\n" for a, v in zip((0, 180, 360), acc)))
+    curves = load_curves([str(tmp_path)])
+    (label, (angle, acc)), = curves.items()
+    assert label == "vgg (depth) [2 runs]" and acc.tolist() == [80, 40, 80]
+    assert main(["rotation", str(tmp_path), "--out", str(tmp_path / "r.png")]) == 0
+    assert (tmp_path / "r.png").stat().st_size > 1000
+
+
+def test_resnet20_maps_come_from_its_last_stage():
+    net = create("resnet20", width=0.5).eval()
+    (stream, layer), = gradcam_layers(net).items()
+    assert stream == "" and layer is net.layers
+    assert gradcam(net, torch.rand(2, 1, 32, 384), torch.tensor([1, 2]))[""].shape == (2, 32, 384)
