@@ -4,9 +4,15 @@ VENV       ?= .venv
 PY         := $(VENV)/bin/python
 TORCH_SPEC ?= torch==2.13.0
 ARGS       ?=
+OUTPUTS    ?= outputs
+DATA       ?= synthetic
+DATA_ROOT  ?=
+QUICK      ?=
+REPRO      = $(PY) -m mpo_lightning.reproduce --outputs $(OUTPUTS) --data $(DATA) \
+             $(if $(DATA_ROOT),--data-root $(DATA_ROOT)) $(if $(QUICK),--quick)
 
 .DEFAULT_GOAL := help
-.PHONY: help install test train tensorboard lint clean
+.PHONY: help install test train tensorboard lint clean bench reproduce-table3 reproduce-unimodal
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z0-9_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-16s %s\n", $$1, $$2}'
@@ -31,6 +37,15 @@ train:  ## one fold with the defaults (ARGS="model=vgg_hcc fold=3" to override)
 
 tensorboard:  ## TensorBoard over every run in outputs/
 	$(VENV)/bin/tensorboard --logdir outputs
+
+reproduce-table3:  ## the paper's multi-modal table (QUICK=1: 30-min CPU profile; DATA=mpo_sparse DATA_ROOT=dir; OUTPUTS=dir)
+	$(REPRO) table3
+
+reproduce-unimodal:  ## the paper's uni-modal table: 4 VGG variants + ResNet-20, depth and reflectance
+	$(REPRO) unimodal
+
+bench:  ## measured figures against their goals (BENCH_JSON=file to keep them)
+	$(PY) -m mpo_lightning.bench $(if $(BENCH_JSON),--json $(BENCH_JSON))
 
 lint:  ## ruff
 	$(VENV)/bin/ruff check src tests

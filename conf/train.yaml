@@ -15,6 +15,12 @@ fold: 0
 seed: 0
 run_dir: ${paths.output_root}/${experiment}/${model.name}/${data.modality}/fold=${fold}
 
+# Speed knobs (see the README's performance section). Grad-CAM always runs in fp32 on the
+# uncompiled module.
+perf:
+  channels_last: false
+  compile: false         # torch.compile the network
+
 # The paper's recipe (section "Training").
 optim:
   lr: 1.0e-4

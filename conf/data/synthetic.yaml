@@ -2,7 +2,7 @@
 _target_: mpo_lightning.data.datamodule.MPODataModule
 source: synthetic
 root: null
-preset: small            # tiny | small | full (the paper's 34,200 scans)
+preset: small            # tiny (4 scans per set) | quick (20) | small (30) | full (the paper's 34,200)
 sim_seed: 0
 cache_dir: ${paths.cache_dir}
 modality: depth          # depth | reflectance | both
@@ -18,3 +18,4 @@ workers: 0               # processes for simulation / ingest; 0 = one per core
 on_bad_scan: raise       # raise | skip
 category_dirs: {}
 sensor: {}               # overrides of mpo_lightning.data.Sensor (HDL-32E by default)
+on_device: true          # keep the fold on the training device (GPU) and slice batches there

@@ -7,6 +7,7 @@ import argparse
 import math
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -120,13 +121,125 @@ def bench_callbacks(n: int = 256) -> dict:
             "rotation_s_per_1000_test_images": rot / n * 1000}
 
 
+def _bare_loop_images_per_s(net, x, y, batch: int, steps: int, bf16: bool) -> float:
+    """A bare PyTorch training loop over in-memory tensors: the upper bound of any framework."""
+    import torch
+    import torch.nn.functional as F
+
+    opt = torch.optim.SGD(net.parameters(), lr=1e-4, momentum=0.9, weight_decay=5e-4)
+    net.train()
+    n = len(x)
+
+    def step(i):
+        idx = torch.randint(0, n, (batch,))
+        with torch.autocast("cpu", torch.bfloat16, enabled=bf16):
+            loss = F.cross_entropy(net(x[idx].float()), y[idx])
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+
+    for i in range(3):
+        step(i)
+    t = time.perf_counter()
+    for i in range(steps):
+        step(i)
+    return steps * batch / (time.perf_counter() - t)
+
+
+def bench_training(width: float = 0.5, steps: int = 40, batch: int = 64) -> dict:
+    """Lightning fit on the DataModule (on-device augmentation included) against a bare loop,
+    same model, batch and data, in the same process; and bf16 against fp32."""
+    import lightning as L
+    import torch
+
+    from .data.datamodule import MPODataModule
+    from .lit import PlaceClassifier
+    from .models import create
+    from .utils import default_precision
+
+    dm = MPODataModule(preset="quick", cache_dir="data/cache", batch_size=batch)
+    dm.prepare_data()
+    dm.setup("fit")
+    x, y = dm._split["train"].x, dm._split["train"].y
+    precision = default_precision()
+    bf16 = precision == "bf16-mixed"
+
+    class Clock(L.Callback):
+        def on_train_batch_start(self, trainer, *a):
+            if trainer.global_step == 3:  # after warm-up
+                self.t, self.start = time.perf_counter(), trainer.global_step
+
+        def on_train_end(self, trainer, *a):
+            self.rate = (trainer.global_step - self.start) * batch / (time.perf_counter() - self.t)
+
+    torch.manual_seed(0)
+    clock = Clock()
+    trainer = L.Trainer(max_steps=steps + 3, precision=precision, logger=False,
+                        enable_checkpointing=False, enable_progress_bar=False,
+                        enable_model_summary=False, limit_val_batches=0, callbacks=[clock],
+                        num_sanity_val_steps=0)
+    trainer.fit(PlaceClassifier(create("vgg", width=width)), datamodule=dm)
+    torch.manual_seed(0)
+    bare = _bare_loop_images_per_s(create("vgg", width=width), x, y, batch, steps, bf16)
+    full_bf16 = _bare_loop_images_per_s(create("vgg"), x, y, batch, 8, True)
+    full_fp32 = _bare_loop_images_per_s(create("vgg"), x, y, batch, 8, False)
+    return {"train_images_per_s_lightning": clock.rate, "train_images_per_s_bare_loop": bare,
+            "train_overhead_ratio": clock.rate / bare, "train_bench_width": width,
+            "vgg_train_images_per_s_bf16": full_bf16, "vgg_train_images_per_s_fp32": full_fp32,
+            "bf16_speedup": full_bf16 / full_fp32}
+
+
+def bench_cache() -> dict:
+    from .data.cache import build_synthetic, load_cache
+
+    path = build_synthetic(Path("data/cache") / "synthetic-quick-seed0", "quick")
+    n = len(load_cache(path).source)
+    size = (path / "panoramas.npy").stat().st_size
+    load_cache(path)  # warm the page cache: the figure is the loader's, not the disk's
+    t = _best_of(lambda: np.ascontiguousarray(load_cache(path).panoramas), 3, 3)
+    return {"cache_bytes_per_scan": size / n, "cache_load_scans_per_s": n / t, "cache_scans": n}
+
+
+def bench_predict() -> dict:
+    """One raw .pcd scan to a category on the CPU: read + project + forward at batch 1."""
+    import tempfile
+
+    import torch
+
+    from .data.generate import write_pcd
+    from .data.io import read_scan
+    from .data.simulator import simulate_scan
+    from .models import create
+    from .utils import default_precision
+
+    net = create("vgg").eval()
+    bf16 = default_precision() == "bf16-mixed"
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "scan.pcd"
+        write_pcd(path, simulate_scan("urban", 0, 0))
+
+        def once():
+            pano = to_panorama(read_scan(path))
+            with torch.inference_mode(), torch.autocast("cpu", torch.bfloat16, enabled=bf16):
+                return int(net(torch.from_numpy(pano[None, :1])).argmax())
+
+        latency = _best_of(once, 5, 10)
+        read = _best_of(lambda: read_scan(path), 5, 10)
+    return {"predict_latency_ms": latency * 1e3, "predict_read_ms": read * 1e3}
+
+
 GOALS = {
     "projection_ms_per_scan": ("<=", 1.0),
     "projection_speedup_vs_loop": (">=", 200.0),
     "simulator_scans_per_s": (">=", 50.0),
+    "train_overhead_ratio": (">=", 0.95),
+    "cache_bytes_per_scan": ("<=", 52000.0),
+    "cache_load_scans_per_s": (">=", 10000.0),
+    "predict_latency_ms": ("<=", 25.0),
+    "bf16_speedup": (">=", 2.5),
 }
-BENCHES = {"projection": bench_projection, "simulator": bench_simulator,
-           "callbacks": bench_callbacks}
+BENCHES = {"projection": bench_projection, "simulator": bench_simulator, "cache": bench_cache,
+           "predict": bench_predict, "training": bench_training, "callbacks": bench_callbacks}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -19,10 +19,11 @@ from omegaconf import DictConfig, OmegaConf
 
 from .errors import MPOError
 from .sweep import record_failure, summarize, write_status
-from .utils import atomic_write_json, default_precision
+from .utils import atomic_write_json, default_deterministic, default_precision
 
 log = logging.getLogger("mpo_lightning.train")
 OmegaConf.register_new_resolver("mpo_precision", default_precision, replace=True)
+OmegaConf.register_new_resolver("mpo_deterministic", default_deterministic, replace=True)
 
 _RANGE = re.compile(r"^([A-Za-z_][\w.@/+~-]*)=(-?\d+)\.\.(-?\d+)$")
 
@@ -49,10 +50,11 @@ def _quiet_lightning_console() -> None:
 def config_key(cfg: DictConfig) -> str:
     """What decides a run's result: the resolved config without paths and worker counts."""
     c = OmegaConf.to_container(cfg, resolve=True)
-    for k in ("paths", "run_dir"):
+    for k in ("paths", "run_dir", "perf"):  # where things go and how fast, not what comes out
         c.pop(k, None)
-    c.get("data", {}).pop("cache_dir", None)
-    c.get("data", {}).pop("workers", None)
+    for k in ("cache_dir", "workers", "on_device"):
+        c.get("data", {}).pop(k, None)
+    c.get("trainer", {}).pop("benchmark", None)
     return hashlib.sha1(json.dumps(c, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
@@ -66,6 +68,7 @@ def _finished(metrics_path: Path, key: str) -> dict | None:
 
 def train(cfg: DictConfig) -> dict:
     import lightning as L
+    import torch
     from hydra.utils import instantiate
 
     from . import CATEGORIES
@@ -88,6 +91,12 @@ def train(cfg: DictConfig) -> dict:
     net = create(cfg.model.name, in_channels=in_channels, num_classes=len(CATEGORIES),
                  **model_kwargs)
     datamodule = instantiate(cfg.data)
+    perf = cfg.get("perf") or {}
+    if perf.get("channels_last"):
+        net = net.to(memory_format=torch.channels_last)
+        datamodule.channels_last = True
+    if perf.get("compile"):
+        net = torch.compile(net)  # Grad-CAM unwraps it (``_orig_mod``)
     module = PlaceClassifier(net, **cfg.optim, class_names=list(CATEGORIES),
                              model_name=cfg.model.name, modality=cfg.data.modality,
                              in_channels=in_channels, model_kwargs=model_kwargs)
@@ -128,7 +137,8 @@ def train(cfg: DictConfig) -> dict:
         "config_key": key,
         "config": OmegaConf.to_container(cfg, resolve=True),
     }
-    atomic_write_json(run_dir / "metrics.json", metrics)
+    if trainer.is_global_zero:  # under DDP every rank runs this function
+        atomic_write_json(run_dir / "metrics.json", metrics)
     log.info("fold %d %s/%s: test accuracy %.2f %% -> %s", cfg.fold, cfg.model.name,
              cfg.data.modality, metrics["total"], run_dir / "metrics.json")
     return metrics

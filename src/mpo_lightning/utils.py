@@ -46,3 +46,11 @@ def default_precision() -> str:
     if torch.cuda.is_available():
         return "bf16-mixed" if torch.cuda.is_bf16_supported() else "16-mixed"
     return "bf16-mixed" if cpu_has_fast_bf16() else "32-true"
+
+
+def default_deterministic() -> str | bool:
+    """Deterministic algorithms on CPUs, where they cost nothing; on GPUs cuDNN's autotuned
+    kernels are the point (``trainer.deterministic=true`` to insist)."""
+    import torch
+
+    return False if torch.cuda.is_available() else "warn"

@@ -9,7 +9,14 @@ from pathlib import Path
 import lightning as L
 import numpy as np
 import torch
-from torch.utils.data import BatchSampler, DataLoader, Dataset, RandomSampler, SequentialSampler
+from torch.utils.data import (
+    BatchSampler,
+    DataLoader,
+    Dataset,
+    DistributedSampler,
+    RandomSampler,
+    SequentialSampler,
+)
 
 from .. import CATEGORIES, MODALITIES
 from ..errors import ConfigError, ScanError
@@ -32,8 +39,15 @@ class _Batches(Dataset):
         return len(self.y)
 
     def __getitem__(self, idx):
-        idx = torch.as_tensor(idx)
+        idx = torch.as_tensor(idx, device=self.x.device)
         return self.x[idx].float(), self.y[idx]
+
+
+class _ShardedBatches(BatchSampler):
+    """Batches of this rank's share (DistributedSampler), reshuffled per epoch."""
+
+    def set_epoch(self, epoch: int) -> None:
+        self.sampler.set_epoch(epoch)
 
 
 class MPODataModule(L.LightningDataModule):
@@ -49,7 +63,7 @@ class MPODataModule(L.LightningDataModule):
                  val_split: str = "random", val_fraction: float = 0.1, split_seed: int = 0,
                  flip: bool = True, shift: bool = True, workers: int = 0,
                  on_bad_scan: str = "raise", category_dirs: dict | None = None,
-                 sensor: dict | None = None):
+                 sensor: dict | None = None, on_device: bool = True):
         super().__init__()
         if modality not in MODALITIES:
             raise ConfigError(f"data.modality={modality!r}: choose one of {', '.join(MODALITIES)}")
@@ -66,6 +80,7 @@ class MPODataModule(L.LightningDataModule):
         self.in_channels = len(CHANNELS[modality])
         self.class_names = list(CATEGORIES)
         self.cache_path: Path | None = None
+        self.channels_last = False  # set by the entry point with perf.channels_last
 
     # -- data on disk
     def _cache_path(self) -> Path:
@@ -97,16 +112,28 @@ class MPODataModule(L.LightningDataModule):
                            h.split_seed)
         x = torch.from_numpy(np.ascontiguousarray(cache.panoramas[:, CHANNELS[self.modality]]))
         y = torch.from_numpy(cache.category)
+        device = self._device()
+        if device.type != "cpu":  # a whole fold fits (34,200 scans in float16: 1.7 GB)
+            x, y = x.to(device), y.to(device)
         self._split = {k: _Batches(x[v], y[v]) for k, v in split.items()}
         self.counts = {k: len(v) for k, v in split.items()}
         log.info("fold %d (%s): train %d, val %d, test %d scans", h.fold, self.modality,
                  *self.counts.values())
 
+    def _device(self) -> torch.device:
+        if self.hparams.on_device and self.trainer is not None:
+            return self.trainer.strategy.root_device
+        return torch.device("cpu")
+
     # -- loaders
     def _loader(self, name: str, train: bool) -> DataLoader:
         ds = self._split[name]
-        sampler = RandomSampler(ds) if train else SequentialSampler(ds)
         bs = self.hparams.batch_size if train else self.hparams.eval_batch_size
+        if self.trainer is not None and self.trainer.world_size > 1:
+            shard = DistributedSampler(ds, self.trainer.world_size, self.trainer.global_rank,
+                                       shuffle=train, seed=self.hparams.split_seed)
+            return DataLoader(ds, sampler=_ShardedBatches(shard, bs, drop_last=False), batch_size=None)
+        sampler = RandomSampler(ds) if train else SequentialSampler(ds)
         return DataLoader(ds, sampler=BatchSampler(sampler, bs, drop_last=False), batch_size=None)
 
     def train_dataloader(self):
@@ -119,7 +146,9 @@ class MPODataModule(L.LightningDataModule):
         return self._loader("test", False)
 
     def on_after_batch_transfer(self, batch, dataloader_idx: int):
+        x, y = batch
         if self.trainer is not None and self.trainer.training:
-            x, y = batch
-            batch = random_flip_shift(x, 0.5 if self.hparams.flip else 0.0, self.hparams.shift), y
-        return batch
+            x = random_flip_shift(x, 0.5 if self.hparams.flip else 0.0, self.hparams.shift)
+        if self.channels_last:
+            x = x.contiguous(memory_format=torch.channels_last)
+        return x, y

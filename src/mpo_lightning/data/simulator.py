@@ -34,7 +34,7 @@ PAPER_COUNTS = np.array([
     [490, 572, 587, 487, 410, 566, 712, 565, 606, 739],
 ])
 SIM_VERSION = 1  # bump when the scenes or the sensor model change: caches rebuild
-PRESETS = {"tiny": 4, "small": 30, "full": None}
+PRESETS = {"tiny": 4, "quick": 20, "small": 30, "full": None}
 
 
 def scans_per_set(preset: str) -> np.ndarray:

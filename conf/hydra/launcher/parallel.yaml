@@ -1,0 +1,8 @@
+# @package hydra.launcher
+# Parallel jobs on one machine (joblib processes: nothing CUDA is pickled, each job opens its
+# own device). Give each job its share of the cores:
+#   python -m mpo_lightning.train -m hydra/launcher=parallel hydra.launcher.n_jobs=2 fold=0..9
+defaults:
+  - joblib
+n_jobs: 2
+backend: loky

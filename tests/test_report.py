@@ -1,0 +1,74 @@
+import json
+
+import pytest
+
+from mpo_lightning import CATEGORIES
+from mpo_lightning.report import build, main, paper_results
+from tests.conftest import run_train
+
+
+def fake_runs(root, folds=range(10)):
+    for model, modality in (("vgg", "depth"), ("vgg_hcc_rwmp", "reflectance"),
+                            ("softmax_average", "both"), ("adaptive_fusion", "both"),
+                            ("early_fusion", "both"), ("late_fusion", "both")):
+        for k in folds:
+            run = root / model / modality / f"fold={k}"
+            run.mkdir(parents=True)
+            per = {c: 80.0 + k for c in CATEGORIES}
+            (run / "metrics.json").write_text(json.dumps(
+                {"model": model, "modality": modality, "fold": k, "total": 80.0 + k,
+                 "per_category": per}))
+
+
+def test_paper_numbers_ship_with_the_package():
+    paper = paper_results()
+    assert paper[("multimodal", "depth+reflectance", "softmax_average")]["total"] == 97.87
+    assert paper[("unimodal", "depth", "vgg")]["coast"] == 92.73
+
+
+def test_deleted_fold_is_marked_missing(tmp_path):
+    fake_runs(tmp_path)
+    (tmp_path / "late_fusion" / "both" / "fold=3" / "metrics.json").unlink()
+    rows = {r["approach"]: r for r in build(tmp_path, "table3")}
+    assert rows["vgg"]["n_folds"] == 10 and rows["vgg"]["total"][0] == pytest.approx(84.5)
+    late = rows["late_fusion"]
+    assert late["n_folds"] == 9 and late["missing"] == [3]
+    assert late["total"][0] == pytest.approx((sum(80 + k for k in range(10)) - 83) / 9)
+    assert main([str(tmp_path), "--table", "table3"]) == 0
+    md = (tmp_path / "table3.md").read_text()
+    assert "9/10 (missing 3)" in md and "10/10" in md
+    assert "97.19" in md  # the paper's late-fusion total beside ours
+    csv_rows = (tmp_path / "table3.csv").read_text().splitlines()
+    assert csv_rows[0].startswith("input,approach,category,mean,std,n_folds,missing_folds,paper,diff")
+    assert any(r.startswith("depth+reflectance,late_fusion,total,") and ",9,3," in r for r in csv_rows)
+    assert "\\begin{tabular}" in (tmp_path / "table3.tex").read_text()
+
+
+def test_row_without_any_fold_says_missing(tmp_path):
+    fake_runs(tmp_path, folds=[0, 1])
+    for k in (0, 1):
+        (tmp_path / "early_fusion" / "both" / f"fold={k}" / "metrics.json").unlink()
+    rows = {r["approach"]: r for r in build(tmp_path, "table3", n_folds=2)}
+    assert rows["early_fusion"]["total"] is None and rows["early_fusion"]["missing"] == [0, 1]
+
+
+@pytest.mark.e2e
+def test_two_job_sweep_through_joblib(cache_dir, tmp_path):
+    r = run_train("fold=0,1", "hydra/launcher=parallel", "hydra.launcher.n_jobs=2",
+                  cache_dir=cache_dir, output_root=tmp_path, multirun=True)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "JoblibLauncher" in r.stdout + r.stderr
+    folds = sorted(json.loads(p.read_text())["fold"] for p in tmp_path.rglob("metrics.json"))
+    assert folds == [0, 1]
+
+
+def test_slurm_launcher_config_composes(tmp_path):
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "mpo_lightning.train", "hydra/launcher=slurm",
+                        "hydra.launcher.partition=gpu-long", "--cfg", "hydra", "-p",
+                        "hydra.launcher"], cwd=tmp_path, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "SlurmLauncher" in r.stdout and "partition: gpu-long" in r.stdout
+    assert "gpus_per_node: 1" in r.stdout and "timeout_min: 240" in r.stdout
