@@ -57,7 +57,7 @@ def test_two_job_sweep_through_joblib(cache_dir, tmp_path):
     r = run_train("fold=0,1", "hydra/launcher=parallel", "hydra.launcher.n_jobs=2",
                   cache_dir=cache_dir, output_root=tmp_path, multirun=True)
     assert r.returncode == 0, r.stderr[-3000:]
-    assert "JoblibLauncher" in r.stdout + r.stderr
+    assert "Joblib.Parallel(n_jobs=2" in r.stdout + r.stderr
     folds = sorted(json.loads(p.read_text())["fold"] for p in tmp_path.rglob("metrics.json"))
     assert folds == [0, 1]
 
