@@ -72,3 +72,33 @@ def test_slurm_launcher_config_composes(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "SlurmLauncher" in r.stdout and "partition: gpu-long" in r.stdout
     assert "gpus_per_node: 1" in r.stdout and "timeout_min: 240" in r.stdout
+
+
+def test_svm_baselines_reach_the_unimodal_table(cache_dir, tmp_path):
+    from mpo_lightning import baselines
+
+    written = baselines.run(tmp_path, "unimodal", "tiny", [0], cache_dir)
+    assert len(written) == 5  # LBP, GIST on two modalities + Spin-Image on depth
+    m = json.loads(written[0].read_text())
+    assert m["n_test"] == 24 and set(m["best_params"]) == {"svc__C", "svc__gamma"}
+    rows = {(r["input"], r["approach"]): r for r in build(tmp_path / "unimodal", "unimodal", 1)}
+    assert rows[("depth", "spin_image_rbf_svm")]["n_folds"] == 1
+    assert rows[("reflectance", "lbp_rbf_svm")]["paper"]["total"] == 86.19
+    assert rows[("depth", "vgg")]["total"] is None  # not run here: shown as missing
+
+
+def test_spin_image_is_a_normalised_histogram():
+    import numpy as np
+
+    from mpo_lightning.baselines import gist_features, lbp_features, spin_image_features
+
+    depth = np.random.default_rng(0).random((3, 32, 384)).astype(np.float32) * 0.3
+    depth[:, -1] = 0
+    spin = spin_image_features(depth)
+    assert spin.shape == (3, 256) and np.allclose(spin.sum(1), 1)
+    assert lbp_features(depth).shape == (3, 40)
+    gist = gist_features(depth)
+    assert gist.shape == (3, 24 * 16) and (gist >= 0).all()
+    # GIST is circular along the azimuth: a rotation by a sector permutes the grid cells
+    g2 = gist_features(np.roll(depth, 96, axis=-1)).reshape(3, 24, 4, 4)
+    assert np.allclose(np.roll(gist.reshape(3, 24, 4, 4), 1, axis=-1), g2, rtol=1e-4, atol=1e-6)

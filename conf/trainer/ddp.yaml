@@ -8,5 +8,5 @@ defaults:
   - _self_
 strategy: ddp
 devices: 2
-sync_batchnorm: true
+sync_batchnorm: ${mpo_cuda:}     # batch-norm statistics over all GPUs (SyncBatchNorm is GPU-only)
 use_distributed_sampler: false   # the DataModule shards its whole-batch samplers itself

@@ -24,6 +24,8 @@ from .utils import atomic_write_json, default_deterministic, default_precision
 log = logging.getLogger("mpo_lightning.train")
 OmegaConf.register_new_resolver("mpo_precision", default_precision, replace=True)
 OmegaConf.register_new_resolver("mpo_deterministic", default_deterministic, replace=True)
+OmegaConf.register_new_resolver("mpo_cuda", lambda: __import__("torch").cuda.is_available(),
+                                replace=True)
 
 _RANGE = re.compile(r"^([A-Za-z_][\w.@/+~-]*)=(-?\d+)\.\.(-?\d+)$")
 
