@@ -172,7 +172,10 @@ def bench_training(width: float = 0.5, steps: int = 40, batch: int = 64) -> dict
         def on_train_end(self, trainer, *a):
             self.rate = (trainer.global_step - self.start) * batch / (time.perf_counter() - self.t)
 
+    # Each side is measured after the other has warmed oneDNN's kernel caches, and the bare
+    # loop twice (before and after), keeping its best: the ratio is not flattered by order.
     torch.manual_seed(0)
+    bare_first = _bare_loop_images_per_s(create("vgg", width=width), x, y, batch, steps // 2, bf16)
     clock = Clock()
     trainer = L.Trainer(max_steps=steps + 3, precision=precision, logger=False,
                         enable_checkpointing=False, enable_progress_bar=False,
@@ -180,7 +183,8 @@ def bench_training(width: float = 0.5, steps: int = 40, batch: int = 64) -> dict
                         num_sanity_val_steps=0)
     trainer.fit(PlaceClassifier(create("vgg", width=width)), datamodule=dm)
     torch.manual_seed(0)
-    bare = _bare_loop_images_per_s(create("vgg", width=width), x, y, batch, steps, bf16)
+    bare = max(bare_first, _bare_loop_images_per_s(create("vgg", width=width), x, y, batch, steps,
+                                                   bf16))
     full_bf16 = _bare_loop_images_per_s(create("vgg"), x, y, batch, 8, True)
     full_fp32 = _bare_loop_images_per_s(create("vgg"), x, y, batch, 8, False)
     return {"train_images_per_s_lightning": clock.rate, "train_images_per_s_bare_loop": bare,
@@ -212,16 +216,16 @@ def bench_predict() -> dict:
     from .models import create
     from .utils import default_precision
 
-    net = create("vgg").eval()
+    net = create("vgg").eval().to(memory_format=torch.channels_last)  # as predict/explain do
     bf16 = default_precision() == "bf16-mixed"
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "scan.pcd"
         write_pcd(path, simulate_scan("urban", 0, 0))
 
         def once():
-            pano = to_panorama(read_scan(path))
+            pano = torch.from_numpy(to_panorama(read_scan(path))[None, :1])
             with torch.inference_mode(), torch.autocast("cpu", torch.bfloat16, enabled=bf16):
-                return int(net(torch.from_numpy(pano[None, :1])).argmax())
+                return int(net(pano.contiguous(memory_format=torch.channels_last)).argmax())
 
         latency = _best_of(once, 5, 10)
         read = _best_of(lambda: read_scan(path), 5, 10)

@@ -40,7 +40,8 @@ def load_model(ckpt: str | Path):
     if not Path(ckpt).is_file():
         raise ConfigError(f"ckpt={ckpt}: no such file")
     net, hp = load_checkpoint_model(ckpt)
-    return net.eval(), hp
+    # channels_last: oneDNN's fastest layout at batch 1 on CPUs (15 -> 11 ms for vgg in bf16)
+    return net.eval().to(memory_format=torch.channels_last), hp
 
 
 def read_input(path: str | Path, hp: dict, sensor: Sensor | None = None) -> torch.Tensor:

@@ -22,11 +22,11 @@ class PlaceClassifier(L.LightningModule):
         self.net = net
         self.class_names = list(class_names or CATEGORIES)
         k = len(self.class_names)
-        self.train_acc = MulticlassAccuracy(k, average="micro")
-        self.val_acc = MulticlassAccuracy(k, average="micro")
-        self.test_acc = MulticlassAccuracy(k, average="micro")
-        self.test_per_class = MulticlassAccuracy(k, average="none")
-        self.test_confusion = MulticlassConfusionMatrix(k)
+        self.train_acc = MulticlassAccuracy(k, average="micro", validate_args=False)
+        self.val_acc = MulticlassAccuracy(k, average="micro", validate_args=False)
+        self.test_acc = MulticlassAccuracy(k, average="micro", validate_args=False)
+        self.test_per_class = MulticlassAccuracy(k, average="none", validate_args=False)
+        self.test_confusion = MulticlassConfusionMatrix(k, validate_args=False)
         # adaptive fusion: per-category sums of the gate's (w_d, w_r), and counts
         self.register_buffer("_gate_sum", torch.zeros(k, 2), persistent=False)
         self.register_buffer("_gate_n", torch.zeros(k), persistent=False)
