@@ -41,3 +41,13 @@ def test_categories_look_like_their_descriptions(category):
 def test_unknown_category():
     with pytest.raises(ConfigError, match="beach"):
         simulate_scan("beach", 0, 0)
+
+
+def test_realism_against_the_real_panorama(real_panorama):
+    from mpo_lightning.data.realism import compare
+
+    r = compare(real_panorama, n_sets=3, n_scans=1)
+    best = min(CATEGORIES, key=lambda c: r[c]["row_mae"])
+    assert r[best]["row_mae"] <= 0.10
+    assert 0.5 <= r[best]["median_ratio"] <= 2.0
+    assert r["real"]["missing_rows"][-1] == 1.0 and r[best]["missing_rows"][-1] == 1.0

@@ -14,7 +14,7 @@ import logging
 import os
 import re
 import shutil
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
 from multiprocessing import get_context
 from pathlib import Path
@@ -114,8 +114,6 @@ def _run_jobs(fn, jobs: list, workers: int, desc: str, total: int) -> list:
         else:
             with _pool(workers) as pool:
                 futures = {pool.submit(fn, *job): i for i, job in enumerate(jobs)}
-                from concurrent.futures import as_completed
-
                 for fut in as_completed(futures):
                     results[futures[fut]] = fut.result()
                     bar.update(len(results[futures[fut]][0]))
