@@ -102,3 +102,15 @@ def test_spin_image_is_a_normalised_histogram():
     # GIST is circular along the azimuth: a rotation by a sector permutes the grid cells
     g2 = gist_features(np.roll(depth, 96, axis=-1)).reshape(3, 24, 4, 4)
     assert np.allclose(np.roll(gist.reshape(3, 24, 4, 4), 1, axis=-1), g2, rtol=1e-4, atol=1e-6)
+
+
+def test_svm_baselines_on_an_ingested_cache(tmp_path):
+    from mpo_lightning import baselines
+    from mpo_lightning.data import ingest
+    from tests.test_dataset_layout import make_tree
+
+    root = make_tree(tmp_path / "scans", n_sets=2, n_scans=3)
+    cache = ingest(root, tmp_path / "cache", workers=1)
+    written = baselines.run(tmp_path / "out", "unimodal", "tiny", [1], tmp_path, cache_path=cache)
+    m = json.loads(written[-1].read_text())
+    assert (m["model"], m["modality"], m["fold"], m["n_test"]) == ("spin_image_rbf_svm", "depth", 1, 18)

@@ -110,8 +110,11 @@ def fit_and_test(features: np.ndarray, labels: np.ndarray, split: dict, seed: in
 
 
 def run(outputs: Path, experiment: str, preset: str, folds: list[int], cache_dir: Path,
-        seed: int = 0) -> list[Path]:
-    cache = load_cache(build_synthetic(cache_dir / f"synthetic-{preset}-seed{seed}", preset, seed))
+        seed: int = 0, cache_path: Path | None = None) -> list[Path]:
+    """``cache_path``: an existing cache (e.g. ingested real scans); else the synthetic MPO."""
+    if cache_path is None:
+        cache_path = build_synthetic(cache_dir / f"synthetic-{preset}-seed{seed}", preset, seed)
+    cache = load_cache(cache_path)
     pano = cache.panoramas.astype(np.float32)
     written = []
     for approach, (extract, modalities) in APPROACHES.items():

@@ -52,18 +52,22 @@ def run(table: str, outputs: Path, quick: bool, data: str, data_root: str | None
             print(f"sweep failed (exit {rc}): its failed folds show as missing", flush=True)
             failed += 1
     if table == "unimodal":
-        if data == "synthetic":
-            from . import baselines
+        from . import baselines
 
-            a, _, b = folds.partition("..")
-            preset = "quick" if quick else "small"
-            for x in extra:  # a data.preset override applies to the baselines too
-                if x.startswith("data.preset="):
-                    preset = x.split("=", 1)[1]
-            baselines.run(outputs, experiment, preset, list(range(int(a), int(b or a) + 1)),
-                          Path("data/cache"))
-        else:
-            print("the SVM baselines run on the synthetic MPO only for now", flush=True)
+        a, _, b = folds.partition("..")
+        preset = "quick" if quick else "small"
+        for x in extra:  # a data.preset override applies to the baselines too
+            if x.startswith("data.preset="):
+                preset = x.split("=", 1)[1]
+        cache_path = None
+        if data != "synthetic":  # the same ingested cache as the CNN runs
+            from .data.datamodule import MPODataModule
+
+            dm = MPODataModule(source="scans", root=data_root, cache_dir="data/cache")
+            dm.prepare_data()
+            cache_path = dm.cache_path
+        baselines.run(outputs, experiment, preset, list(range(int(a), int(b or a) + 1)),
+                      Path("data/cache"), cache_path=cache_path)
     n = len(range(*map(int, folds.replace("..", " ").split()))) + 1 if ".." in folds else 10
     title = QUICK_TITLE if quick else f"{table}: {data} data, {n} folds"
     write_tables(outputs / experiment, table, outputs / experiment, title, n_folds=n)
