@@ -114,3 +114,9 @@ def test_svm_baselines_on_an_ingested_cache(tmp_path):
     written = baselines.run(tmp_path / "out", "unimodal", "tiny", [1], tmp_path, cache_path=cache)
     m = json.loads(written[-1].read_text())
     assert (m["model"], m["modality"], m["fold"], m["n_test"]) == ("spin_image_rbf_svm", "depth", 1, 18)
+
+
+def test_fold_range():
+    from mpo_lightning.reproduce import fold_range
+
+    assert fold_range("0..9") == list(range(10)) and fold_range("3") == [3]

@@ -35,6 +35,12 @@ SWEEPS = {
 }
 
 
+def fold_range(folds: str) -> list[int]:
+    """``"0..9"`` -> [0, ..., 9]; ``"3"`` -> [3]."""
+    a, _, b = folds.partition("..")
+    return list(range(int(a), int(b or a) + 1))
+
+
 def run(table: str, outputs: Path, quick: bool, data: str, data_root: str | None, folds: str,
         extra: list[str]) -> int:
     experiment = f"{table}_quick" if quick else table
@@ -54,7 +60,6 @@ def run(table: str, outputs: Path, quick: bool, data: str, data_root: str | None
     if table == "unimodal":
         from . import baselines
 
-        a, _, b = folds.partition("..")
         preset = "quick" if quick else "small"
         for x in extra:  # a data.preset override applies to the baselines too
             if x.startswith("data.preset="):
@@ -66,9 +71,9 @@ def run(table: str, outputs: Path, quick: bool, data: str, data_root: str | None
             dm = MPODataModule(source="scans", root=data_root, cache_dir="data/cache")
             dm.prepare_data()
             cache_path = dm.cache_path
-        baselines.run(outputs, experiment, preset, list(range(int(a), int(b or a) + 1)),
-                      Path("data/cache"), cache_path=cache_path)
-    n = len(range(*map(int, folds.replace("..", " ").split()))) + 1 if ".." in folds else 10
+        baselines.run(outputs, experiment, preset, fold_range(folds), Path("data/cache"),
+                      cache_path=cache_path)
+    n = len(fold_range(folds))
     title = QUICK_TITLE if quick else f"{table}: {data} data, {n} folds"
     write_tables(outputs / experiment, table, outputs / experiment, title, n_folds=n)
     return 1 if failed else 0
