@@ -73,3 +73,31 @@ def test_ring_field_sets_the_row():
     pts = np.array([point(180, 0.0, 10), point(180, 0.0, 10)], np.float32)
     pano = to_panorama(pts, FULL, rows=np.array([3, 30]))
     assert set(np.argwhere(pano[0] > 0)[:, 0]) == {3, 30}
+
+
+def test_intensity_is_clipped_and_nan_intensity_reads_zero():
+    pts = np.array([point(100, 0.0, 10, 300.0), point(140, 0.0, 10, -5.0), point(160, 0.0, 10, np.nan)],
+                   np.float32)
+    pano = to_panorama(pts, FULL)
+    hits = np.argwhere(pano[0] > 0)
+    assert len(hits) == 3
+    assert sorted(pano[1][pano[0] > 0].tolist()) == [0.0, 0.0, 1.0]
+
+
+def test_equal_ranges_resolve_the_same_whatever_the_order():
+    pts = np.array([point(200, 0.0, 12.0, 90.0), point(200, 0.0, 12.0, 40.0)], np.float32)
+    a, b = to_panorama(pts, FULL), to_panorama(pts[::-1], FULL)
+    assert np.array_equal(a, b) and a[1].max() == pytest.approx(40 / 255, abs=1e-6)
+
+
+def test_threads_get_their_own_scratch_buffers():
+    from concurrent.futures import ThreadPoolExecutor
+
+    from mpo_lightning.data import simulate_scan
+
+    scans = [simulate_scan(c, 0, 0) for c in ("urban", "forest", "coast", "residential")]
+    expected = [to_panorama(s) for s in scans]
+    with ThreadPoolExecutor(4) as pool:
+        for _ in range(3):
+            got = list(pool.map(to_panorama, scans * 4))
+            assert all(np.array_equal(g, expected[i % 4]) for i, g in enumerate(got))

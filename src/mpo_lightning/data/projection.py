@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -42,82 +43,125 @@ class Sensor:
 HDL32E = Sensor()
 
 
+class _Scratch(threading.local):
+    """Per-thread buffers reused across calls. A 70k-point scan needs ~2 MB of temporaries;
+    glibc serves blocks that size with mmap, so allocating them per call page-faults them
+    in every time, which cost more than the arithmetic."""
+
+    def __init__(self):
+        self.capacity = -1  # nothing allocated yet
+        self.grids = {}
+
+    def points(self, n: int):
+        if n > self.capacity:
+            self.capacity = max(n, 2 * self.capacity, 1)
+            self.xyz = np.empty((3, self.capacity), np.float32)
+            self.rng, self.row = np.empty((2, self.capacity), np.float32)
+            self.key = np.empty((self.capacity, 2), np.float32)
+            self.pix = np.empty(self.capacity, np.intp)
+        return self.xyz[:, :n], self.rng[:n], self.row[:n], self.key[:n], self.pix[:n]
+
+    def grid(self, sensor: Sensor):
+        shape = (sensor.n_rings, sensor.n_columns, sensor.width)
+        if shape not in self.grids:
+            self.grids[shape] = (np.empty(sensor.n_rings * (sensor.n_columns + 1) + 2, np.uint64),
+                                 np.empty((2, sensor.n_rings, 2 * sensor.width), np.float32))
+        return self.grids[shape]
+
+
+_scratch = _Scratch()
+
+
 def to_panorama(points: np.ndarray, sensor: Sensor = HDL32E, rows: np.ndarray | None = None
                 ) -> np.ndarray:
     """Project (N, >=4) points to float32 (2, height, width): depth / max range and
     intensity / max intensity, 0 where there is no return.
 
     Rows come from the beam elevation (bins centred on the beams) unless ``rows`` gives each
-    point's laser row. The nearest return wins each pixel; ties go to the earlier point.
+    point's laser row. The nearest return wins each pixel; equal ranges go to the lower
+    intensity, so the result does not depend on the point order.
     """
     points = np.asarray(points, dtype=np.float32)
-    x, y, z, intensity = points[:, 0], points[:, 1], points[:, 2], points[:, 3]
-    rng = np.sqrt(x * x + y * y + z * z)
-    valid = (rng >= sensor.min_range) & (rng < sensor.max_range)  # False for NaN / inf too
-
-    # Every step is one float32 pass over the points: at 70k points each pass costs ~0.1 ms,
-    # so there is no compaction, no gather and no int64 modulo.
+    if points.ndim != 2 or points.shape[1] < 4:
+        raise ValueError(f"points must be (N, >=4) x, y, z, intensity; got shape {points.shape}")
+    # Every step below is one pass over contiguous float32 (~0.01-0.05 ms at 70k points):
+    # no compaction, no sort, no gather, no int64 arithmetic, no allocation.
+    xyz, rng, row, key, pix = _scratch.points(len(points))
+    np.copyto(xyz, points[:, :3].T)  # strided inputs would take atan2 off its SIMD loop
+    x, y, z = xyz
+    np.multiply(x, x, out=rng)
+    np.multiply(y, y, out=row)
+    rng += row
+    np.multiply(z, z, out=row)
+    rng += row
+    np.sqrt(rng, out=rng)
     if rows is None:
-        rad_per_row = np.float32(np.radians(sensor.fov_up - sensor.fov_down) / (sensor.n_rings - 1))
+        rad_per_row = np.radians(sensor.fov_up - sensor.fov_down) / (sensor.n_rings - 1)
         with np.errstate(invalid="ignore", divide="ignore"):
-            row = np.arcsin(z / rng)
-        row -= np.float32(np.radians(sensor.fov_up))
+            np.divide(z, rng, out=row)
+            np.arcsin(row, out=row)
         row *= np.float32(-1.0 / rad_per_row)
+        row += np.float32(np.radians(sensor.fov_up) / rad_per_row)
         np.rint(row, out=row)
     else:
-        row = np.asarray(rows, dtype=np.float32)
-    valid &= (row >= 0) & (row < sensor.n_rings)
+        row[:] = rows
 
     # yaw = atan2(x, y) in (-pi, pi]; column 0 looks along yaw = 180 deg. Rounding can give
-    # column n_columns (yaw = 180 deg exactly): the grid has one spare column for it, folded
-    # into column 0 after the scatter, which saves two passes over the points.
-    col = np.arctan2(x, y)
+    # column n_columns (yaw = 180 deg exactly): each row has a spare column for it, folded
+    # into column 0 after the scatter. The +1 makes room for spare slot 0 below.
+    col = z  # z is spent
+    np.arctan2(x, y, out=col)
     col *= np.float32(sensor.n_columns / (2 * np.pi))
-    col += np.float32(sensor.n_columns / 2)
+    col += np.float32(sensor.n_columns / 2 + 1)
     np.rint(col, out=col)
 
+    # Flat index into [spare, n_rings x (n_columns + 1) pixels, spare]: points above the
+    # field of view, out of range, or NaN go to slot 0, those below it to the last slot.
     stride = sensor.n_columns + 1
     n_pix = sensor.n_rings * stride
     row *= stride
     row += col
-    row[~valid] = n_pix  # invalid points go to a spare slot past the image
-    pix = row.astype(np.intp)
+    with np.errstate(invalid="ignore"):
+        bad = np.less(rng, np.float32(sensor.min_range))
+        bad |= rng >= np.float32(sensor.max_range)
+    np.copyto(row, -1, where=bad)
+    np.fmax(row, 0, out=row)  # fmax/fmin, unlike clip, also send NaN to slot 0
+    np.fmin(row, n_pix + 1, out=row)
+    np.copyto(pix, row, casting="unsafe")
 
-    # One scatter-min over a key that packs (range, intensity): the nearest return wins and
-    # carries its own intensity, so no index and no gather are needed; equal ranges resolve
-    # to the lower intensity whatever the point order, i.e. deterministically.
-    # The key is built and read through a (lo, hi) uint32 view: little-endian uint64 halves.
-    key = np.empty((len(pix), 2), np.uint32)
-    with np.errstate(invalid="ignore"):  # NaN points cast to junk keys in the spare slot
-        np.multiply(rng, np.float32(2.0**31 / sensor.max_range), out=key[:, 1], casting="unsafe")
-        np.multiply(np.clip(intensity, 0, sensor.max_intensity),
-                    np.float32(65535 / sensor.max_intensity), out=key[:, 0], casting="unsafe")
-    best = np.full(n_pix + 1, _EMPTY, dtype=np.uint64)
+    # One scatter-min over a uint64 key whose high half is the range's float32 bits and low
+    # half the intensity's: non-negative floats order like their bits, so the nearest return
+    # wins and carries its own intensity, with no index and no gather.
+    key[:, 1] = rng
+    key[:, 0] = points[:, 3]
+    best, image = _scratch.grid(sensor)
+    best.fill(_EMPTY)
     np.minimum.at(best, pix, key.view(np.uint64).reshape(-1))
 
-    grid = best[:n_pix].reshape(sensor.n_rings, stride)
+    grid = best[1:n_pix + 1].reshape(sensor.n_rings, stride)
     np.minimum(grid[:, 0], grid[:, -1], out=grid[:, 0])
-    # Decode only the columns that the bilinear resize reads (about a third of them).
-    cols, j0, j1, w1 = _column_taps(sensor.n_columns, sensor.width)
-    halves = np.take(grid, cols, axis=1)
-    halves = halves.view(np.uint32).reshape(sensor.n_rings, len(cols), 2)
-    empty = halves[..., 1] == 0xFFFFFFFF
-    image = np.empty((2, sensor.n_rings, len(cols)), np.float32)
-    np.multiply(halves[..., 1], np.float32(2.0**-31), out=image[0])
-    np.multiply(halves[..., 0], np.float32(1.0 / 65535), out=image[1])
-    image[:, empty] = 0.0
-    image = image[:, :, j0] * (1.0 - w1) + image[:, :, j1] * w1
+    # Decode only the columns that the bilinear resize reads. An empty pixel's halves are
+    # NaN bits, which fmax turns into 0; so are NaN or negative intensities.
+    taps, w0, w1 = _column_taps(sensor.n_columns, sensor.width)
+    halves = np.take(grid, taps, axis=1).view(np.float32).reshape(sensor.n_rings, len(taps), 2)
+    np.fmax(halves[..., 1], 0, out=image[0])
+    np.fmax(halves[..., 0], 0, out=image[1])
+    np.fmin(image[1], np.float32(sensor.max_intensity), out=image[1])
+    out = image[..., :sensor.width] * w0
+    out += image[..., sensor.width:] * w1
+    out[0] *= np.float32(1.0 / sensor.max_range)
+    out[1] *= np.float32(1.0 / sensor.max_intensity)
     if sensor.height != sensor.n_rings:
-        image = resize_bilinear(image, sensor.height, sensor.width)
-    return image
+        out = resize_bilinear(out, sensor.height, sensor.width)
+    return out
 
 
 @lru_cache(maxsize=16)
-def _column_taps(n_in: int, n_out: int):
-    """Bilinear taps re-indexed onto the sorted set of source columns they touch."""
+def _column_taps(n_in: int, n_out: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Source columns of bilinear resampling, left taps then right taps, and their weights."""
     i0, i1, w1 = _linear_taps(n_in, n_out)
-    cols, inverse = np.unique(np.concatenate([i0, i1]), return_inverse=True)
-    return cols, inverse[:n_out], inverse[n_out:], w1
+    return np.concatenate([i0, i1]), (1.0 - w1).astype(np.float32), w1
+
 
 @lru_cache(maxsize=16)
 def _linear_taps(n_in: int, n_out: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
