@@ -64,3 +64,28 @@ def test_resnet20_is_the_cifar_resnet():
 def test_unknown_model_names_choices():
     with pytest.raises(ConfigError, match="vgg19.*vgg_hcc"):
         create("vgg19")
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_inference_model_folds_batch_norm_and_keeps_the_outputs(name):
+    from mpo_lightning.inference import forward, prepare_for_inference
+
+    torch.manual_seed(0)
+    channels = 2 if "fusion" in name else 1
+    net = create(name, in_channels=channels, width=0.25)
+    for m in net.modules():  # trained-looking statistics, so that folding them matters
+        if isinstance(m, torch.nn.modules.batchnorm._BatchNorm):
+            m.running_mean.uniform_(-1, 1)
+            m.running_var.uniform_(0.5, 2)
+            m.weight.data.uniform_(0.5, 1.5)
+            m.bias.data.uniform_(-0.5, 0.5)
+    net.eval()
+    x = torch.rand(4, channels, 32, 384)
+    with torch.no_grad():
+        ref = net(x)
+    fast = prepare_for_inference(net)
+    if name.startswith("vgg"):  # convs in Sequentials: every BN is folded
+        assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in fast.modules())
+    torch.testing.assert_close(forward(fast, x), ref, rtol=1e-4, atol=1e-4)
+    bf16 = forward(prepare_for_inference(net, torch.bfloat16), x)
+    assert bf16.dtype == torch.float32 and (bf16 - ref).abs().max() < 0.05 * ref.abs().max() + 0.05

@@ -205,7 +205,8 @@ def bench_cache() -> dict:
 
 
 def bench_predict() -> dict:
-    """One raw .pcd scan to a category on the CPU: read + project + forward at batch 1."""
+    """One raw .pcd scan to a category on the CPU, read + project + forward at batch 1, through
+    the functions that ``mpo_lightning.predict`` calls."""
     import tempfile
 
     import torch
@@ -213,23 +214,21 @@ def bench_predict() -> dict:
     from .data.generate import write_pcd
     from .data.io import read_scan
     from .data.simulator import simulate_scan
+    from .inference import forward, inference_dtype, prepare_for_inference, read_input
     from .models import create
-    from .utils import default_precision
 
-    net = create("vgg").eval().to(memory_format=torch.channels_last)  # as predict/explain do
-    bf16 = default_precision() == "bf16-mixed"
+    net = prepare_for_inference(create("vgg"), inference_dtype("auto"))
+    hp = {"modality": "depth"}
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "scan.pcd"
         write_pcd(path, simulate_scan("urban", 0, 0))
-
-        def once():
-            pano = torch.from_numpy(to_panorama(read_scan(path))[None, :1])
-            with torch.inference_mode(), torch.autocast("cpu", torch.bfloat16, enabled=bf16):
-                return int(net(pano.contiguous(memory_format=torch.channels_last)).argmax())
-
-        latency = _best_of(once, 5, 10)
+        latency = _best_of(lambda: int(forward(net, read_input(path, hp)[None]).argmax()), 5, 10)
         read = _best_of(lambda: read_scan(path), 5, 10)
-    return {"predict_latency_ms": latency * 1e3, "predict_read_ms": read * 1e3}
+        x = read_input(path, hp)[None]
+        fwd = _best_of(lambda: forward(net, x), 5, 10)
+    return {"predict_latency_ms": latency * 1e3, "predict_read_ms": read * 1e3,
+            "predict_forward_ms": fwd * 1e3,
+            "predict_dtype": 16.0 if next(net.parameters()).dtype == torch.bfloat16 else 32.0}
 
 
 GOALS = {

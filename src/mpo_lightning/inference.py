@@ -3,6 +3,7 @@ the same readers and projection as training data."""
 
 from __future__ import annotations
 
+import copy
 import glob
 import sys
 from pathlib import Path
@@ -35,13 +36,50 @@ def parse_args(argv: list[str], required: tuple[str, ...], optional: dict, usage
 
 
 def load_model(ckpt: str | Path):
+    """The checkpoint's model in eval mode and fp32, as trained (Grad-CAM needs it so)."""
     from .models import load_checkpoint_model
 
     if not Path(ckpt).is_file():
         raise ConfigError(f"ckpt={ckpt}: no such file")
     net, hp = load_checkpoint_model(ckpt)
-    # channels_last: oneDNN's fastest layout at batch 1 on CPUs (15 -> 11 ms for vgg in bf16)
-    return net.eval().to(memory_format=torch.channels_last), hp
+    return net.eval(), hp
+
+
+def inference_dtype(precision: str = "auto") -> torch.dtype:
+    """``auto``: bf16 where training defaults to it (GPUs, CPUs with AMX / AVX-512 bf16)."""
+    from .utils import default_precision
+
+    if precision == "auto":
+        precision = "bf16" if default_precision().startswith("bf16") else "32"
+    if precision not in ("bf16", "32"):
+        raise ConfigError(f"precision={precision}: choose auto, bf16 or 32")
+    return torch.bfloat16 if precision == "bf16" else torch.float32
+
+
+def prepare_for_inference(net: torch.nn.Module, dtype: torch.dtype = torch.float32) -> torch.nn.Module:
+    """Batch norm folded into the conv / linear layer before it, channels_last (oneDNN's
+    fastest layout at batch 1) and weights in ``dtype``. bf16 weights rather than autocast:
+    no per-layer casts, so the VGG takes ~5 ms a scan on an AMX CPU instead of ~8."""
+    from torch.nn.utils.fusion import fuse_conv_bn_eval, fuse_linear_bn_eval
+
+    net = copy.deepcopy(net).eval()
+    pairs = ((torch.nn.Conv2d, torch.nn.BatchNorm2d, fuse_conv_bn_eval),
+             (torch.nn.Linear, torch.nn.BatchNorm1d, fuse_linear_bn_eval))
+    for seq in [m for m in net.modules() if isinstance(m, torch.nn.Sequential)]:
+        names = list(seq._modules)
+        for a, b in zip(names, names[1:]):
+            first, second = seq._modules[a], seq._modules[b]
+            for layer, norm, fuse in pairs:
+                if type(second) is norm and isinstance(first, layer) and second.track_running_stats:
+                    seq._modules[a], seq._modules[b] = fuse(first, second), torch.nn.Identity()
+    return net.to(dtype=dtype, memory_format=torch.channels_last)
+
+
+@torch.inference_mode()
+def forward(net: torch.nn.Module, x: torch.Tensor) -> torch.Tensor:
+    """Outputs in fp32 of a model from :func:`prepare_for_inference` on a (N, C, H, W) batch."""
+    dtype = next(net.parameters()).dtype
+    return net(x.to(dtype).contiguous(memory_format=torch.channels_last)).float()
 
 
 def read_input(path: str | Path, hp: dict, sensor: Sensor | None = None) -> torch.Tensor:

@@ -10,15 +10,28 @@ from concurrent.futures import ThreadPoolExecutor
 import torch
 from tqdm.auto import tqdm
 
-from .inference import expand_inputs, load_model, parse_args, read_input, run_cli
+from .inference import (
+    expand_inputs,
+    forward,
+    inference_dtype,
+    load_model,
+    parse_args,
+    prepare_for_inference,
+    read_input,
+    run_cli,
+)
 from .utils import atomic_write_text
 
-USAGE = __doc__.strip() + "\n  optional: batch_size=64"
+USAGE = __doc__.strip() + """
+  optional: batch_size=64 precision=auto (bf16 where the processor does bf16 fast; bf16, 32)"""
 
 
 def predict(argv: list[str]) -> list[dict]:
-    args = parse_args(argv, ("ckpt", "input", "out"), {"batch_size": "64"}, USAGE)
+    args = parse_args(argv, ("ckpt", "input", "out"), {"batch_size": "64", "precision": "auto"},
+                      USAGE)
+    dtype = inference_dtype(args["precision"])
     net, hp = load_model(args["ckpt"])
+    net = prepare_for_inference(net, dtype)
     names = list(hp["class_names"])
     files = expand_inputs(args["input"])
     bs = int(args["batch_size"])
@@ -30,9 +43,8 @@ def predict(argv: list[str]) -> list[dict]:
         for start in range(0, len(files), bs):
             chunk = files[start:start + bs]
             x = torch.stack(list(pool.map(lambda f: read_input(f, hp), chunk)))
-            with torch.inference_mode():
-                out = net(x).float()
-                probs = out.exp() if log_probs else out.softmax(-1)
+            out = forward(net, x)
+            probs = out.exp() if log_probs else out.softmax(-1)
             for f, p in zip(chunk, probs.tolist()):
                 rows.append({"file": str(f), "category": names[max(range(len(p)), key=p.__getitem__)],
                              **{f"p_{n}": round(v, 6) for n, v in zip(names, p)}})
