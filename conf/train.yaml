@@ -18,7 +18,7 @@ run_dir: ${paths.output_root}/${experiment}/${model.name}/${data.modality}/fold=
 # Speed knobs (see the README's performance section). Grad-CAM always runs in fp32 on the
 # uncompiled module.
 perf:
-  channels_last: false
+  channels_last: auto    # true, false or auto: on unless a conv has < 16 filters (README)
   compile: false         # torch.compile the network
 
 # The paper's recipe (section "Training").

@@ -87,8 +87,10 @@ def test_explain_and_predict(cache_dir, tmp_path, real_panorama):
 
 
 def test_multirun_folds(cache_dir, tmp_path):
-    r = run_train("fold=0..1", "model=vgg_hcc", cache_dir=cache_dir, output_root=tmp_path,
-                  multirun=True)
+    # channels_last forced on (auto leaves it off at this width): HCC's circular padding,
+    # Grad-CAM and the rotation callback all run on that layout too.
+    r = run_train("fold=0..1", "model=vgg_hcc", "perf.channels_last=true", cache_dir=cache_dir,
+                  output_root=tmp_path, multirun=True)
     assert r.returncode == 0, r.stderr[-3000:]
     folds = sorted(json.loads(p.read_text())["fold"]
                    for p in (tmp_path / "default" / "vgg_hcc" / "depth").glob("fold=*/metrics.json"))
@@ -133,3 +135,15 @@ def test_configs_found_from_any_directory(tmp_path):
                         "model=vgg_hcc_rwmp"], cwd=tmp_path, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert "name: vgg_hcc_rwmp" in r.stdout and "patience: 10" in r.stdout
+
+
+def test_channels_last_auto_follows_the_narrowest_conv():
+    from mpo_lightning.errors import ConfigError
+    from mpo_lightning.models import create
+    from mpo_lightning.train import use_channels_last
+
+    assert use_channels_last(create("vgg"), "auto") and use_channels_last(create("resnet20"), "auto")
+    assert not use_channels_last(create("vgg", width=0.125), "auto")  # 8 filters: slower
+    assert use_channels_last(create("vgg", width=0.125), True)
+    with pytest.raises(ConfigError, match="perf.channels_last"):
+        use_channels_last(create("vgg"), "sometimes")

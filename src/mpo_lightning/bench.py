@@ -121,42 +121,62 @@ def bench_callbacks(n: int = 256) -> dict:
             "rotation_s_per_1000_test_images": rot / n * 1000}
 
 
-def _bare_loop_images_per_s(net, x, y, batch: int, steps: int, bf16: bool) -> float:
-    """A bare PyTorch training loop over in-memory tensors: the upper bound of any framework."""
+def _sync(device: str) -> None:
+    import torch
+
+    if device == "cuda":
+        torch.cuda.synchronize()
+
+
+def _bare_loop_images_per_s(net, x, y, batch: int, steps: int, bf16: bool,
+                            device: str = "cpu") -> float:
+    """A bare PyTorch training loop over in-memory tensors: the upper bound of any framework.
+    Memory layout as the entry point picks it (``perf.channels_last: auto``)."""
     import torch
     import torch.nn.functional as F
 
+    from .train import use_channels_last
+
+    layout = torch.channels_last if use_channels_last(net, "auto") else torch.contiguous_format
+    net, x, y = net.to(device, memory_format=layout), x.to(device), y.to(device)
     opt = torch.optim.SGD(net.parameters(), lr=1e-4, momentum=0.9, weight_decay=5e-4)
     net.train()
     n = len(x)
 
     def step(i):
-        idx = torch.randint(0, n, (batch,))
-        with torch.autocast("cpu", torch.bfloat16, enabled=bf16):
-            loss = F.cross_entropy(net(x[idx].float()), y[idx])
+        idx = torch.randint(0, n, (batch,), device=device)
+        with torch.autocast(device, torch.bfloat16, enabled=bf16):
+            loss = F.cross_entropy(net(x[idx].float().contiguous(memory_format=layout)), y[idx])
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
 
     for i in range(3):
         step(i)
+    _sync(device)
     t = time.perf_counter()
     for i in range(steps):
         step(i)
+    _sync(device)
     return steps * batch / (time.perf_counter() - t)
 
 
-def bench_training(width: float = 0.5, steps: int = 40, batch: int = 64) -> dict:
+def bench_training(width: float | None = None, steps: int = 40, batch: int = 64) -> dict:
     """Lightning fit on the DataModule (on-device augmentation included) against a bare loop,
-    same model, batch and data, in the same process; and bf16 against fp32."""
+    same model, batch, data and device (the GPU when there is one: full-width vgg there,
+    width 0.5 on a CPU), in the same process; and bf16 against fp32 on the CPU."""
     import lightning as L
     import torch
 
     from .data.datamodule import MPODataModule
     from .lit import PlaceClassifier
     from .models import create
-    from .utils import default_precision
+    from .train import use_channels_last
+    from .utils import cpu_has_fast_bf16, default_precision
 
+    device = "cuda" if torch.cuda.is_available() else "cpu"
+    width = width or (1.0 if device == "cuda" else 0.5)
+    steps = steps * 5 if device == "cuda" else steps
     dm = MPODataModule(preset="quick", cache_dir="data/cache", batch_size=batch)
     dm.prepare_data()
     dm.setup("fit")
@@ -167,30 +187,40 @@ def bench_training(width: float = 0.5, steps: int = 40, batch: int = 64) -> dict
     class Clock(L.Callback):
         def on_train_batch_start(self, trainer, *a):
             if trainer.global_step == 3:  # after warm-up
+                _sync(device)
                 self.t, self.start = time.perf_counter(), trainer.global_step
 
         def on_train_end(self, trainer, *a):
+            _sync(device)
             self.rate = (trainer.global_step - self.start) * batch / (time.perf_counter() - self.t)
 
-    # Each side is measured after the other has warmed oneDNN's kernel caches, and the bare
-    # loop twice (before and after), keeping its best: the ratio is not flattered by order.
+    # Each side is measured after the other has warmed the kernel caches (oneDNN, cuDNN), and
+    # the bare loop twice (before and after), keeping its best: the order flatters no one.
     torch.manual_seed(0)
-    bare_first = _bare_loop_images_per_s(create("vgg", width=width), x, y, batch, steps // 2, bf16)
+    bare_first = _bare_loop_images_per_s(create("vgg", width=width), x, y, batch, steps // 2, bf16,
+                                         device)
     clock = Clock()
-    trainer = L.Trainer(max_steps=steps + 3, precision=precision, logger=False,
-                        enable_checkpointing=False, enable_progress_bar=False,
+    trainer = L.Trainer(accelerator=device, devices=1, max_steps=steps + 3, precision=precision,
+                        logger=False, enable_checkpointing=False, enable_progress_bar=False,
                         enable_model_summary=False, limit_val_batches=0, callbacks=[clock],
                         num_sanity_val_steps=0)
-    trainer.fit(PlaceClassifier(create("vgg", width=width)), datamodule=dm)
+    net = create("vgg", width=width)
+    if use_channels_last(net, "auto"):  # as the entry point does
+        net = net.to(memory_format=torch.channels_last)
+        dm.channels_last = True
+    trainer.fit(PlaceClassifier(net), datamodule=dm)
     torch.manual_seed(0)
     bare = max(bare_first, _bare_loop_images_per_s(create("vgg", width=width), x, y, batch, steps,
-                                                   bf16))
+                                                   bf16, device))
+    x, y = x.cpu(), y.cpu()
     full_bf16 = _bare_loop_images_per_s(create("vgg"), x, y, batch, 8, True)
     full_fp32 = _bare_loop_images_per_s(create("vgg"), x, y, batch, 8, False)
-    return {"train_images_per_s_lightning": clock.rate, "train_images_per_s_bare_loop": bare,
-            "train_overhead_ratio": clock.rate / bare, "train_bench_width": width,
-            "vgg_train_images_per_s_bf16": full_bf16, "vgg_train_images_per_s_fp32": full_fp32,
-            "bf16_speedup": full_bf16 / full_fp32}
+    cpu = {"vgg_train_images_per_s_bf16": full_bf16, "vgg_train_images_per_s_fp32": full_fp32,
+           "bf16_speedup": full_bf16 / full_fp32, "cpu_has_fast_bf16": str(cpu_has_fast_bf16())}
+    return {"train_device": torch.cuda.get_device_name() if device == "cuda" else "cpu",
+            "train_precision": precision, "train_images_per_s_lightning": clock.rate,
+            "train_images_per_s_bare_loop": bare, "train_overhead_ratio": clock.rate / bare,
+            "train_bench_width": width, **cpu}
 
 
 def bench_cache() -> dict:
@@ -209,8 +239,6 @@ def bench_predict() -> dict:
     the functions that ``mpo_lightning.predict`` calls."""
     import tempfile
 
-    import torch
-
     from .data.generate import write_pcd
     from .data.io import read_scan
     from .data.simulator import simulate_scan
@@ -227,8 +255,7 @@ def bench_predict() -> dict:
         x = read_input(path, hp)[None]
         fwd = _best_of(lambda: forward(net, x), 5, 10)
     return {"predict_latency_ms": latency * 1e3, "predict_read_ms": read * 1e3,
-            "predict_forward_ms": fwd * 1e3,
-            "predict_dtype": 16.0 if next(net.parameters()).dtype == torch.bfloat16 else 32.0}
+            "predict_forward_ms": fwd * 1e3, "predict_dtype": str(next(net.parameters()).dtype)}
 
 
 GOALS = {
@@ -245,18 +272,34 @@ BENCHES = {"projection": bench_projection, "simulator": bench_simulator, "cache"
            "predict": bench_predict, "training": bench_training, "callbacks": bench_callbacks}
 
 
+def _machine() -> dict:
+    """What the figures were measured on, written beside them."""
+    import platform
+
+    import torch
+
+    cpuinfo = Path("/proc/cpuinfo")
+    names = [line.split(":", 1)[1].strip() for line in
+             (cpuinfo.read_text().splitlines() if cpuinfo.exists() else []) if line.startswith("model name")]
+    return {"cpu": names[0] if names else platform.processor(), "cpu_threads": str(torch.get_num_threads()),
+            "torch": torch.__version__, "numpy": np.__version__,
+            "gpu": torch.cuda.get_device_name() if torch.cuda.is_available() else "none"}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m mpo_lightning.bench", description=__doc__)
     ap.add_argument("--json", help="write the figures here")
     ap.add_argument("--only", nargs="*", choices=list(BENCHES), help="run only these")
     args = ap.parse_args(argv)
-    results: dict = {}
+    results: dict = _machine()
     for name in args.only or BENCHES:
         results.update(BENCHES[name]())
     ok = True
     for key, value in results.items():
         goal = GOALS.get(key)
-        if goal:
+        if isinstance(value, str):
+            print(f"{key:34s} {value:>12s}")
+        elif goal:
             op, target = goal
             met = value <= target if op == "<=" else value >= target
             ok &= met

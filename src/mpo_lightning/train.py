@@ -17,7 +17,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from .errors import MPOError
+from .errors import ConfigError, MPOError
 from .sweep import record_failure, summarize, write_status
 from .utils import atomic_write_json, default_deterministic, default_precision
 
@@ -68,6 +68,22 @@ def _finished(metrics_path: Path, key: str) -> dict | None:
     return old if old.get("config_key") == key else None
 
 
+
+def use_channels_last(net, setting) -> bool:
+    """``perf.channels_last``: true, false or auto. Auto: channels_last unless a conv has
+    fewer than 16 filters. Measured on an AMX CPU in bf16, it trains vgg 35-40 % faster at
+    widths 0.25-1 and ResNet-20 10-30 % faster, but vgg at width 0.125 (8 filters) 19 %
+    slower; cuDNN's tensor-core convolutions also prefer it."""
+    import torch
+
+    if isinstance(setting, bool):
+        return setting
+    if setting != "auto":
+        raise ConfigError(f"perf.channels_last={setting!r}: choose true, false or auto")
+    filters = [m.out_channels for m in net.modules() if isinstance(m, torch.nn.Conv2d)]
+    return bool(filters) and min(filters) >= 16
+
+
 def train(cfg: DictConfig) -> dict:
     import lightning as L
     import torch
@@ -94,7 +110,7 @@ def train(cfg: DictConfig) -> dict:
                  **model_kwargs)
     datamodule = instantiate(cfg.data)
     perf = cfg.get("perf") or {}
-    if perf.get("channels_last"):
+    if use_channels_last(net, perf.get("channels_last", "auto")):
         net = net.to(memory_format=torch.channels_last)
         datamodule.channels_last = True
     if perf.get("compile"):

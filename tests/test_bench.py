@@ -1,0 +1,14 @@
+import json
+
+from mpo_lightning import bench
+
+
+def test_projection_bench_agrees_with_the_per_point_loop_and_writes_json(tmp_path):
+    out = tmp_path / "b.json"
+    bench.main(["--only", "projection", "--json", str(out)])  # exit code: goals, machine-dependent
+    data = json.loads(out.read_text())
+    r = data["results"]
+    assert r["projection_points"] == 70_000 and r["cpu"] and r["torch"]
+    assert r["projection_max_abs_diff_vs_loop"] < 1e-5  # the fast path is the textbook loop
+    assert r["projection_loop_ms"] > r["projection_ms_per_scan"] > 0
+    assert data["goals"]["projection_ms_per_scan"] == ["<=", 1.0]
