@@ -27,6 +27,10 @@ for _ in range(200): step()
 torch.cuda.synchronize()
 print(f"vgg bf16 train step, batch 64, model only: {200 * 64 / (time.perf_counter() - t):.0f} img/s")
 PY
-# The framework's own figure on the same GPU: one fold of the full-size set, then all ten.
+# The framework's own figure on the same GPU: a 10-fold sweep of the full-size set. EPOCHS
+# (default: the paper's recipe, early stopping included) caps it where a session's device
+# time is short; the sweep's per-fold wall_s in metrics.json then gives the per-epoch cost.
+epochs=${EPOCHS:+trainer.max_epochs=$EPOCHS}
 /usr/bin/time -f "full-size 10-fold vgg sweep: %e s" $py -m mpo_lightning.train -m fold=0..9 \
-    data.preset=full experiment=gpu_check paths.output_root="$out/runs" 2>&1 | tail -20 | tee "$out/sweep.txt"
+    data.preset=full experiment=gpu_check paths.output_root="$out/runs" $epochs 2>&1 \
+    | tail -20 | tee "$out/sweep.txt"

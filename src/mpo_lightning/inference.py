@@ -46,11 +46,12 @@ def load_model(ckpt: str | Path):
 
 
 def inference_dtype(precision: str = "auto") -> torch.dtype:
-    """``auto``: bf16 where training defaults to it (GPUs, CPUs with AMX / AVX-512 bf16)."""
-    from .utils import default_precision
+    """Weights' dtype for CPU inference. ``auto``: bf16 where the CPU has AMX / AVX-512 bf16
+    (as training's default precision there), fp32 elsewhere."""
+    from .utils import cpu_has_fast_bf16
 
     if precision == "auto":
-        precision = "bf16" if default_precision().startswith("bf16") else "32"
+        precision = "bf16" if cpu_has_fast_bf16() else "32"
     if precision not in ("bf16", "32"):
         raise ConfigError(f"precision={precision}: choose auto, bf16 or 32")
     return torch.bfloat16 if precision == "bf16" else torch.float32
