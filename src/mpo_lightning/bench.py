@@ -101,10 +101,13 @@ def bench_callbacks(n: int = 256) -> dict:
 
     from .gradcam import gradcam
     from .models import create
+    from .train import use_channels_last
     from .utils import default_precision
 
     net = create("vgg").eval()
     x = torch.rand(n, 1, 32, 384)
+    if use_channels_last(net, "auto"):  # the layout the trained model has in the entry point
+        net, x = net.to(memory_format=torch.channels_last), x.contiguous(memory_format=torch.channels_last)
     y = torch.randint(0, 6, (n,))
     t = time.perf_counter()
     for i in range(0, n, 64):
