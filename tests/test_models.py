@@ -89,3 +89,11 @@ def test_inference_model_folds_batch_norm_and_keeps_the_outputs(name):
     torch.testing.assert_close(forward(fast, x), ref, rtol=1e-4, atol=1e-4)
     bf16 = forward(prepare_for_inference(net, torch.bfloat16), x)
     assert bf16.dtype == torch.float32 and (bf16 - ref).abs().max() < 0.05 * ref.abs().max() + 0.05
+
+
+def test_inference_precision_names_the_argument():
+    from mpo_lightning.inference import inference_dtype
+
+    assert inference_dtype("32") == torch.float32 and inference_dtype("bf16") == torch.bfloat16
+    with pytest.raises(ConfigError, match="precision=fp64"):
+        inference_dtype("fp64")
