@@ -100,7 +100,7 @@ def test_scans_without_intensity_fail_only_for_reflectance(tmp_path):
 
     root = tmp_path / "root"
     for c in CATEGORIES:
-        for s in range(2):
+        for s in range(3):
             (root / c / f"set{s}").mkdir(parents=True)
             np.save(root / c / f"set{s}" / "scan0.npy", simulate_scan(c, s, 0)[:, :3])  # xyz only
     kw = dict(source="scans", root=str(root), cache_dir=str(tmp_path / "cache"), workers=1)

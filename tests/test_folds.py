@@ -31,10 +31,16 @@ def test_folds_disjoint_by_set_and_cover_everything(val):
 
 def test_random_val_is_stratified_and_seeded():
     cat, sets = index()
-    s = fold_split(cat, sets, 0, val_fraction=0.1, seed=3)
+    s = fold_split(cat, sets, 0, val="random", val_fraction=0.1, seed=3)
     assert np.bincount(cat[s["val"]]).tolist() == [18] * 6  # 10 % of 180 per category
-    np.testing.assert_array_equal(s["val"], fold_split(cat, sets, 0, seed=3)["val"])
-    assert not np.array_equal(s["val"], fold_split(cat, sets, 0, seed=4)["val"])
+    np.testing.assert_array_equal(s["val"], fold_split(cat, sets, 0, val="random", seed=3)["val"])
+    assert not np.array_equal(s["val"], fold_split(cat, sets, 0, val="random", seed=4)["val"])
+
+
+def test_the_default_validation_is_a_whole_set():
+    cat, sets = index()
+    s = fold_split(cat, sets, 9)
+    assert set(sets[s["val"]]) == {0} and set(cat[s["val"]]) == set(range(6))
 
 
 def test_bad_fold_and_mode():

@@ -90,6 +90,18 @@ def test_member_fusions_from_checkpoints(cache_dir, tmp_path):
                   cache_dir=cache_dir, output_root=tmp_path, width=None)
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert "holds a vgg_hcc_rwmp model, but model.members.depth.model is vgg" in r.stdout + r.stderr
+    # members of fold 0 in a fold-1 fusion: they were trained on fold 1's test set
+    depth0 = root / "vgg" / "depth" / "fold=0" / "checkpoints" / "best.ckpt"
+    members = [f"model.members.depth.ckpt='{depth0}'", f"model.members.reflectance.ckpt='{wrong}'"]
+    r = run_train("model=softmax_average", "fold=1", *members, cache_dir=cache_dir,
+                  output_root=tmp_path, width=None)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert "was trained with fold=0, this run has fold=1" in r.stdout + r.stderr
+    # ... or on other data (another simulator seed): refused before anything is simulated
+    r = run_train("model=softmax_average", "data.sim_seed=7", cache_dir=cache_dir,
+                  output_root=tmp_path, width=None)
+    assert r.returncode == 2 and "data_fingerprint=" in r.stdout + r.stderr
+    assert not list(cache_dir.glob("*seed7*"))
     avg = json.loads((root / "softmax_average" / "both" / "fold=0" / "metrics.json").read_text())
     ada = json.loads((root / "adaptive_fusion" / "both" / "fold=0" / "metrics.json").read_text())
     assert avg["epochs"] == 0 and avg["n_test"] == 24
@@ -97,3 +109,16 @@ def test_member_fusions_from_checkpoints(cache_dir, tmp_path):
     for w in ada["gate_weights"].values():
         assert w["depth"] >= 0 and w["reflectance"] >= 0
         assert w["depth"] + w["reflectance"] == pytest.approx(1, abs=1e-4)
+
+
+def test_a_member_without_recorded_fold_is_let_through_with_a_warning(caplog):
+    from pathlib import Path
+
+    from mpo_lightning.models import check_provenance
+
+    with caplog.at_level("WARNING"):
+        check_provenance(Path("old.ckpt"), {"model_name": "vgg"}, "depth", 3, "abc")
+    assert "old.ckpt records no fold" in caplog.text
+    check_provenance(Path("new.ckpt"), {"fold": 3, "data_fingerprint": "abc"}, "depth", 3, "abc")
+    with pytest.raises(ConfigError, match="new.ckpt was trained with fold=2, this run has fold=3"):
+        check_provenance(Path("new.ckpt"), {"fold": 2, "data_fingerprint": "abc"}, "depth", 3, "abc")

@@ -64,8 +64,15 @@ def test_killed_run_resumes_from_last_checkpoint(cache_dir, tmp_path):
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     assert last.exists() and not (run / "metrics.json").exists()
+    import torch
+
+    saved = torch.load(last, map_location="cpu", weights_only=False)
     r = subprocess.run(args, cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "resuming from" in r.stdout + r.stderr
     m = json.loads((run / "metrics.json").read_text())
     assert m["epochs"] == 8
+    # Lightning restored the saved state: fit went on from the epoch after the saved one, with
+    # its optimiser steps, not from 0 (a restart also ends at 8 epochs)
+    assert m["start_epoch"] == saved["epoch"] + 1 and m["start_epoch"] > 0
+    assert m["start_global_step"] == saved["global_step"] > 0

@@ -79,6 +79,9 @@ def test_svm_baselines_reach_the_unimodal_table(cache_dir, tmp_path):
 
     written = baselines.run(tmp_path, "unimodal", "tiny", [0], cache_dir)
     assert len(written) == 5  # LBP, GIST on two modalities + Spin-Image on depth
+    for path in written:  # each baseline learns: chance is 16.7 %
+        m = json.loads(path.read_text())
+        assert m["total"] >= 50, (m["model"], m["modality"], m["total"])
     m = json.loads(written[0].read_text())
     assert m["n_test"] == 24 and set(m["best_params"]) == {"svc__C", "svc__gamma"}
     rows = {(r["input"], r["approach"]): r for r in build(tmp_path / "unimodal", "unimodal", 1)}
@@ -109,11 +112,11 @@ def test_svm_baselines_on_an_ingested_cache(tmp_path):
     from mpo_lightning.data import ingest
     from tests.test_dataset_layout import make_tree
 
-    root = make_tree(tmp_path / "scans", n_sets=2, n_scans=3)
+    root = make_tree(tmp_path / "scans", n_sets=3, n_scans=2)
     cache = ingest(root, tmp_path / "cache", workers=1)
     written = baselines.run(tmp_path / "out", "unimodal", "tiny", [1], tmp_path, cache_path=cache)
     m = json.loads(written[-1].read_text())
-    assert (m["model"], m["modality"], m["fold"], m["n_test"]) == ("spin_image_rbf_svm", "depth", 1, 18)
+    assert (m["model"], m["modality"], m["fold"], m["n_test"]) == ("spin_image_rbf_svm", "depth", 1, 12)
 
 
 def test_fold_range():

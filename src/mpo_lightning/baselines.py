@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +19,7 @@ from . import CATEGORIES
 from .data.cache import build_synthetic, load_cache
 from .data.folds import fold_split
 from .data.projection import HDL32E
+from .errors import ConfigError
 from .utils import atomic_write_json
 
 LBP_P, LBP_R = 8, 1
@@ -38,35 +40,50 @@ def lbp_features(images: np.ndarray) -> np.ndarray:
     return np.asarray(out, np.float32)
 
 
-_GABOR = None
+GIST_CHUNK = 64  # images per FFT batch: GIST's memory is independent of the dataset's size
 
 
-def _gabor_bank(shape=(32, 384)):
-    """Frequency responses of a 3-scale x 8-orientation Gabor bank (scikit-image kernels)."""
-    global _GABOR
-    if _GABOR is None:
-        from skimage.filters import gabor_kernel
+@lru_cache(maxsize=4)
+def _gabor_bank(shape: tuple[int, int]) -> tuple[np.ndarray, int]:
+    """Frequency responses of a 3-scale x 8-orientation Gabor bank (scikit-image kernels), each
+    centred on the origin, over images whose rows are zero-padded by the returned amount: the
+    largest kernel (51 px) is taller than a panorama (32 rows), so without the padding the FFT
+    would wrap it from the bottom row to the top. Along the azimuth the panorama is circular,
+    and so is the convolution."""
+    from skimage.filters import gabor_kernel
 
-        bank = []
-        for freq in (0.25, 0.125, 0.0625):
-            for k in range(8):
-                kern = np.real(gabor_kernel(freq, theta=np.pi * k / 8))
-                pad = np.zeros(shape)
-                kh, kw = min(kern.shape[0], shape[0]), min(kern.shape[1], shape[1])
-                pad[:kh, :kw] = kern[:kh, :kw]
-                bank.append(np.fft.rfft2(np.roll(pad, (-(kh // 2), -(kw // 2)), (0, 1))))
-        _GABOR = np.stack(bank)
-    return _GABOR
+    kernels = [np.real(gabor_kernel(freq, theta=np.pi * k / 8))
+               for freq in (0.25, 0.125, 0.0625) for k in range(8)]
+    pad_rows = max(k.shape[0] for k in kernels) // 2
+    h, w = shape[0] + 2 * pad_rows, shape[1]
+    bank = []
+    for kern in kernels:
+        kh, kw = kern.shape
+        if kw > w:  # wider than the panorama: keep its centre columns
+            kern = kern[:, (kw - w) // 2:(kw - w) // 2 + w]
+            kh, kw = kern.shape
+        full = np.zeros((h, w), np.float32)
+        full[:kh, :kw] = kern
+        bank.append(np.fft.rfft2(np.roll(full, (-(kh // 2), -(kw // 2)), (0, 1))))
+    return np.stack(bank).astype(np.complex64), pad_rows
 
 
-def gist_features(images: np.ndarray) -> np.ndarray:
-    """GIST: mean Gabor energy per filter on a 4 x 4 grid, all images at once (FFT)."""
-    bank = _gabor_bank(images.shape[-2:])
-    spec = np.fft.rfft2(images)[:, None] * bank[None]  # circular along the azimuth, as fits
-    energy = np.abs(np.fft.irfft2(spec, s=images.shape[-2:]))
-    n, f, h, w = energy.shape
-    cells = energy.reshape(n, f, GIST_GRID, h // GIST_GRID, GIST_GRID, w // GIST_GRID).mean((3, 5))
-    return cells.reshape(n, -1).astype(np.float32)
+def gist_features(images: np.ndarray, chunk: int = GIST_CHUNK) -> np.ndarray:
+    """GIST: mean Gabor energy per filter on a 4 x 4 grid, ``chunk`` images and one filter at
+    a time (FFT convolution; peak memory ~60 MB whatever the number of images: the bench
+    measures it)."""
+    h, w = images.shape[-2:]
+    bank, pad = _gabor_bank((h, w))
+    out = np.empty((len(images), len(bank), GIST_GRID, GIST_GRID), np.float32)
+    for i in range(0, len(images), chunk):
+        block = np.pad(np.asarray(images[i:i + chunk], np.float32), ((0, 0), (pad, pad), (0, 0)))
+        spec = np.fft.rfft2(block)
+        for f, response in enumerate(bank):
+            energy = np.abs(np.fft.irfft2(spec * response, s=block.shape[-2:]))[:, pad:pad + h]
+            out[i:i + chunk, f] = energy.reshape(-1, GIST_GRID, h // GIST_GRID, GIST_GRID,
+                                                 w // GIST_GRID).mean((2, 4))
+        del block, spec, energy  # not alive beside the next chunk's
+    return out.reshape(len(images), -1)
 
 
 def spin_image_features(depth: np.ndarray, bins: int = 16, max_rho: float = 50.0) -> np.ndarray:
@@ -87,6 +104,13 @@ def spin_image_features(depth: np.ndarray, bins: int = 16, max_rho: float = 50.0
     return (hist / np.maximum(hist.sum(1, keepdims=True), 1)).astype(np.float32)
 
 
+def features_in_chunks(extract, images: np.ndarray, chunk: int = 512) -> np.ndarray:
+    """``extract`` over float32 chunks of a (memory-mapped) float16 stack: a real 34,200-scan
+    cache is never held in memory as float32 at once."""
+    return np.concatenate([extract(np.asarray(images[i:i + chunk], np.float32))
+                           for i in range(0, len(images), chunk)])
+
+
 APPROACHES = {
     "lbp_rbf_svm": (lbp_features, ("depth", "reflectance")),
     "gist_rbf_svm": (gist_features, ("depth", "reflectance")),
@@ -95,15 +119,37 @@ APPROACHES = {
 GRID = {"svc__C": [1.0, 10.0, 100.0], "svc__gamma": ["scale", 0.01, 0.1]}
 
 
-def fit_and_test(features: np.ndarray, labels: np.ndarray, split: dict, seed: int = 0):
-    from sklearn.model_selection import GridSearchCV, StratifiedKFold
+def svm_training_rows(split: dict) -> np.ndarray:
+    """The SVM trains on the fold's training and validation scans (its grid search is its own
+    validation), never on the test set."""
+    return np.concatenate([split["train"], split["val"]])
+
+
+def inner_folds(sets: np.ndarray, n_splits: int = 3) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The grid search's own folds over the training scans, holding out whole sets: a set's
+    scans are neighbouring 2 Hz frames of one drive, and shuffling them across the folds would
+    reward the C and gamma that memorise a drive."""
+    from sklearn.model_selection import GroupKFold
+
+    n_groups = len(np.unique(sets))
+    if n_groups < 2:
+        raise ConfigError(f"the SVM's grid search holds out whole sets and needs at least 2 "
+                          f"training sets; this fold has {n_groups}")
+    return list(GroupKFold(min(n_splits, n_groups)).split(sets, groups=sets))
+
+
+def fit_and_test(features: np.ndarray, labels: np.ndarray, sets: np.ndarray, split: dict,
+                 grid: dict = GRID):
+    """A grid-searched RBF-SVM (C, gamma by set-held-out CV) trained on the fold's training
+    scans; its predictions on the fold's test scans and the parameters chosen."""
+    from sklearn.model_selection import GridSearchCV
     from sklearn.pipeline import make_pipeline
     from sklearn.preprocessing import StandardScaler
     from sklearn.svm import SVC
 
-    train = np.concatenate([split["train"], split["val"]])
-    search = GridSearchCV(make_pipeline(StandardScaler(), SVC(kernel="rbf")), GRID,
-                          cv=StratifiedKFold(3, shuffle=True, random_state=seed), n_jobs=1)
+    train = svm_training_rows(split)
+    search = GridSearchCV(make_pipeline(StandardScaler(), SVC(kernel="rbf")), grid,
+                          cv=inner_folds(sets[train]), n_jobs=1)
     search.fit(features[train], labels[train])
     pred = search.predict(features[split["test"]])
     return pred, search.best_params_
@@ -114,16 +160,15 @@ def run(outputs: Path, experiment: str, preset: str, folds: list[int], cache_dir
     """``cache_path``: an existing cache (e.g. ingested real scans); else the synthetic MPO."""
     if cache_path is None:
         cache_path = build_synthetic(cache_dir / f"synthetic-{preset}-seed{seed}", preset, seed)
-    cache = load_cache(cache_path)
-    pano = cache.panoramas.astype(np.float32)
+    cache = load_cache(cache_path, mmap=True)
     written = []
     for approach, (extract, modalities) in APPROACHES.items():
         for modality in modalities:
             start = time.time()
-            feats = extract(pano[:, 0 if modality == "depth" else 1])
+            feats = features_in_chunks(extract, cache.panoramas[:, 0 if modality == "depth" else 1])
             for k in folds:
-                split = fold_split(cache.category, cache.set, k, seed=seed)
-                pred, best = fit_and_test(feats, cache.category, split, seed)
+                split = fold_split(cache.category, cache.set, k)
+                pred, best = fit_and_test(feats, cache.category, cache.set, split)
                 y = cache.category[split["test"]]
                 per = {c: float((pred[y == i] == i).mean() * 100) if (y == i).any() else 0.0
                        for i, c in enumerate(CATEGORIES)}

@@ -124,6 +124,31 @@ def bench_callbacks(n: int = 256) -> dict:
             "rotation_s_per_1000_test_images": rot / n * 1000}
 
 
+def bench_gist(sizes: tuple[int, ...] = (64, 1024)) -> dict:
+    """GIST's peak memory (tracemalloc, which sees NumPy's buffers) for two numbers of images:
+    in chunks it does not grow with the dataset (all at once it took ~7 MB per scan)."""
+    import tracemalloc
+
+    from .baselines import gist_features
+
+    rng = np.random.default_rng(0)
+    out = {}
+    for n in sizes:
+        images = rng.random((n, 32, 384), dtype=np.float32)
+        gist_features(images[:2])  # the filter bank is built once per process
+        tracemalloc.start()
+        t = time.perf_counter()
+        gist_features(images)
+        seconds = time.perf_counter() - t
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        out[f"gist_peak_mb_{n}_images"] = peak / 2**20
+        out["gist_s_per_1000_images"] = seconds / n * 1000
+    first, last = (out[f"gist_peak_mb_{n}_images"] for n in (sizes[0], sizes[-1]))
+    out["gist_peak_growth_ratio"] = last / first
+    return out
+
+
 def _sync(device: str) -> None:
     import torch
 
@@ -212,6 +237,7 @@ def bench_training(width: float | None = None, steps: int = 40, batch: int = 64)
         net = net.to(memory_format=torch.channels_last)
         dm.channels_last = True
     trainer.fit(PlaceClassifier(net), datamodule=dm)
+    fit_data_device = str(dm._split["train"].x.device)  # setup moved the fold to the trainer's
     torch.manual_seed(0)
     bare = max(bare_first, _bare_loop_images_per_s(create("vgg", width=width), x, y, batch, steps,
                                                    bf16, device))
@@ -223,7 +249,8 @@ def bench_training(width: float | None = None, steps: int = 40, batch: int = 64)
     return {"train_device": torch.cuda.get_device_name() if device == "cuda" else "cpu",
             "train_precision": precision, "train_images_per_s_lightning": clock.rate,
             "train_images_per_s_bare_loop": bare, "train_overhead_ratio": clock.rate / bare,
-            "train_bench_width": width, **cpu}
+            "train_bench_width": width, "train_data_device_lightning": fit_data_device,
+            "train_data_device_bare_loop": device, **cpu}
 
 
 def bench_cache() -> dict:
@@ -261,6 +288,32 @@ def bench_predict() -> dict:
             "predict_forward_ms": fwd * 1e3, "predict_dtype": str(next(net.parameters()).dtype)}
 
 
+def bench_precision(ckpt: str | None = None, per_category: int = 15) -> dict:
+    """``predict``'s bf16 weights against fp32 on a trained checkpoint (``--ckpt``): the same
+    category, and how far the probabilities move, on ``per_category`` simulated scans of each
+    category from set 0 (fold 0's test set)."""
+    import torch
+
+    from .data.simulator import simulate_scan
+    from .inference import forward, load_model, prepare_for_inference
+    from .models import MEMBER_FUSIONS
+
+    if not ckpt:
+        print("precision: skipped (give --ckpt <best.ckpt> of a trained model)")
+        return {}
+    net, hp = load_model(ckpt)
+    channels = [0, 1] if hp["modality"] == "both" else [1] if hp["modality"] == "reflectance" else [0]
+    x = torch.from_numpy(np.stack([to_panorama(simulate_scan(c, 0, i))[channels]
+                                   for c in hp["class_names"] for i in range(per_category)]))
+    probs = {}
+    for dtype in (torch.float32, torch.bfloat16):
+        out = forward(prepare_for_inference(net, dtype), x)
+        probs[dtype] = out.exp() if hp["model_name"] in MEMBER_FUSIONS else out.softmax(-1)
+    same = (probs[torch.float32].argmax(1) == probs[torch.bfloat16].argmax(1)).sum()
+    return {"precision_scans": len(x), "precision_same_category": int(same),
+            "precision_max_prob_diff": float((probs[torch.float32] - probs[torch.bfloat16]).abs().max())}
+
+
 GOALS = {
     "projection_ms_per_scan": ("<=", 1.0),
     "projection_speedup_vs_loop": (">=", 200.0),
@@ -270,9 +323,11 @@ GOALS = {
     "cache_load_scans_per_s": (">=", 10000.0),
     "predict_latency_ms": ("<=", 25.0),
     "bf16_speedup": (">=", 2.5),
+    "gist_peak_growth_ratio": ("<=", 1.5),
 }
 BENCHES = {"projection": bench_projection, "simulator": bench_simulator, "cache": bench_cache,
-           "predict": bench_predict, "training": bench_training, "callbacks": bench_callbacks}
+           "predict": bench_predict, "training": bench_training, "callbacks": bench_callbacks,
+           "gist": bench_gist, "precision": bench_precision}
 
 
 def _machine() -> dict:
@@ -293,10 +348,11 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m mpo_lightning.bench", description=__doc__)
     ap.add_argument("--json", help="write the figures here")
     ap.add_argument("--only", nargs="*", choices=list(BENCHES), help="run only these")
+    ap.add_argument("--ckpt", help="a trained checkpoint, for the precision figures")
     args = ap.parse_args(argv)
     results: dict = _machine()
     for name in args.only or BENCHES:
-        results.update(BENCHES[name]())
+        results.update(bench_precision(args.ckpt) if name == "precision" else BENCHES[name]())
     ok = True
     for key, value in results.items():
         goal = GOALS.get(key)

@@ -16,11 +16,16 @@ class PlaceClassifier(L.LightningModule):
     def __init__(self, net: nn.Module, lr: float = 1e-4, momentum: float = 0.9,
                  weight_decay: float = 5e-4, class_names: list[str] | None = None,
                  model_name: str = "", modality: str = "", in_channels: int = 1,
-                 model_kwargs: dict | None = None):
+                 model_kwargs: dict | None = None, fold: int | None = None,
+                 data_fingerprint: str = ""):
+        # fold and data_fingerprint travel in the checkpoint: a fusion refuses a member trained
+        # on another fold (whose training set held this fold's test set) or other data.
         super().__init__()
         self.save_hyperparameters(ignore=["net"])
         self.net = net
         self.class_names = list(class_names or CATEGORIES)
+        self.start_epoch: int | None = None  # set when fit starts (resumed runs: > 0)
+        self.start_global_step: int | None = None
         k = len(self.class_names)
         self.train_acc = MulticlassAccuracy(k, average="micro", validate_args=False)
         self.val_acc = MulticlassAccuracy(k, average="micro", validate_args=False)
@@ -33,6 +38,10 @@ class PlaceClassifier(L.LightningModule):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(x)
+
+    def on_train_start(self) -> None:
+        # The epoch fit starts from: 0 for a fresh run, the restored one when resuming.
+        self.start_epoch, self.start_global_step = self.current_epoch, self.global_step
 
     def training_step(self, batch, batch_idx):
         x, y = batch
@@ -47,7 +56,7 @@ class PlaceClassifier(L.LightningModule):
         x, y = batch
         logits = self(x)
         self.val_acc(logits, y)
-        self.log("val/loss", F.cross_entropy(logits, y), on_epoch=True, prog_bar=True)
+        self.log("val/loss", F.cross_entropy(logits, y), on_epoch=True, prog_bar=True, sync_dist=True)
         self.log("val/acc", self.val_acc, on_epoch=True, prog_bar=True)
         self._accumulate_gate(y)
 
@@ -60,7 +69,7 @@ class PlaceClassifier(L.LightningModule):
         self.test_acc(logits, y)
         self.test_per_class.update(logits, y)
         self.test_confusion.update(logits, y)
-        self.log("test/loss", F.cross_entropy(logits, y), on_epoch=True)
+        self.log("test/loss", F.cross_entropy(logits, y), on_epoch=True, sync_dist=True)
         self.log("test/acc", self.test_acc, on_epoch=True)
         self._accumulate_gate(y)
 

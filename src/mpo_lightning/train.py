@@ -106,9 +106,12 @@ def train(cfg: DictConfig) -> dict:
     model_kwargs = {k: v for k, v in OmegaConf.to_container(cfg.model, resolve=True).items()
                     if k != "name"}
     in_channels = len(CHANNELS.get(cfg.data.modality, [0]))
+    datamodule = instantiate(cfg.data)
+    data_fingerprint = datamodule.fingerprint()
+    for spec in (model_kwargs.get("members") or {}).values():  # members must match fold and data
+        spec.update(fold=int(cfg.fold), data_fingerprint=data_fingerprint)
     net = create(cfg.model.name, in_channels=in_channels, num_classes=len(CATEGORIES),
                  **model_kwargs)
-    datamodule = instantiate(cfg.data)
     perf = cfg.get("perf") or {}
     if use_channels_last(net, perf.get("channels_last", "auto")):
         net = net.to(memory_format=torch.channels_last)
@@ -117,7 +120,8 @@ def train(cfg: DictConfig) -> dict:
         net = torch.compile(net)  # Grad-CAM unwraps it (``_orig_mod``)
     module = PlaceClassifier(net, **cfg.optim, class_names=list(CATEGORIES),
                              model_name=cfg.model.name, modality=cfg.data.modality,
-                             in_channels=in_channels, model_kwargs=model_kwargs)
+                             in_channels=in_channels, model_kwargs=model_kwargs,
+                             fold=int(cfg.fold), data_fingerprint=data_fingerprint)
     callbacks = [instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c]
     loggers = [instantiate(c) for c in (cfg.get("logger") or {}).values() if c]
     trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
@@ -149,8 +153,11 @@ def train(cfg: DictConfig) -> dict:
         "n_train": datamodule.counts["train"],
         "n_val": datamodule.counts["val"],
         "epochs": int(trainer.current_epoch),
+        "start_epoch": module.start_epoch,  # > 0: resumed from last.ckpt at that epoch
+        "start_global_step": module.start_global_step,
         "best_checkpoint": best,
         "precision": str(trainer.precision),
+        "data_fingerprint": data_fingerprint,
         "wall_s": round(time.time() - start, 2),
         "config_key": key,
         "config": OmegaConf.to_container(cfg, resolve=True),

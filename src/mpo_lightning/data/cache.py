@@ -133,14 +133,21 @@ def _simulate_set(category: str, set_index: int, n: int, seed: int, sensor: Sens
                  for i in range(n)]
 
 
+def synthetic_fingerprint(preset: str, seed: int = 0, sensor: Sensor = HDL32E) -> str:
+    """What identifies a synthetic cache's content (checkpoints record it too)."""
+    from .simulator import SIM_VERSION
+
+    return _fingerprint({"v": CACHE_VERSION, "sim": SIM_VERSION, "preset": preset, "seed": seed,
+                         "sensor": asdict(sensor)})
+
+
 def build_synthetic(path: Path, preset: str = "small", seed: int = 0, sensor: Sensor = HDL32E,
                     workers: int = 0) -> Path:
     """The embedded synthetic MPO, simulated straight into a cache (reused when current)."""
-    from .simulator import SIM_VERSION, scans_per_set
+    from .simulator import scans_per_set
 
     counts = scans_per_set(preset)
-    fingerprint = _fingerprint({"v": CACHE_VERSION, "sim": SIM_VERSION, "preset": preset,
-                                "seed": seed, "sensor": asdict(sensor)})
+    fingerprint = synthetic_fingerprint(preset, seed, sensor)
     path = Path(path)
     if _is_current(path, fingerprint):
         return path
@@ -205,14 +212,16 @@ def _list_flat(root: Path, files: list[Path]) -> list[tuple]:
     classes = sorted({c for (c, _, _), _ in parsed})
     if len(classes) != len(CATEGORIES):
         raise DatasetError(f"{root}: flat layout has classes {classes}, expected {len(CATEGORIES)}")
-    sets = sorted({s for (_, s, _), _ in parsed})
+    # Set numbers are ranked within each category: a release that numbers sets across
+    # categories (coast 1-10, forest 11-20, ...) still gives fold k set k of every category.
+    sets = {c: sorted({s for (ci, s, _), _ in parsed if ci == c}) for c in classes}
     seen = set()
     entries = []
     for (c, s, n), p in parsed:
         if (c, s, n) in seen:
             raise DatasetError(f"{p}: duplicate scan id class{c} set{s} scan{n}")
         seen.add((c, s, n))
-        entries.append((CATEGORIES[classes.index(c)], sets.index(s), n, p))
+        entries.append((CATEGORIES[classes.index(c)], sets[c].index(s), n, p))
     _check_sets(root, entries)
     return entries
 
@@ -265,14 +274,20 @@ def _ingest_chunk(entries: list[tuple], sensor: Sensor, on_bad_scan: str):
     return out[:k], rows, bad, dropped
 
 
+def scans_fingerprint(root: Path, entries: list[tuple], sensor: Sensor = HDL32E,
+                      on_bad_scan: str = "raise") -> str:
+    """What identifies an ingested cache: the listing (names, sizes, times) and the sensor."""
+    listing = [(str(Path(p).relative_to(root)), Path(p).stat().st_size, Path(p).stat().st_mtime_ns)
+               for *_, p in entries]
+    return _fingerprint({"v": CACHE_VERSION, "listing": listing, "sensor": asdict(sensor),
+                         "on_bad_scan": on_bad_scan})
+
+
 def ingest(root: Path, path: Path, sensor: Sensor = HDL32E, workers: int = 0,
            on_bad_scan: str = "raise", category_dirs: dict | None = None) -> Path:
     """Project every scan under ``root`` into a cache at ``path`` (reused when current)."""
     entries = list_dataset(root, category_dirs)
-    listing = [(str(Path(p).relative_to(root)), Path(p).stat().st_size, Path(p).stat().st_mtime_ns)
-               for *_, p in entries]
-    fingerprint = _fingerprint({"v": CACHE_VERSION, "listing": listing, "sensor": asdict(sensor),
-                                "on_bad_scan": on_bad_scan})
+    fingerprint = scans_fingerprint(root, entries, sensor, on_bad_scan)
     path = Path(path)
     if _is_current(path, fingerprint):
         return path

@@ -50,6 +50,14 @@ class _ShardedBatches(BatchSampler):
         self.sampler.set_epoch(epoch)
 
 
+def eval_shard(n: int, rank: int, world_size: int) -> range:
+    """This rank's scans for validation and test: every scan on exactly one rank. Unlike
+    ``DistributedSampler``, no scan is repeated to even out the shards (that would count it
+    twice in the test accuracy); metrics are sums reduced across ranks, so shards may differ
+    in size."""
+    return range(rank, n, world_size)
+
+
 class MPODataModule(L.LightningDataModule):
     """Fold ``fold`` of the synthetic MPO (``source="synthetic"``) or of scans under ``root``.
 
@@ -60,7 +68,7 @@ class MPODataModule(L.LightningDataModule):
     def __init__(self, source: str = "synthetic", root: str | None = None, preset: str = "small",
                  sim_seed: int = 0, cache_dir: str = "data/cache", modality: str = "depth",
                  fold: int = 0, batch_size: int = 64, eval_batch_size: int = 256,
-                 val_split: str = "random", val_fraction: float = 0.1, split_seed: int = 0,
+                 val_split: str = "set", val_fraction: float = 0.1, split_seed: int = 0,
                  flip: bool = True, shift: bool = True, workers: int = 0,
                  on_bad_scan: str = "raise", category_dirs: dict | None = None,
                  sensor: dict | None = None, on_device: bool = True):
@@ -99,9 +107,25 @@ class MPODataModule(L.LightningDataModule):
             self.cache_path = ingest(Path(h.root), self._cache_path(), self.sensor, h.workers,
                                      h.on_bad_scan, self.category_dirs)
 
+    def fingerprint(self) -> str:
+        """The content's fingerprint without building anything (the cache records the same)."""
+        from .cache import list_dataset, scans_fingerprint, synthetic_fingerprint
+
+        h = self.hparams
+        if h.source == "synthetic":
+            return synthetic_fingerprint(h.preset, h.sim_seed, self.sensor)
+        root = Path(h.root)
+        return scans_fingerprint(root, list_dataset(root, self.category_dirs), self.sensor,
+                                 h.on_bad_scan)
+
     def setup(self, stage: str | None = None) -> None:
-        if getattr(self, "_split", None) is not None:
-            return
+        if getattr(self, "_split", None) is None:
+            self._split = self._load_split()
+        device = self._device()  # setup may run before a trainer (and its device) is attached
+        if self._split["train"].x.device != device:
+            self._split = {k: _Batches(b.x.to(device), b.y.to(device)) for k, b in self._split.items()}
+
+    def _load_split(self) -> dict[str, _Batches]:
         h = self.hparams
         cache = load_cache(self.cache_path or self._cache_path())
         if 1 in CHANNELS[self.modality] and cache.reflectance is not None and not cache.reflectance.all():
@@ -112,13 +136,11 @@ class MPODataModule(L.LightningDataModule):
                            h.split_seed)
         x = torch.from_numpy(np.ascontiguousarray(cache.panoramas[:, CHANNELS[self.modality]]))
         y = torch.from_numpy(cache.category)
-        device = self._device()
-        if device.type != "cpu":  # a whole fold fits (34,200 scans in float16: 1.7 GB)
-            x, y = x.to(device), y.to(device)
-        self._split = {k: _Batches(x[v], y[v]) for k, v in split.items()}
         self.counts = {k: len(v) for k, v in split.items()}
         log.info("fold %d (%s): train %d, val %d, test %d scans", h.fold, self.modality,
                  *self.counts.values())
+        # a whole fold fits on the device (34,200 scans in float16: 1.7 GB); setup moves it
+        return {k: _Batches(x[v], y[v]) for k, v in split.items()}
 
     def _device(self) -> torch.device:
         if self.hparams.on_device and self.trainer is not None:
@@ -130,8 +152,11 @@ class MPODataModule(L.LightningDataModule):
         ds = self._split[name]
         bs = self.hparams.batch_size if train else self.hparams.eval_batch_size
         if self.trainer is not None and self.trainer.world_size > 1:
-            shard = DistributedSampler(ds, self.trainer.world_size, self.trainer.global_rank,
-                                       shuffle=train, seed=self.hparams.split_seed)
+            world, rank = self.trainer.world_size, self.trainer.global_rank
+            if not train:
+                shard = list(eval_shard(len(ds), rank, world))
+                return DataLoader(ds, sampler=BatchSampler(shard, bs, drop_last=False), batch_size=None)
+            shard = DistributedSampler(ds, world, rank, shuffle=True, seed=self.hparams.split_seed)
             return DataLoader(ds, sampler=_ShardedBatches(shard, bs, drop_last=False), batch_size=None)
         sampler = RandomSampler(ds) if train else SequentialSampler(ds)
         return DataLoader(ds, sampler=BatchSampler(sampler, bs, drop_last=False), batch_size=None)

@@ -7,20 +7,24 @@ import numpy as np
 from ..errors import ConfigError
 
 
-def fold_split(categories: np.ndarray, sets: np.ndarray, fold: int, val: str = "random",
+def fold_split(categories: np.ndarray, sets: np.ndarray, fold: int, val: str = "set",
                val_fraction: float = 0.1, seed: int = 0) -> dict[str, np.ndarray]:
     """Indices of train / val / test for ``fold``.
 
-    ``val="random"``: a stratified (per category) random ``val_fraction`` of the training
-    scans, seeded. ``val="set"``: set ``fold + 1`` of every category, whole. Scans of a set are
-    consecutive 2 Hz frames of one drive, so a random split leaks near-duplicates into val; the
-    set split does not, at the price of one set less for training.
+    ``val="set"`` (the default): set ``fold + 1`` of every category, whole. ``val="random"``: a
+    stratified (per category) random ``val_fraction`` of the training scans, seeded. Scans of a
+    set are consecutive 2 Hz frames of one drive, so a random split leaks near-duplicates into
+    val and early stopping picks its checkpoint on an optimistic loss; the set split does not,
+    at the price of one set less for training.
     """
     n_sets = int(sets.max()) + 1
     if not 0 <= fold < n_sets:
         raise ConfigError(f"fold={fold}: the dataset has sets 0..{n_sets - 1}")
     test = np.flatnonzero(sets == fold)
     if val == "set":
+        if n_sets < 3:
+            raise ConfigError(f"data.val_split=set needs at least 3 sets (test, val and training); "
+                              f"the dataset has {n_sets}: use data.val_split=random")
         val_set = (fold + 1) % n_sets
         val_idx = np.flatnonzero(sets == val_set)
         train = np.flatnonzero((sets != fold) & (sets != val_set))

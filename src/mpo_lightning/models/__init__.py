@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import torch
@@ -12,6 +13,8 @@ from ..errors import ConfigError
 from .fusion import AdaptiveFusion, LateFusion, SoftmaxAverage, early_fusion, late_fusion
 from .resnet import ResNet20, resnet20
 from .vgg import VGG, vgg, vgg_hcc, vgg_hcc_rwmp, vgg_rwmp
+
+log = logging.getLogger(__name__)
 
 UNIMODAL = {"vgg": vgg, "vgg_hcc": vgg_hcc, "vgg_rwmp": vgg_rwmp, "vgg_hcc_rwmp": vgg_hcc_rwmp,
             "resnet20": resnet20}
@@ -54,7 +57,26 @@ def load_member(spec: dict, modality: str) -> nn.Module:
                           f"model.members.{modality}.model is {spec['model']}")
     if hp.get("modality") and hp["modality"] != modality:
         raise ConfigError(f"{path} was trained on {hp['modality']}, not {modality}")
+    check_provenance(path, hp, modality, spec.get("fold"), spec.get("data_fingerprint"))
     return net
+
+
+def check_provenance(path: Path, hp: dict, modality: str, fold: int | None,
+                     data_fingerprint: str | None) -> None:
+    """A member trained on another fold has seen this fold's test set; one trained on other
+    data is not this dataset's model. Checkpoints from before these were recorded are let
+    through with a warning."""
+    for key, want in (("fold", fold), ("data_fingerprint", data_fingerprint)):
+        if want is None:
+            continue
+        have = hp.get(key)
+        if have is None or have == "":
+            log.warning("%s records no %s: cannot check it against this run's (%s)", path, key, want)
+        elif have != want:
+            what = ("its training set held this fold's test scans" if key == "fold"
+                    else "it was trained on another dataset or cache version")
+            raise ConfigError(f"model.members.{modality}.ckpt: {path} was trained with {key}={have}, "
+                              f"this run has {key}={want} ({what})")
 
 
 def load_checkpoint_model(path: str | Path) -> tuple[nn.Module, dict]:
