@@ -1,8 +1,8 @@
 import pytest
 import torch
 
+from mpo_lightning.core.errors import ConfigError
 from mpo_lightning.data.datamodule import MPODataModule
-from mpo_lightning.errors import ConfigError
 
 
 @pytest.mark.parametrize("modality,channels", [("depth", 1), ("reflectance", 1), ("both", 2)])

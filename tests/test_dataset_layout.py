@@ -7,9 +7,9 @@ import pytest
 
 from mpo_lightning import CATEGORIES
 from mpo_lightning.data import DatasetError, ScanError, ingest, list_dataset, load_cache
-from mpo_lightning.data.generate import write_pcd
 from mpo_lightning.data.projection import to_panorama
-from mpo_lightning.data.simulator import simulate_scan
+from mpo_lightning.data.synthetic.generate import write_pcd
+from mpo_lightning.data.synthetic.simulator import simulate_scan
 
 REAL_NAMES = {"coast": "Coast", "forest": "Forest", "parking_in": "ParkingIn",
               "parking_out": "ParkingOut", "residential": "Residential", "urban": "Urban"}

@@ -13,8 +13,8 @@ def test_two_process_ddp_on_cpu_counts_each_test_scan_once(cache_dir, tmp_path):
     # 23 test scans (one set of coast is a scan short): two ranks cannot split them evenly,
     # and a DistributedSampler would pad the shards with a repeated scan (24 counted).
     from mpo_lightning import CATEGORIES
-    from mpo_lightning.data.generate import write_pcd
-    from mpo_lightning.data.simulator import simulate_scan
+    from mpo_lightning.data.synthetic.generate import write_pcd
+    from mpo_lightning.data.synthetic.simulator import simulate_scan
 
     root = tmp_path / "scans"
     for c in CATEGORIES:

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
+from mpo_lightning.core.errors import ConfigError
 from mpo_lightning.data import fold_split
-from mpo_lightning.errors import ConfigError
 
 
 def index(n_per_set=20, n_sets=10, n_cat=6):

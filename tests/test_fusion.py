@@ -3,7 +3,7 @@ import json
 import pytest
 import torch
 
-from mpo_lightning.errors import ConfigError
+from mpo_lightning.core.errors import ConfigError
 from mpo_lightning.models import AdaptiveFusion, SoftmaxAverage, create
 from tests.conftest import run_train
 

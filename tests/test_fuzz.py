@@ -6,7 +6,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from mpo_lightning.data import ScanError, read_panorama, read_scan
-from mpo_lightning.data.generate import write_pcd
+from mpo_lightning.data.synthetic.generate import write_pcd
 
 SETTINGS = settings(max_examples=60, deadline=None,
                     suppress_health_check=[HealthCheck.function_scoped_fixture])

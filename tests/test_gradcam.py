@@ -5,8 +5,8 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from mpo_lightning.gradcam import gradcam, gradcam_layers, upsample_circular
 from mpo_lightning.models import create
+from mpo_lightning.viz.gradcam import gradcam, gradcam_layers, upsample_circular
 
 
 def blob_data(n, generator):

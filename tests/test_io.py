@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from mpo_lightning.data import ScanError, load_scan, read_panorama, read_scan
-from mpo_lightning.data.generate import write_pcd
+from mpo_lightning.data.synthetic.generate import write_pcd
 
 
 def cloud(n=500, seed=0):

@@ -1,9 +1,9 @@
 import pytest
 import torch
 
-from mpo_lightning.errors import ConfigError
-from mpo_lightning.models import MODELS, count_parameters, create
-from mpo_lightning.models.layers import HCConv2d
+from mpo_lightning.core.errors import ConfigError
+from mpo_lightning.models import count_parameters, create, list_models
+from mpo_lightning.models.zoo.layers import HCConv2d
 
 
 def test_vgg_parameter_count_matches_paper_arithmetic():
@@ -22,7 +22,7 @@ def test_layer_names_follow_the_paper():
         assert layer in names
 
 
-@pytest.mark.parametrize("name", list(MODELS))
+@pytest.mark.parametrize("name", list_models(trainable_from_scratch=True))
 @pytest.mark.parametrize("channels", [1, 2])
 def test_output_shape(name, channels):
     if "fusion" in name and channels == 1:
@@ -66,9 +66,9 @@ def test_unknown_model_names_choices():
         create("vgg19")
 
 
-@pytest.mark.parametrize("name", list(MODELS))
+@pytest.mark.parametrize("name", list_models(trainable_from_scratch=True))
 def test_inference_model_folds_batch_norm_and_keeps_the_outputs(name):
-    from mpo_lightning.inference import forward, prepare_for_inference
+    from mpo_lightning.models.inference import forward, prepare_for_inference
 
     torch.manual_seed(0)
     channels = 2 if "fusion" in name else 1
@@ -92,7 +92,7 @@ def test_inference_model_folds_batch_norm_and_keeps_the_outputs(name):
 
 
 def test_inference_precision_names_the_argument():
-    from mpo_lightning.inference import inference_dtype
+    from mpo_lightning.models.inference import inference_dtype
 
     assert inference_dtype("32") == torch.float32 and inference_dtype("bf16") == torch.bfloat16
     with pytest.raises(ConfigError, match="precision=fp64"):

@@ -3,7 +3,8 @@ import json
 import pytest
 
 from mpo_lightning import CATEGORIES
-from mpo_lightning.report import build, main, paper_results
+from mpo_lightning.paper.tables import build, paper_results
+from mpo_lightning.report import main
 from tests.conftest import run_train
 
 
@@ -75,7 +76,7 @@ def test_slurm_launcher_config_composes(tmp_path):
 
 
 def test_svm_baselines_reach_the_unimodal_table(cache_dir, tmp_path):
-    from mpo_lightning import baselines
+    from mpo_lightning.paper import baselines
 
     written = baselines.run(tmp_path, "unimodal", "tiny", [0], cache_dir)
     assert len(written) == 5  # LBP, GIST on two modalities + Spin-Image on depth
@@ -93,7 +94,7 @@ def test_svm_baselines_reach_the_unimodal_table(cache_dir, tmp_path):
 def test_spin_image_is_a_normalised_histogram():
     import numpy as np
 
-    from mpo_lightning.baselines import gist_features, lbp_features, spin_image_features
+    from mpo_lightning.paper.baselines import gist_features, lbp_features, spin_image_features
 
     depth = np.random.default_rng(0).random((3, 32, 384)).astype(np.float32) * 0.3
     depth[:, -1] = 0
@@ -108,8 +109,8 @@ def test_spin_image_is_a_normalised_histogram():
 
 
 def test_svm_baselines_on_an_ingested_cache(tmp_path):
-    from mpo_lightning import baselines
     from mpo_lightning.data import ingest
+    from mpo_lightning.paper import baselines
     from tests.test_dataset_layout import make_tree
 
     root = make_tree(tmp_path / "scans", n_sets=3, n_scans=2)
@@ -120,6 +121,5 @@ def test_svm_baselines_on_an_ingested_cache(tmp_path):
 
 
 def test_fold_range():
-    from mpo_lightning.reproduce import fold_range
-
-    assert fold_range("0..9") == list(range(10)) and fold_range("3") == [3]
+    from mpo_lightning.core.cli import parse_range
+    assert parse_range("0..9") == list(range(10)) and parse_range("3") == [3]

@@ -117,7 +117,7 @@ def test_flat_layout_ranks_sets_within_each_category(tmp_path):
     """A release that numbers sets across categories (class c: sets 10c+1, 10c+2, 10c+3) still
     tests set k of every category in fold k."""
     from mpo_lightning.data import fold_split, ingest
-    from mpo_lightning.data.simulator import simulate_scan
+    from mpo_lightning.data.synthetic.simulator import simulate_scan
 
     for c in range(6):
         for s in range(3):
@@ -134,8 +134,8 @@ def test_flat_layout_ranks_sets_within_each_category(tmp_path):
 
 
 def test_set_validation_needs_three_sets():
+    from mpo_lightning.core.errors import ConfigError
     from mpo_lightning.data import fold_split
-    from mpo_lightning.errors import ConfigError
 
     cat, sets = np.repeat(np.arange(6), 4), np.tile([0, 0, 1, 1], 6)
     with pytest.raises(ConfigError, match="val_split=set needs at least 3 sets.*val_split=random"):
@@ -167,8 +167,8 @@ def test_a_tiny_run_learns_well_above_chance(cache_dir, tmp_path, modality, fold
 def test_svm_never_trains_on_the_test_scans():
     """Noise features with random labels: an SVM that has seen the test scans recalls their
     labels (100 % here); one that has not scores about chance."""
-    from mpo_lightning.baselines import fit_and_test, svm_training_rows
     from mpo_lightning.data import fold_split
+    from mpo_lightning.paper.baselines import fit_and_test, svm_training_rows
 
     rng = np.random.default_rng(0)
     cat, sets = np.repeat(np.arange(6), 40), np.tile(np.repeat(np.arange(10), 4), 6)
@@ -185,8 +185,8 @@ def test_svm_never_trains_on_the_test_scans():
 
 
 def test_grid_search_holds_out_whole_sets():
-    from mpo_lightning.baselines import inner_folds
-    from mpo_lightning.errors import ConfigError
+    from mpo_lightning.core.errors import ConfigError
+    from mpo_lightning.paper.baselines import inner_folds
 
     sets = np.tile(np.repeat(np.arange(9), 4), 6)
     folds = inner_folds(sets)
@@ -204,7 +204,7 @@ def _gist_reference(images: np.ndarray) -> np.ndarray:
     from scipy.signal import fftconvolve
     from skimage.filters import gabor_kernel
 
-    from mpo_lightning.baselines import GIST_GRID
+    from mpo_lightning.paper.baselines import GIST_GRID
 
     n, h, w = images.shape
     out = []
@@ -220,7 +220,7 @@ def _gist_reference(images: np.ndarray) -> np.ndarray:
 
 
 def test_gist_is_a_centred_convolution_that_does_not_wrap_rows():
-    from mpo_lightning.baselines import gist_features
+    from mpo_lightning.paper.baselines import gist_features
 
     rng = np.random.default_rng(1)
     images = rng.random((3, 32, 384)).astype(np.float32)
@@ -230,7 +230,7 @@ def test_gist_is_a_centred_convolution_that_does_not_wrap_rows():
 
 
 def test_gist_in_chunks_equals_gist_at_once():
-    from mpo_lightning.baselines import gist_features
+    from mpo_lightning.paper.baselines import gist_features
 
     images = np.random.default_rng(2).random((7, 32, 384)).astype(np.float32)
     np.testing.assert_allclose(gist_features(images, chunk=3), gist_features(images, chunk=64),

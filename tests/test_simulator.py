@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 from mpo_lightning import CATEGORIES
+from mpo_lightning.core.errors import ConfigError
 from mpo_lightning.data import simulate_scan, to_panorama
-from mpo_lightning.errors import ConfigError
 
 
 def test_deterministic_and_shaped():
@@ -44,7 +44,7 @@ def test_unknown_category():
 
 
 def test_realism_against_the_real_panorama(real_panorama):
-    from mpo_lightning.data.realism import compare
+    from mpo_lightning.data.synthetic.realism import compare
 
     r = compare(real_panorama, n_sets=3, n_scans=1)
     best = min(CATEGORIES, key=lambda c: r[c]["row_mae"])

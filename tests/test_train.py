@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 
 from mpo_lightning import CATEGORIES
-from mpo_lightning.train import rewrite_ranges
+from mpo_lightning.core.cli import expand_ranges
 from tests.conftest import run_train
 
 pytestmark = pytest.mark.e2e
 
 
 def test_rewrite_ranges():
-    assert rewrite_ranges(["fold=0..9", "model=vgg", "seed=-1..1", "a.b=3..3"]) == [
+    assert expand_ranges(["fold=0..9", "model=vgg", "seed=-1..1", "a.b=3..3"]) == [
         "fold=range(0,10)", "model=vgg", "seed=range(-1,2)", "a.b=range(3,4)"]
 
 
@@ -56,8 +56,8 @@ def test_explain_and_predict(cache_dir, tmp_path, real_panorama):
     import subprocess
     import sys
 
-    from mpo_lightning.data.generate import write_pcd
-    from mpo_lightning.data.simulator import simulate_scan
+    from mpo_lightning.data.synthetic.generate import write_pcd
+    from mpo_lightning.data.synthetic.simulator import simulate_scan
 
     r = run_train(cache_dir=cache_dir, output_root=tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
@@ -138,9 +138,9 @@ def test_configs_found_from_any_directory(tmp_path):
 
 
 def test_channels_last_auto_follows_the_narrowest_conv():
-    from mpo_lightning.errors import ConfigError
+    from mpo_lightning.core.errors import ConfigError
+    from mpo_lightning.core.hardware import use_channels_last
     from mpo_lightning.models import create
-    from mpo_lightning.train import use_channels_last
 
     assert use_channels_last(create("vgg"), "auto") and use_channels_last(create("resnet20"), "auto")
     assert not use_channels_last(create("vgg", width=0.125), "auto")  # 8 filters: slower

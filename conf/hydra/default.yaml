@@ -34,4 +34,4 @@ help:
     ${hydra.help.footer}
 callbacks:
   sweep_summary:
-    _target_: mpo_lightning.sweep.SweepSummary
+    _target_: mpo_lightning.runs.status.SweepSummary

@@ -67,7 +67,7 @@ def project_argsort(points: np.ndarray, sensor: Sensor = HDL32E) -> np.ndarray:
 
 
 def bench_projection() -> dict:
-    from .data.simulator import simulate_scan
+    from .data.synthetic.simulator import simulate_scan
 
     pts = simulate_scan("urban", 0, 0)
     extra = simulate_scan("forest", 0, 0)  # pad to the 70k points of a full HDL-32E sweep
@@ -85,7 +85,7 @@ def bench_projection() -> dict:
 
 
 def bench_simulator() -> dict:
-    from .data.simulator import simulate_scan
+    from .data.synthetic.simulator import simulate_scan
 
     simulate_scan("residential", 0, 0)  # the area's mesh is built once per set
     n = 60
@@ -99,10 +99,9 @@ def bench_callbacks(n: int = 256) -> dict:
     """Extra test-time work of the default callbacks, full-width vgg, this machine."""
     import torch
 
-    from .gradcam import gradcam
+    from .core.hardware import default_precision, use_channels_last
     from .models import create
-    from .train import use_channels_last
-    from .utils import default_precision
+    from .viz.gradcam import gradcam
 
     net = create("vgg").eval()
     x = torch.rand(n, 1, 32, 384)
@@ -129,7 +128,7 @@ def bench_gist(sizes: tuple[int, ...] = (64, 1024)) -> dict:
     in chunks it does not grow with the dataset (all at once it took ~7 MB per scan)."""
     import tracemalloc
 
-    from .baselines import gist_features
+    from .paper.baselines import gist_features
 
     rng = np.random.default_rng(0)
     out = {}
@@ -157,15 +156,16 @@ def _sync(device: str) -> None:
 
 
 def _bare_loop_images_per_s(net, x, y, batch: int, steps: int, bf16: bool,
-                            device: str = "cpu") -> float:
+                            device: str = "cpu", channels_last: bool | str = "auto") -> float:
     """A bare PyTorch training loop over in-memory tensors: the upper bound of any framework.
-    Memory layout as the entry point picks it (``perf.channels_last: auto``)."""
+    Memory layout as the entry point picks it (``perf.channels_last: auto``) unless given."""
     import torch
     import torch.nn.functional as F
 
-    from .train import use_channels_last
+    from .core.hardware import use_channels_last
 
-    layout = torch.channels_last if use_channels_last(net, "auto") else torch.contiguous_format
+    layout = (torch.channels_last if use_channels_last(net, channels_last)
+              else torch.contiguous_format)
     net, x, y = net.to(device, memory_format=layout), x.to(device), y.to(device)
     opt = torch.optim.SGD(net.parameters(), lr=1e-4, momentum=0.9, weight_decay=5e-4)
     net.train()
@@ -196,11 +196,10 @@ def bench_training(width: float | None = None, steps: int = 40, batch: int = 64)
     import lightning as L
     import torch
 
+    from .core.hardware import cpu_has_fast_bf16, default_precision, use_channels_last
     from .data.datamodule import MPODataModule
-    from .lit import PlaceClassifier
     from .models import create
-    from .train import use_channels_last
-    from .utils import cpu_has_fast_bf16, default_precision
+    from .models.module import PlaceClassifier
 
     device = "cuda" if torch.cuda.is_available() else "cpu"
     width = width or (1.0 if device == "cuda" else 0.5)
@@ -253,6 +252,28 @@ def bench_training(width: float | None = None, steps: int = 40, batch: int = 64)
             "train_data_device_bare_loop": device, **cpu}
 
 
+def bench_channels_last(steps: int = 6, batch: int = 64) -> dict:
+    """Training images/s with channels_last over the default layout, per model and width, in
+    the CPU's training precision (what ``perf.channels_last: auto`` is based on)."""
+    import torch
+
+    from .core.hardware import default_precision
+    from .models import create
+
+    bf16 = default_precision() == "bf16-mixed"
+    gen = torch.Generator().manual_seed(0)
+    x, y = torch.rand(256, 1, 32, 384, generator=gen), torch.randint(0, 6, (256,), generator=gen)
+    out = {}
+    for name, width in (("vgg", 1.0), ("vgg", 0.5), ("vgg", 0.25), ("vgg", 0.125), ("resnet20", 1.0)):
+        rate = {}
+        for layout in (False, True):
+            torch.manual_seed(0)
+            rate[layout] = _bare_loop_images_per_s(create(name, width=width), x, y, batch, steps,
+                                                   bf16, channels_last=layout)
+        out[f"channels_last_speedup_{name}_w{width:g}"] = rate[True] / rate[False]
+    return out
+
+
 def bench_cache() -> dict:
     from .data.cache import build_synthetic, load_cache
 
@@ -269,11 +290,12 @@ def bench_predict() -> dict:
     the functions that ``mpo_lightning.predict`` calls."""
     import tempfile
 
-    from .data.generate import write_pcd
+    from .data.inputs import read_input
     from .data.io import read_scan
-    from .data.simulator import simulate_scan
-    from .inference import forward, inference_dtype, prepare_for_inference, read_input
+    from .data.synthetic.generate import write_pcd
+    from .data.synthetic.simulator import simulate_scan
     from .models import create
+    from .models.inference import forward, inference_dtype, prepare_for_inference
 
     net = prepare_for_inference(create("vgg"), inference_dtype("auto"))
     hp = {"modality": "depth"}
@@ -294,9 +316,8 @@ def bench_precision(ckpt: str | None = None, per_category: int = 15) -> dict:
     category from set 0 (fold 0's test set)."""
     import torch
 
-    from .data.simulator import simulate_scan
-    from .inference import forward, load_model, prepare_for_inference
-    from .models import MEMBER_FUSIONS
+    from .data.synthetic.simulator import simulate_scan
+    from .models.inference import forward, load_model, prepare_for_inference, probabilities
 
     if not ckpt:
         print("precision: skipped (give --ckpt <best.ckpt> of a trained model)")
@@ -308,7 +329,7 @@ def bench_precision(ckpt: str | None = None, per_category: int = 15) -> dict:
     probs = {}
     for dtype in (torch.float32, torch.bfloat16):
         out = forward(prepare_for_inference(net, dtype), x)
-        probs[dtype] = out.exp() if hp["model_name"] in MEMBER_FUSIONS else out.softmax(-1)
+        probs[dtype] = probabilities(out, hp["model_name"])
     same = (probs[torch.float32].argmax(1) == probs[torch.bfloat16].argmax(1)).sum()
     return {"precision_scans": len(x), "precision_same_category": int(same),
             "precision_max_prob_diff": float((probs[torch.float32] - probs[torch.bfloat16]).abs().max())}
@@ -327,7 +348,7 @@ GOALS = {
 }
 BENCHES = {"projection": bench_projection, "simulator": bench_simulator, "cache": bench_cache,
            "predict": bench_predict, "training": bench_training, "callbacks": bench_callbacks,
-           "gist": bench_gist, "precision": bench_precision}
+           "channels_last": bench_channels_last, "gist": bench_gist, "precision": bench_precision}
 
 
 def _machine() -> dict:
@@ -366,7 +387,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             print(f"{key:34s} {value:12.3f}")
     if args.json:
-        from .utils import atomic_write_json
+        from .core.io import atomic_write_json
 
         atomic_write_json(args.json, {"results": results, "goals": {k: list(v) for k, v in GOALS.items()}})
     return 0 if ok else 1

@@ -7,24 +7,25 @@ from pathlib import Path
 
 import torch
 
-from .figures import grid, save
-from .gradcam import gradcam
-from .inference import load_model, parse_args, read_input, run_cli
+from .core.cli import parse_key_values, run_tool
+from .data.inputs import read_input
+from .models.inference import load_model, probabilities
+from .viz.figures import grid, save
+from .viz.gradcam import gradcam
 
 USAGE = __doc__.strip() + "\n  optional: layer=pool5 target=<category> (default: the predicted one)"
 
 
 def explain(argv: list[str]) -> dict:
-    args = parse_args(argv, ("ckpt", "input", "out"), {"layer": "pool5", "target": ""}, USAGE)
+    args = parse_key_values(argv, ("ckpt", "input", "out"), {"layer": "pool5", "target": ""}, USAGE)
     net, hp = load_model(args["ckpt"])
     names = list(hp["class_names"])
     x = read_input(args["input"], hp)[None]
     with torch.inference_mode():
-        probs = net(x).float().softmax(-1)[0] if hp["model_name"] not in (
-            "softmax_average", "adaptive_fusion") else net(x).float().exp()[0]
+        probs = probabilities(net(x), hp["model_name"])[0]
     pred = int(probs.argmax())
     if args["target"] and args["target"] not in names:
-        from .errors import ConfigError
+        from .core.errors import ConfigError
 
         raise ConfigError(f"target={args['target']!r}: choose one of {', '.join(names)}")
     target = names.index(args["target"]) if args["target"] else pred
@@ -49,7 +50,7 @@ def explain(argv: list[str]) -> dict:
 
 
 def main() -> None:
-    run_cli(explain)
+    run_tool(explain)
 
 
 if __name__ == "__main__":

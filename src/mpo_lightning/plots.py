@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .figures import rotation_curves, save
+from .viz.figures import rotation_curves, save
 
 
 def _label(csv_path: Path) -> str:

@@ -10,24 +10,23 @@ from concurrent.futures import ThreadPoolExecutor
 import torch
 from tqdm.auto import tqdm
 
-from .inference import (
-    expand_inputs,
+from .core.cli import parse_key_values, run_tool
+from .core.io import atomic_write_text
+from .data.inputs import expand_inputs, read_input
+from .models.inference import (
     forward,
     inference_dtype,
     load_model,
-    parse_args,
     prepare_for_inference,
-    read_input,
-    run_cli,
+    probabilities,
 )
-from .utils import atomic_write_text
 
 USAGE = __doc__.strip() + """
   optional: batch_size=64 precision=auto (bf16 where the processor does bf16 fast; bf16, 32)"""
 
 
 def predict(argv: list[str]) -> list[dict]:
-    args = parse_args(argv, ("ckpt", "input", "out"), {"batch_size": "64", "precision": "auto"},
+    args = parse_key_values(argv, ("ckpt", "input", "out"), {"batch_size": "64", "precision": "auto"},
                       USAGE)
     dtype = inference_dtype(args["precision"])
     net, hp = load_model(args["ckpt"])
@@ -35,7 +34,6 @@ def predict(argv: list[str]) -> list[dict]:
     names = list(hp["class_names"])
     files = expand_inputs(args["input"])
     bs = int(args["batch_size"])
-    log_probs = hp["model_name"] in ("softmax_average", "adaptive_fusion")
     rows = []
     # Reading and projecting overlaps with the forward passes (I/O and NumPy release the GIL).
     with ThreadPoolExecutor(max_workers=2) as pool, tqdm(total=len(files), desc="predict",
@@ -44,7 +42,7 @@ def predict(argv: list[str]) -> list[dict]:
             chunk = files[start:start + bs]
             x = torch.stack(list(pool.map(lambda f: read_input(f, hp), chunk)))
             out = forward(net, x)
-            probs = out.exp() if log_probs else out.softmax(-1)
+            probs = probabilities(out, hp["model_name"])
             for f, p in zip(chunk, probs.tolist()):
                 rows.append({"file": str(f), "category": names[max(range(len(p)), key=p.__getitem__)],
                              **{f"p_{n}": round(v, 6) for n, v in zip(names, p)}})
@@ -59,7 +57,7 @@ def predict(argv: list[str]) -> list[dict]:
 
 
 def main() -> None:
-    run_cli(predict)
+    run_tool(predict)
 
 
 if __name__ == "__main__":

@@ -5,138 +5,11 @@ paper's numbers (Markdown, printed; CSV; LaTeX). Missing folds show as missing."
 from __future__ import annotations
 
 import argparse
-import csv
-import io
-import json
-import sys
-from importlib import resources
 from pathlib import Path
 
-import numpy as np
-
-from . import CATEGORIES
-from .utils import atomic_write_text
-
-# The paper's rows: (table in the paper's CSV, input, approach) -> (our model, our modality).
-TABLES = {
-    "table3": [("multimodal", "depth", "vgg", "depth"),
-               ("multimodal", "reflectance", "vgg_hcc_rwmp", "reflectance"),
-               ("multimodal", "depth+reflectance", "softmax_average", "both"),
-               ("multimodal", "depth+reflectance", "adaptive_fusion", "both"),
-               ("multimodal", "depth+reflectance", "early_fusion", "both"),
-               ("multimodal", "depth+reflectance", "late_fusion", "both")],
-    "unimodal": [("unimodal", inp, a, inp) for inp in ("depth", "reflectance") for a in
-                 (["spin_image_rbf_svm"] if inp == "depth" else []) +
-                 ["gist_rbf_svm", "lbp_rbf_svm", "resnet20", "vgg", "vgg_rwmp", "vgg_hcc",
-                  "vgg_hcc_rwmp"]],
-}
-COLUMNS = [*CATEGORIES, "total"]
-SHORT = {"coast": "Coast", "forest": "Forest", "parking_in": "In. P.", "parking_out": "Out. P.",
-         "residential": "Res.", "urban": "Urban", "total": "Total"}
-
-
-def paper_results() -> dict:
-    text = resources.files("mpo_lightning").joinpath("resources/paper_results.csv").read_text()
-    return {(r["table"], r["input"], r["approach"]): {c: float(r[c]) for c in COLUMNS}
-            for r in csv.DictReader(io.StringIO(text))}
-
-
-def collect(root: Path) -> dict:
-    """(model, modality) -> {fold: metrics} from every metrics.json under ``root``."""
-    runs: dict = {}
-    for path in sorted(Path(root).rglob("metrics.json")):
-        try:
-            m = json.loads(path.read_text())
-            runs.setdefault((m["model"], m["modality"]), {})[int(m["fold"])] = m
-        except (OSError, ValueError, KeyError):
-            continue  # an unreadable file is a missing fold, reported as such
-    return runs
-
-
-def build(root: Path, table: str = "table3", n_folds: int = 10) -> list[dict]:
-    paper = paper_results()
-    runs = collect(root)
-    rows = []
-    for key_table, inp, approach, modality in TABLES[table]:
-        folds = runs.get((approach, modality), {})
-        present = sorted(f for f in folds if f < n_folds)
-        row = {"input": inp, "approach": approach, "n_folds": len(present),
-               "missing": [f for f in range(n_folds) if f not in folds],
-               "paper": paper.get((key_table, inp, approach), {})}
-        for c in COLUMNS:
-            vals = [folds[f]["total"] if c == "total" else folds[f]["per_category"][c]
-                    for f in present]
-            row[c] = (float(np.mean(vals)), float(np.std(vals)) if len(vals) > 1 else 0.0) if vals else None
-        rows.append(row)
-    return rows
-
-
-def _cell(row: dict, c: str, latex: bool = False) -> str:
-    v, p = row[c], row["paper"].get(c)
-    pm = r"$\pm$" if latex else "±"
-    if v is None:
-        return "missing" + (f" ({p:.2f})" if p is not None else "")
-    s = f"{v[0]:.2f} {pm} {v[1]:.2f}"
-    if p is not None:
-        s += f" ({p:.2f}, {v[0] - p:+.2f})"
-    return s
-
-
-def _folds(row: dict, n: int) -> str:
-    return f"{row['n_folds']}/{n}" + (f" (missing {','.join(map(str, row['missing']))})"
-                                      if row["missing"] else "")
-
-
-def to_markdown(rows: list[dict], title: str, n: int) -> str:
-    head = ["Input", "Approach", "Folds", *[SHORT[c] for c in COLUMNS]]
-    out = [f"### {title}", "",
-           "Cells: mean ± std over folds (paper, ours − paper). Test accuracy in %.", "",
-           "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for r in rows:
-        out.append("| " + " | ".join([r["input"], r["approach"], _folds(r, n),
-                                      *[_cell(r, c) for c in COLUMNS]]) + " |")
-    return "\n".join(out) + "\n"
-
-
-def to_csv(rows: list[dict], n: int) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf)
-    w.writerow(["input", "approach", "category", "mean", "std", "n_folds", "missing_folds",
-                "paper", "diff"])
-    for r in rows:
-        for c in COLUMNS:
-            v, p = r[c], r["paper"].get(c)
-            w.writerow([r["input"], r["approach"], c, "" if v is None else f"{v[0]:.4f}",
-                        "" if v is None else f"{v[1]:.4f}", r["n_folds"],
-                        " ".join(map(str, r["missing"])), "" if p is None else p,
-                        "" if v is None or p is None else f"{v[0] - p:.4f}"])
-    return buf.getvalue()
-
-
-def to_latex(rows: list[dict], title: str, n: int) -> str:
-    lines = [r"\begin{table}[t]", r"\centering", rf"\caption{{{title}}}",
-             r"\begin{tabular}{ll" + "c" * (len(COLUMNS) + 1) + "}", r"\toprule",
-             "Input & Approach & Folds & " + " & ".join(SHORT[c].replace(".", r".\,") for c in COLUMNS)
-             + r" \\", r"\midrule"]
-    for r in rows:
-        cells = [_cell(r, c, latex=True) for c in COLUMNS]
-        lines.append(f"{r['input']} & {r['approach'].replace('_', chr(92) + '_')} & "
-                     f"{r['n_folds']}/{n} & " + " & ".join(cells) + r" \\")
-    lines += [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
-    return "\n".join(lines) + "\n"
-
-
-def write_tables(root: Path, table: str = "table3", out: Path | None = None, title: str = "",
-                 n_folds: int = 10) -> Path:
-    rows = build(root, table, n_folds)
-    out = Path(out or root)
-    title = title or f"{table}: accuracy over {n_folds} folds, runs under {root}"
-    md = to_markdown(rows, title, n_folds)
-    atomic_write_text(out / f"{table}.md", md)
-    atomic_write_text(out / f"{table}.csv", to_csv(rows, n_folds))
-    atomic_write_text(out / f"{table}.tex", to_latex(rows, title, n_folds))
-    print(md)
-    return out / f"{table}.md"
+from .core.cli import run_tool
+from .core.errors import ConfigError
+from .paper.tables import TABLES, write_tables
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -148,11 +21,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--folds", type=int, default=10)
     args = ap.parse_args(argv)
     if not args.dir.is_dir():
-        print(f"error: {args.dir}: no such directory", file=sys.stderr)
-        return 2
+        raise ConfigError(f"{args.dir}: no such directory")
     write_tables(args.dir, args.table, args.out, args.title, args.folds)
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_tool(main)

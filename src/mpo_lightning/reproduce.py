@@ -10,7 +10,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from .report import write_tables
+from .core.cli import parse_range
+from .paper.tables import write_tables
 
 # The quick profile: the same table on a 2-core CPU in under 30 minutes. It is not the paper's
 # protocol, and the table's title says so.
@@ -35,12 +36,6 @@ SWEEPS = {
 }
 
 
-def fold_range(folds: str) -> list[int]:
-    """``"0..9"`` -> [0, ..., 9]; ``"3"`` -> [3]."""
-    a, _, b = folds.partition("..")
-    return list(range(int(a), int(b or a) + 1))
-
-
 def run(table: str, outputs: Path, quick: bool, data: str, data_root: str | None, folds: str,
         extra: list[str]) -> int:
     experiment = f"{table}_quick" if quick else table
@@ -58,7 +53,7 @@ def run(table: str, outputs: Path, quick: bool, data: str, data_root: str | None
             print(f"sweep failed (exit {rc}): its failed folds show as missing", flush=True)
             failed += 1
     if table == "unimodal":
-        from . import baselines
+        from .paper import baselines
 
         preset = "quick" if quick else "small"
         for x in extra:  # a data.preset override applies to the baselines too
@@ -71,9 +66,9 @@ def run(table: str, outputs: Path, quick: bool, data: str, data_root: str | None
             dm = MPODataModule(source="scans", root=data_root, cache_dir="data/cache")
             dm.prepare_data()
             cache_path = dm.cache_path
-        baselines.run(outputs, experiment, preset, fold_range(folds), Path("data/cache"),
+        baselines.run(outputs, experiment, preset, parse_range(folds), Path("data/cache"),
                       cache_path=cache_path)
-    n = len(fold_range(folds))
+    n = len(parse_range(folds))
     title = QUICK_TITLE if quick else f"{table}: {data} data, {n} folds"
     write_tables(outputs / experiment, table, outputs / experiment, title, n_folds=n)
     return 1 if failed else 0

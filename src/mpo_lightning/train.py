@@ -6,10 +6,7 @@ Writes ``metrics.json`` (atomically), checkpoints and TensorBoard events into
 
 from __future__ import annotations
 
-import hashlib
-import json
 import logging
-import re
 import sys
 import time
 from pathlib import Path
@@ -17,27 +14,18 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from .errors import ConfigError, MPOError
-from .sweep import record_failure, summarize, write_status
-from .utils import atomic_write_json, default_deterministic, default_precision
+from .core.cli import expand_ranges, user_errors
+from .core.errors import MPOError
+from .core.hardware import default_deterministic, default_precision, use_channels_last
+from .core.io import atomic_write_json
+from .runs.resume import config_key, finished_metrics, resume_checkpoint
+from .runs.status import record_failure, summarize, write_status
 
 log = logging.getLogger("mpo_lightning.train")
 OmegaConf.register_new_resolver("mpo_precision", default_precision, replace=True)
 OmegaConf.register_new_resolver("mpo_deterministic", default_deterministic, replace=True)
 OmegaConf.register_new_resolver("mpo_cuda", lambda: __import__("torch").cuda.is_available(),
                                 replace=True)
-
-_RANGE = re.compile(r"^([A-Za-z_][\w.@/+~-]*)=(-?\d+)\.\.(-?\d+)$")
-
-
-def rewrite_ranges(argv: list[str]) -> list[str]:
-    """``key=a..b`` -> ``key=range(a,b+1)`` (inclusive), which Hydra's grammar understands."""
-    out = []
-    for arg in argv:
-        m = _RANGE.match(arg)
-        out.append(f"{m[1]}=range({m[2]},{int(m[3]) + 1})" if m else arg)
-    return out
-
 
 def _quiet_lightning_console() -> None:
     """Lightning adds its own console handlers; under Hydra its records already reach the
@@ -49,55 +37,21 @@ def _quiet_lightning_console() -> None:
                 lg.removeHandler(h)
 
 
-def config_key(cfg: DictConfig) -> str:
-    """What decides a run's result: the resolved config without paths and worker counts."""
-    c = OmegaConf.to_container(cfg, resolve=True)
-    for k in ("paths", "run_dir", "perf"):  # where things go and how fast, not what comes out
-        c.pop(k, None)
-    for k in ("cache_dir", "workers", "on_device"):
-        c.get("data", {}).pop(k, None)
-    c.get("trainer", {}).pop("benchmark", None)
-    return hashlib.sha1(json.dumps(c, sort_keys=True, default=str).encode()).hexdigest()[:16]
-
-
-def _finished(metrics_path: Path, key: str) -> dict | None:
-    try:
-        old = json.loads(metrics_path.read_text())
-    except (OSError, ValueError):
-        return None
-    return old if old.get("config_key") == key else None
-
-
-
-def use_channels_last(net, setting) -> bool:
-    """``perf.channels_last``: true, false or auto. Auto: channels_last unless a conv has
-    fewer than 16 filters. Measured on an AMX CPU in bf16, it trains vgg 35-40 % faster at
-    widths 0.25-1 and ResNet-20 10-30 % faster, but vgg at width 0.125 (8 filters) 19 %
-    slower; cuDNN's tensor-core convolutions also prefer it."""
-    import torch
-
-    if isinstance(setting, bool):
-        return setting
-    if setting != "auto":
-        raise ConfigError(f"perf.channels_last={setting!r}: choose true, false or auto")
-    filters = [m.out_channels for m in net.modules() if isinstance(m, torch.nn.Conv2d)]
-    return bool(filters) and min(filters) >= 16
-
-
 def train(cfg: DictConfig) -> dict:
     import lightning as L
     import torch
     from hydra.utils import instantiate
 
     from . import CATEGORIES
-    from .data.datamodule import CHANNELS
-    from .lit import PlaceClassifier
+    from .callbacks import ConfusionMatrix, GateWeights, collect_reports
+    from .data.inputs import CHANNELS
     from .models import create
+    from .models.module import PlaceClassifier
 
     _quiet_lightning_console()
     run_dir = Path(cfg.run_dir)
     key = config_key(cfg)
-    done = _finished(run_dir / "metrics.json", key)
+    done = finished_metrics(run_dir, key)
     if done is not None:
         log.info("skipping: %s exists for this config (delete it to run again)",
                  run_dir / "metrics.json")
@@ -122,33 +76,30 @@ def train(cfg: DictConfig) -> dict:
                              model_name=cfg.model.name, modality=cfg.data.modality,
                              in_channels=in_channels, model_kwargs=model_kwargs,
                              fold=int(cfg.fold), data_fingerprint=data_fingerprint)
-    callbacks = [instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c]
+    # what metrics.json needs always runs; Grad-CAM, rotation and the rest come from the config
+    callbacks = [ConfusionMatrix(), GateWeights(),
+                 *(instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c)]
     loggers = [instantiate(c) for c in (cfg.get("logger") or {}).values() if c]
     trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
 
     start = time.time()
     best = None
-    if getattr(net, "trainable", True):
-        last = run_dir / "checkpoints" / "last.ckpt"
-        resume = str(last) if last.is_file() else None
+    if any(p.requires_grad for p in net.parameters()):
+        resume = resume_checkpoint(run_dir)
         if resume:
-            log.info("resuming from %s", last)
+            log.info("resuming from %s", resume)
         trainer.fit(module, datamodule=datamodule, ckpt_path=resume, weights_only=False)
         best = getattr(trainer.checkpoint_callback, "best_model_path", "") or None
     else:  # softmax average: nothing to train, evaluate the members' mean
         log.info("%s has no trainable parameters: testing only", cfg.model.name)
     trainer.test(module, datamodule=datamodule, ckpt_path=best, weights_only=False)
-    results = module.test_results
     metrics = {
         "model": cfg.model.name,
         "modality": cfg.data.modality,
         "fold": int(cfg.fold),
         "total": float(trainer.callback_metrics["test/acc"]) * 100,
         "test_loss": float(trainer.callback_metrics["test/loss"]),
-        "per_category": results["per_category"],
-        "confusion": results["confusion"],
-        **({"gate_weights": results["gate_weights"]} if "gate_weights" in results else {}),
-        **({"rotation": module.rotation_results} if hasattr(module, "rotation_results") else {}),
+        **collect_reports(trainer),  # per_category, confusion, gate_weights, rotation
         "n_test": datamodule.counts["test"],
         "n_train": datamodule.counts["train"],
         "n_val": datamodule.counts["val"],
@@ -184,8 +135,8 @@ def _hydra_main(cfg: DictConfig) -> float | None:
             log.error("job failed: %s (see %s)", exc, run_dir / "error.txt")
             raise  # Hydra records the failure; the other jobs of the sweep still run
         if isinstance(exc, MPOError):  # a user-fixable problem: one line, no stack trace
-            log.error("%s", exc)
-            sys.exit(2)
+            with user_errors(log):
+                raise
         raise
     write_status(run_dir, "skipped" if metrics.get("skipped") else "completed",
                  overrides=list(hc.overrides.task), total=metrics["total"])
@@ -193,7 +144,7 @@ def _hydra_main(cfg: DictConfig) -> float | None:
 
 
 def main() -> None:
-    sys.argv = [sys.argv[0], *rewrite_ranges(sys.argv[1:])]
+    sys.argv = [sys.argv[0], *expand_ranges(sys.argv[1:])]
     code = 0
     try:
         _hydra_main()

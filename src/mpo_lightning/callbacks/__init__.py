@@ -1,6 +1,12 @@
-"""Lightning callbacks for what the paper shows: Grad-CAM maps and rotation robustness."""
+"""Lightning callbacks for what the paper shows: the confusion matrix, the adaptive fusion's
+gate weights, Grad-CAM maps and rotation robustness. Those that report into ``metrics.json``
+subclass :class:`Reports`."""
 
+from .confusion import ConfusionMatrix
+from .gate import GateWeights
 from .gradcam import GradCAM
+from .report import Reports, collect_reports
 from .rotation import RotationRobustness
 
-__all__ = ["GradCAM", "RotationRobustness"]
+__all__ = ["ConfusionMatrix", "GateWeights", "GradCAM", "Reports", "RotationRobustness",
+           "collect_reports"]

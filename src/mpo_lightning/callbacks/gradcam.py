@@ -9,8 +9,8 @@ import lightning as L
 import numpy as np
 import torch
 
-from ..figures import grid, log_figure, save
-from ..gradcam import gradcam, gradcam_layers
+from ..viz.figures import grid, log_figure, save
+from ..viz.gradcam import gradcam, gradcam_layers
 
 EPS = 1e-8
 

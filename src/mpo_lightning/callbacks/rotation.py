@@ -7,17 +7,21 @@ import csv
 import io
 from pathlib import Path
 
-import lightning as L
 import numpy as np
 import torch
 
-from ..figures import log_figure, rotation_curves, save
-from ..utils import atomic_write_text
+from ..core.io import atomic_write_text
+from ..viz.figures import log_figure, rotation_curves, save
+from .report import Reports
 
 
-class RotationRobustness(L.Callback):
+class RotationRobustness(Reports):
     def __init__(self, step_deg: float = 30.0):
         self.step_deg = step_deg
+        self.results: dict = {}
+
+    def report(self) -> dict:
+        return self.results
 
     def on_test_epoch_end(self, trainer, pl_module) -> None:
         net = pl_module.net
@@ -37,7 +41,7 @@ class RotationRobustness(L.Callback):
         correct = trainer.strategy.reduce(correct, reduce_op="sum")[torch.as_tensor(slot)]
         total = trainer.strategy.reduce(total, reduce_op="sum")
         acc = (100.0 * correct / total.clamp_min(1)).cpu().numpy()
-        pl_module.rotation_results = {"angle": angles.tolist(), "accuracy": acc.tolist()}
+        self.results = {"rotation": {"angle": angles.tolist(), "accuracy": acc.tolist()}}
         if not trainer.is_global_zero:
             return
         buf = io.StringIO()

@@ -23,8 +23,9 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from .. import CATEGORIES
-from ..errors import DatasetError, ScanError
-from .io import PANORAMA_SUFFIXES, SCAN_SUFFIXES, load_scan, read_panorama
+from ..core.errors import DatasetError, ScanError
+from .inputs import read_as_panorama
+from .io import PANORAMA_SUFFIXES, SCAN_SUFFIXES
 from .projection import HDL32E, Sensor, to_panorama
 
 log = logging.getLogger(__name__)
@@ -104,7 +105,7 @@ def _pool(workers: int):
     return ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"))
 
 
-def _run_jobs(fn, jobs: list, workers: int, desc: str, total: int) -> list:
+def run_jobs(fn, jobs: list, workers: int, desc: str, total: int) -> list:
     results = [None] * len(jobs)
     with tqdm(total=total, desc=desc, unit="scan", dynamic_ncols=True) as bar:
         if workers <= 1:
@@ -124,7 +125,7 @@ def _run_jobs(fn, jobs: list, workers: int, desc: str, total: int) -> list:
 
 
 def _simulate_set(category: str, set_index: int, n: int, seed: int, sensor: Sensor):
-    from .simulator import simulate_scan
+    from .synthetic.simulator import simulate_scan
 
     out = np.empty((n, 2, sensor.height, sensor.width), np.float16)
     for i in range(n):
@@ -135,7 +136,7 @@ def _simulate_set(category: str, set_index: int, n: int, seed: int, sensor: Sens
 
 def synthetic_fingerprint(preset: str, seed: int = 0, sensor: Sensor = HDL32E) -> str:
     """What identifies a synthetic cache's content (checkpoints record it too)."""
-    from .simulator import SIM_VERSION
+    from .synthetic.simulator import SIM_VERSION
 
     return _fingerprint({"v": CACHE_VERSION, "sim": SIM_VERSION, "preset": preset, "seed": seed,
                          "sensor": asdict(sensor)})
@@ -144,7 +145,7 @@ def synthetic_fingerprint(preset: str, seed: int = 0, sensor: Sensor = HDL32E) -
 def build_synthetic(path: Path, preset: str = "small", seed: int = 0, sensor: Sensor = HDL32E,
                     workers: int = 0) -> Path:
     """The embedded synthetic MPO, simulated straight into a cache (reused when current)."""
-    from .simulator import scans_per_set
+    from .synthetic.simulator import scans_per_set
 
     counts = scans_per_set(preset)
     fingerprint = synthetic_fingerprint(preset, seed, sensor)
@@ -155,7 +156,7 @@ def build_synthetic(path: Path, preset: str = "small", seed: int = 0, sensor: Se
             for ci, c in enumerate(CATEGORIES) for s in range(counts.shape[1])]
     workers = workers or min(os.cpu_count() or 1, 8)
     log.info("simulating the synthetic MPO (%s, %d scans) into %s", preset, counts.sum(), path)
-    results = _run_jobs(_simulate_set, jobs, workers, f"synthetic MPO ({preset})", int(counts.sum()))
+    results = run_jobs(_simulate_set, jobs, workers, f"synthetic MPO ({preset})", int(counts.sum()))
     panoramas = np.concatenate([r[0] for r in results])
     rows = [row for r in results for row in r[1]]
     meta = {"fingerprint": fingerprint, "kind": "synthetic", "preset": preset, "seed": seed,
@@ -235,34 +236,12 @@ def _check_sets(root: Path, entries: list[tuple]) -> None:
                                "every category needs the same sets for the folds")
 
 
-def _read_any(path: Path, sensor: Sensor) -> tuple[np.ndarray, bool, int]:
-    """A scan file as a (2, H, W) panorama, whether it had reflectance, and how many NaN / inf
-    points were dropped: preprocessed panoramas are read as they are, point clouds (and
-    organised H x W x >=3 arrays) are projected."""
-    if path.suffix.lower() in (".npy", ".npz"):
-        shape = None
-        if path.suffix.lower() == ".npy":
-            try:
-                shape = np.load(path, mmap_mode="r", allow_pickle=False).shape
-            except Exception as exc:
-                raise ScanError(f"{path}: cannot read ({type(exc).__name__}: {exc})") from exc
-        is_points = shape is not None and (len(shape) == 2 and shape[1] >= 3 or
-                                           len(shape) == 3 and shape[2] >= 3 and shape[0] > 4)
-        if not is_points:
-            pano = read_panorama(path, sensor.height, sensor.width)
-            out = np.zeros((2, sensor.height, sensor.width), np.float32)
-            out[: min(2, len(pano))] = pano[:2]
-            return out, len(pano) >= 2, 0
-    scan = load_scan(path, n_rings=sensor.n_rings)
-    return to_panorama(scan.points, sensor, rows=scan.rows), scan.has_intensity, scan.n_dropped
-
-
 def _ingest_chunk(entries: list[tuple], sensor: Sensor, on_bad_scan: str):
     out = np.empty((len(entries), 2, sensor.height, sensor.width), np.float16)
     rows, bad, k, dropped = [], [], 0, 0
     for category, s, n, path in entries:
         try:
-            out[k], has_reflectance, n_nan = _read_any(Path(path), sensor)
+            out[k], has_reflectance, n_nan = read_as_panorama(Path(path), sensor)
         except ScanError as exc:
             if on_bad_scan != "skip":
                 raise
@@ -294,7 +273,7 @@ def ingest(root: Path, path: Path, sensor: Sensor = HDL32E, workers: int = 0,
     workers = workers or min(os.cpu_count() or 1, 8)
     chunk = max(16, len(entries) // (workers * 8) or 1)
     jobs = [(entries[i:i + chunk], sensor, on_bad_scan) for i in range(0, len(entries), chunk)]
-    results = _run_jobs(_ingest_chunk, jobs, workers if len(jobs) > 1 else 1,
+    results = run_jobs(_ingest_chunk, jobs, workers if len(jobs) > 1 else 1,
                         f"ingesting {root}", len(entries))
     bad = [b for r in results for b in r[2]]
     for b in bad:

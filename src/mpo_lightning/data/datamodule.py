@@ -19,7 +19,7 @@ from torch.utils.data import (
 )
 
 from .. import CATEGORIES, MODALITIES
-from ..errors import ConfigError, ScanError
+from ..core.errors import ConfigError, ScanError
 from .augment import random_flip_shift
 from .cache import build_synthetic, ingest, load_cache
 from .folds import fold_split

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..core.errors import ConfigError
 
 
 def fold_split(categories: np.ndarray, sets: np.ndarray, fold: int, val: str = "set",

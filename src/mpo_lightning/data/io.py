@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ScanError
+from ..core.errors import ScanError
 
 log = logging.getLogger(__name__)
 

@@ -1,106 +1,41 @@
 """The model zoo: ``create(name, in_channels, num_classes)`` returns an ``nn.Module`` of logits
-(log-probabilities for the two fusions of trained members)."""
+(log-probabilities where the model's spec says so: the two fusions of trained members). Every
+model registers itself (:mod:`.registry`); ``list_models()`` names them."""
 
 from __future__ import annotations
 
-import logging
-from pathlib import Path
-
-import torch
 from torch import nn
 
-from ..errors import ConfigError
-from .fusion import AdaptiveFusion, LateFusion, SoftmaxAverage, early_fusion, late_fusion
-from .resnet import ResNet20, resnet20
-from .vgg import VGG, vgg, vgg_hcc, vgg_hcc_rwmp, vgg_rwmp
-
-log = logging.getLogger(__name__)
-
-UNIMODAL = {"vgg": vgg, "vgg_hcc": vgg_hcc, "vgg_rwmp": vgg_rwmp, "vgg_hcc_rwmp": vgg_hcc_rwmp,
-            "resnet20": resnet20}
-MODELS = {**UNIMODAL, "early_fusion": early_fusion, "late_fusion": late_fusion}
-MEMBER_FUSIONS = {"softmax_average": SoftmaxAverage, "adaptive_fusion": AdaptiveFusion}
-ALL = [*MODELS, *MEMBER_FUSIONS]
-MULTIMODAL = {"early_fusion", "late_fusion", *MEMBER_FUSIONS}
+from ..core.errors import ConfigError
+from .checkpoints import check_provenance, load_checkpoint_model, load_member
+from .registry import ModelSpec, list_models, model_spec, register_model, unregister_model
+from .zoo.fusion import AdaptiveFusion, LateFusion, SoftmaxAverage
+from .zoo.resnet import ResNet20
+from .zoo.vgg import VGG
 
 
 def create(name: str, in_channels: int = 1, num_classes: int = 6, **kwargs) -> nn.Module:
-    if name not in ALL:
-        raise ConfigError(f"model={name!r} does not exist: choose one of {', '.join(ALL)}")
-    if name in MULTIMODAL and in_channels != 2:
+    spec = model_spec(name)
+    if spec.multimodal and in_channels != 2:
         raise ConfigError(f"model={name} fuses depth and reflectance: it needs data.modality=both")
-    if name in MEMBER_FUSIONS:
+    if spec.needs_members:
         members = kwargs.pop("members", None) or {}
         missing = {"depth", "reflectance"} - set(members)
         if missing:
             raise ConfigError(f"model.members.{sorted(missing)[0]} is not set (a checkpoint of the "
                               f"fold's uni-modal model)")
         nets = [load_member(members[m], m) for m in ("depth", "reflectance")]
-        return MEMBER_FUSIONS[name](*nets, **kwargs)
+        return spec.builder(*nets, **kwargs)
     try:
-        return MODELS[name](in_channels=in_channels, num_classes=num_classes, **kwargs)
+        return spec.builder(in_channels=in_channels, num_classes=num_classes, **kwargs)
     except TypeError as exc:  # an unknown model.* key
         raise ConfigError(f"model={name}: {exc}") from exc
-
-
-def load_member(spec: dict, modality: str) -> nn.Module:
-    """A trained uni-modal model from ``spec = {model, ckpt}``; says how to make a missing one."""
-    path = Path(spec["ckpt"])
-    if not path.is_file():
-        hint = spec.get("make") or (f"python -m mpo_lightning.train model={spec.get('model')} "
-                                    f"data.modality={modality}")
-        raise ConfigError(f"model.members.{modality}.ckpt: {path} does not exist; train it first "
-                          f"with `{hint}`")
-    net, hp = load_checkpoint_model(path)
-    if spec.get("model") and hp["model_name"] != spec["model"]:
-        raise ConfigError(f"{path} holds a {hp['model_name']} model, but "
-                          f"model.members.{modality}.model is {spec['model']}")
-    if hp.get("modality") and hp["modality"] != modality:
-        raise ConfigError(f"{path} was trained on {hp['modality']}, not {modality}")
-    check_provenance(path, hp, modality, spec.get("fold"), spec.get("data_fingerprint"))
-    return net
-
-
-def check_provenance(path: Path, hp: dict, modality: str, fold: int | None,
-                     data_fingerprint: str | None) -> None:
-    """A member trained on another fold has seen this fold's test set; one trained on other
-    data is not this dataset's model. Checkpoints from before these were recorded are let
-    through with a warning."""
-    for key, want in (("fold", fold), ("data_fingerprint", data_fingerprint)):
-        if want is None:
-            continue
-        have = hp.get(key)
-        if have is None or have == "":
-            log.warning("%s records no %s: cannot check it against this run's (%s)", path, key, want)
-        elif have != want:
-            what = ("its training set held this fold's test scans" if key == "fold"
-                    else "it was trained on another dataset or cache version")
-            raise ConfigError(f"model.members.{modality}.ckpt: {path} was trained with {key}={have}, "
-                              f"this run has {key}={want} ({what})")
-
-
-def load_checkpoint_model(path: str | Path) -> tuple[nn.Module, dict]:
-    """Rebuild the network of a PlaceClassifier checkpoint (its hyper-parameters name it)."""
-    path = Path(path)
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
-        hp = dict(ckpt["hyper_parameters"])
-        state = {k.removeprefix("net."): v for k, v in ckpt["state_dict"].items()
-                 if k.startswith("net.")}
-    except Exception as exc:
-        raise ConfigError(f"{path}: not a mpo_lightning checkpoint ({type(exc).__name__}: {exc})") from exc
-    if not hp.get("model_name"):
-        raise ConfigError(f"{path}: not a mpo_lightning checkpoint (no model name in it)")
-    in_channels = hp.get("in_channels") or (2 if hp.get("modality") == "both" else 1)
-    net = create(hp["model_name"], in_channels=in_channels, num_classes=len(hp["class_names"]),
-                 **dict(hp.get("model_kwargs") or {}))
-    net.load_state_dict(state)
-    return net.eval(), hp
 
 
 def count_parameters(module: nn.Module) -> int:
     return sum(p.numel() for p in module.parameters())
 
 
-__all__ = ["ALL", "MODELS", "AdaptiveFusion", "LateFusion", "ResNet20", "SoftmaxAverage", "VGG",
-           "count_parameters", "create", "load_checkpoint_model"]
+__all__ = ["VGG", "AdaptiveFusion", "LateFusion", "ModelSpec", "ResNet20", "SoftmaxAverage",
+           "check_provenance", "count_parameters", "create", "list_models", "load_checkpoint_model",
+           "load_member", "model_spec", "register_model", "unregister_model"]

@@ -1,13 +1,13 @@
 """``python -m mpo_lightning.models``: parameter counts of every trainable architecture."""
 
-from . import MODELS, count_parameters, create
+from . import count_parameters, create, list_models, model_spec
 
 
 def main() -> None:
     print(f"{'model':16s} {'1 channel':>12s} {'2 channels':>12s}")
-    for name in MODELS:
-        counts = [count_parameters(create(name, in_channels=c)) if (c == 2 or "fusion" not in name)
-                  else None for c in (1, 2)]
+    for name in list_models(trainable_from_scratch=True):
+        counts = [count_parameters(create(name, in_channels=c))
+                  if c == 2 or not model_spec(name).multimodal else None for c in (1, 2)]
         print(f"{name:16s} " + " ".join(f"{c:>12,d}" if c else f"{'-':>12s}" for c in counts))
     print("softmax_average / adaptive_fusion: the two members (vgg on depth + vgg_hcc_rwmp on "
           "reflectance), plus the gate for adaptive_fusion")

@@ -7,6 +7,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from ..registry import register_model
 from .layers import conv3x3
 
 
@@ -37,7 +38,6 @@ class BasicBlock(nn.Module):
 
 
 class ResNet20(nn.Module):
-    gradcam_default = "layers"  # no pool5 here: Grad-CAM on the last stage's output (8 x 96)
 
     def __init__(self, in_channels: int = 1, num_classes: int = 6, width: float = 1.0,
                  hcc: bool = False, blocks: int = 3):
@@ -61,9 +61,14 @@ class ResNet20(nn.Module):
     def forward_features(self, x: torch.Tensor) -> torch.Tensor:
         return self.layers(F.relu(self.bn1(self.conv1(x))))
 
+    def gradcam_layers(self, layer: str = "pool5") -> dict[str, nn.Module]:
+        """No pool5 here: Grad-CAM on the last stage's output (8 x 96) stands in for it."""
+        return {"": self.layers if layer == "pool5" else getattr(self, layer)}
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.fc(torch.flatten(self.pool(self.forward_features(x)), 1))
 
 
+@register_model()
 def resnet20(**kw) -> ResNet20:
     return ResNet20(**kw)

@@ -11,7 +11,7 @@ from pathlib import Path
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
-from .utils import atomic_write_json, atomic_write_text
+from ..core.io import atomic_write_json, atomic_write_text
 
 _SWEEP: dict = {}
 

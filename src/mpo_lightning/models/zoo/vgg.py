@@ -6,6 +6,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from ..registry import register_model
 from .layers import ConvBNReLU, RowWiseMaxPool
 
 # (stack, filters of each conv in the stack)
@@ -51,6 +52,10 @@ class VGG(nn.Module):
         """pool5 activations (N, C, 1, 12)."""
         return self.features(x)
 
+    def gradcam_layers(self, layer: str = "pool5") -> dict[str, nn.Module]:
+        """The layer Grad-CAM attributes to, per stream (one stream here)."""
+        return {"": getattr(self.features, layer)}
+
     def classify(self, features: torch.Tensor) -> torch.Tensor:
         return self.fc2(self.drop(self.fc1(torch.flatten(self.rwmp_layer(features), 1))))
 
@@ -58,17 +63,21 @@ class VGG(nn.Module):
         return self.classify(self.forward_features(x))
 
 
+@register_model()
 def vgg(**kw) -> VGG:
     return VGG(hcc=False, rwmp=False, **kw)
 
 
+@register_model()
 def vgg_hcc(**kw) -> VGG:
     return VGG(hcc=True, rwmp=False, **kw)
 
 
+@register_model()
 def vgg_rwmp(**kw) -> VGG:
     return VGG(hcc=False, rwmp=True, **kw)
 
 
+@register_model()
 def vgg_hcc_rwmp(**kw) -> VGG:
     return VGG(hcc=True, rwmp=True, **kw)

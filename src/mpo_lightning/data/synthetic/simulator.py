@@ -14,8 +14,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from .. import CATEGORIES
-from .projection import HDL32E, Sensor, beam_directions
+from ... import CATEGORIES
+from ..projection import HDL32E, Sensor, beam_directions
 from .scenes import BUILDERS, DROP, REFLECTIVITY
 
 SENSOR_HEIGHT = 1.9  # metres above the road: roof mount on a car
@@ -40,7 +40,7 @@ PRESETS = {"tiny": 4, "quick": 20, "small": 30, "full": None}
 def scans_per_set(preset: str) -> np.ndarray:
     """(6, 10) scan counts of a size preset: ``tiny``, ``small`` or ``full`` (the paper's)."""
     if preset not in PRESETS:
-        from ..errors import ConfigError
+        from ...core.errors import ConfigError
 
         raise ConfigError(f"data.preset={preset!r}: choose one of {', '.join(PRESETS)}")
     n = PRESETS[preset]
@@ -100,7 +100,7 @@ def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
     import open3d.core as o3c
 
     if category not in BUILDERS:
-        from ..errors import ConfigError
+        from ...core.errors import ConfigError
 
         raise ConfigError(f"unknown category {category!r}: choose from {', '.join(CATEGORIES)}")
     scene = _scene(category, int(set_index), int(seed))

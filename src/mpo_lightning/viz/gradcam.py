@@ -9,33 +9,19 @@ import torch.nn.functional as F
 from captum.attr import LayerAttribution, LayerGradCam
 from torch import nn
 
+from ..core.errors import ConfigError
+
 
 def gradcam_layers(net: nn.Module, layer: str = "pool5") -> dict[str, nn.Module]:
-    """The layer to attribute to, per stream: ``{"": m}`` for one stream, ``{"depth": m,
-    "reflectance": m}`` for late fusion and the fusions of trained members."""
-    candidates = {
-        "": [f"features.{layer}", layer],
-        "depth": [f"depth.{layer}", f"depth_model.features.{layer}", f"depth_model.{layer}"],
-        "reflectance": [f"reflectance.{layer}", f"reflectance_model.features.{layer}",
-                        f"reflectance_model.{layer}"],
-    }
-    modules = dict(net.named_modules())
-    fallback = getattr(net, "gradcam_default", None)  # e.g. ResNet-20: its last stage
-    if layer == "pool5" and fallback and not any(n in modules for n in candidates[""]):
-        candidates[""].append(fallback)
-    found = {}
-    for stream, names in candidates.items():
-        for name in names:
-            if name in modules and name:
-                found[stream] = modules[name]
-                break
-    if "depth" in found or "reflectance" in found:
-        found.pop("", None)
-    if not found:
-        from .errors import ConfigError
-
-        raise ConfigError(f"callbacks.gradcam.layer={layer!r}: no such layer in {type(net).__name__}")
-    return found
+    """The layer to attribute to, per stream, as the model declares it (its ``gradcam_layers``
+    method): ``{"": m}`` for one stream, ``{"depth": m, "reflectance": m}`` for late fusion
+    and the fusions of trained members."""
+    net = getattr(net, "_orig_mod", net)  # never the torch.compile wrapper
+    try:
+        return net.gradcam_layers(layer)
+    except AttributeError:
+        raise ConfigError(f"callbacks.gradcam.layer={layer!r}: no such layer in "
+                          f"{type(net).__name__}") from None
 
 
 def upsample_circular(cam: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:

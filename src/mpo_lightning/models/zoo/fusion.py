@@ -6,14 +6,14 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from ..registry import BOTH, model_spec, register_model
 from .vgg import VGG
 
 
+@register_model(modalities=BOTH)
 def early_fusion(in_channels: int = 2, num_classes: int = 6, base: str = "vgg", **kw) -> VGG:
     """The uni-modal network (any VGG variant) on the 2-channel stack, trained end to end."""
-    from . import MODELS
-
-    return MODELS[base](in_channels=in_channels, num_classes=num_classes, **kw)
+    return model_spec(base).builder(in_channels=in_channels, num_classes=num_classes, **kw)
 
 
 class LateFusion(nn.Module):
@@ -22,9 +22,7 @@ class LateFusion(nn.Module):
     def __init__(self, in_channels: int = 2, num_classes: int = 6, base: str = "vgg",
                  width: float = 1.0, fc_units: int = 128, dropout: float = 0.5, **kw):
         super().__init__()
-        from . import MODELS
-
-        streams = [MODELS[base](in_channels=1, num_classes=num_classes, width=width, **kw)
+        streams = [model_spec(base).builder(in_channels=1, num_classes=num_classes, width=width, **kw)
                    for _ in range(2)]
         self.depth, self.reflectance = (s.features for s in streams)
         self.rwmp_layer = streams[0].rwmp_layer
@@ -39,7 +37,11 @@ class LateFusion(nn.Module):
         fr = torch.flatten(self.rwmp_layer(self.reflectance(x[:, 1:2])), 1)
         return self.fc2(self.drop(self.fc1(torch.cat([fd, fr], 1))))
 
+    def gradcam_layers(self, layer: str = "pool5") -> dict[str, nn.Module]:
+        return {"depth": getattr(self.depth, layer), "reflectance": getattr(self.reflectance, layer)}
 
+
+@register_model(modalities=BOTH)
 def late_fusion(**kw) -> LateFusion:
     return LateFusion(**kw)
 
@@ -61,21 +63,27 @@ class _FrozenPair(nn.Module):
         self.members().eval()  # BN statistics and dropout of trained members stay fixed
         return self
 
+    def gradcam_layers(self, layer: str = "pool5") -> dict[str, nn.Module]:
+        return {"depth": self.depth_model.gradcam_layers(layer)[""],
+                "reflectance": self.reflectance_model.gradcam_layers(layer)[""]}
+
     def member_probs(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         return (self.depth_model(x[:, 0:1]).float().softmax(-1),
                 self.reflectance_model(x[:, 1:2]).float().softmax(-1))
 
 
+@register_model("softmax_average", modalities=BOTH, needs_members=True, log_probs=True)
 class SoftmaxAverage(_FrozenPair):
     """P(x) = (f_d(x_d) + f_r(x_r)) / 2. Returns log P, so argmax and cross-entropy apply."""
 
-    trainable = False
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         pd, pr = self.member_probs(x)
         return torch.log((pd + pr) / 2 + 1e-12)
 
 
+@register_model("adaptive_fusion", modalities=BOTH, needs_members=True, log_probs=True,
+                gate_weights=True)
 class AdaptiveFusion(_FrozenPair):
     """P(x) = w_d f_d(x_d) + w_r f_r(x_r), (w_d, w_r) = g(pool5_d, pool5_r) (Mees et al. 2016).
     Only the gate trains; returning log P makes cross-entropy the negative log of the weighted

@@ -1,32 +1,12 @@
-"""Small shared helpers: atomic writes and the precision default."""
+"""What the machine does fast: bf16 on this CPU, the default precision, determinism, and the
+memory layout of the convolutions (``perf.channels_last``)."""
 
 from __future__ import annotations
 
-import json
-import os
-import tempfile
 from functools import lru_cache
 from pathlib import Path
 
-
-def atomic_write_text(path: str | Path, text: str) -> None:
-    """Write to a temporary file beside ``path`` and rename: readers never see half a file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def atomic_write_json(path: str | Path, obj) -> None:
-    atomic_write_text(path, json.dumps(obj, indent=2, default=str) + "\n")
+from .errors import ConfigError
 
 
 @lru_cache(maxsize=1)
@@ -54,3 +34,18 @@ def default_deterministic() -> str | bool:
     import torch
 
     return False if torch.cuda.is_available() else "warn"
+
+
+def use_channels_last(net, setting) -> bool:
+    """``perf.channels_last``: true, false or auto. Auto: channels_last unless a conv has
+    fewer than 16 filters. Measured on an AMX CPU in bf16 (``python -m mpo_lightning.bench
+    --only channels_last``), it trains vgg faster at widths 0.25-1 and ResNet-20 too, but vgg
+    at width 0.125 (8 filters) slower; cuDNN's tensor-core convolutions also prefer it."""
+    import torch
+
+    if isinstance(setting, bool):
+        return setting
+    if setting != "auto":
+        raise ConfigError(f"perf.channels_last={setting!r}: choose true, false or auto")
+    filters = [m.out_channels for m in net.modules() if isinstance(m, torch.nn.Conv2d)]
+    return bool(filters) and min(filters) >= 16

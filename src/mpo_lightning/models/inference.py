@@ -1,0 +1,67 @@
+"""A trained checkpoint's network made ready for inference (``predict``, ``explain``, the
+bench): loaded in eval mode, batch norm folded, channels_last, bf16 weights where fast."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+import torch
+
+from ..core.errors import ConfigError
+
+
+def load_model(ckpt: str | Path):
+    """The checkpoint's model in eval mode and fp32, as trained (Grad-CAM needs it so)."""
+    from . import load_checkpoint_model
+
+    if not Path(ckpt).is_file():
+        raise ConfigError(f"ckpt={ckpt}: no such file")
+    net, hp = load_checkpoint_model(ckpt)
+    return net.eval(), hp
+
+
+def inference_dtype(precision: str = "auto") -> torch.dtype:
+    """Weights' dtype for CPU inference. ``auto``: bf16 where the CPU has AMX / AVX-512 bf16
+    (as training's default precision there), fp32 elsewhere."""
+    from ..core.hardware import cpu_has_fast_bf16
+
+    if precision == "auto":
+        precision = "bf16" if cpu_has_fast_bf16() else "32"
+    if precision not in ("bf16", "32"):
+        raise ConfigError(f"precision={precision}: choose auto, bf16 or 32")
+    return torch.bfloat16 if precision == "bf16" else torch.float32
+
+
+def prepare_for_inference(net: torch.nn.Module, dtype: torch.dtype = torch.float32) -> torch.nn.Module:
+    """Batch norm folded into the conv / linear layer before it, channels_last (oneDNN's
+    fastest layout at batch 1) and weights in ``dtype``. bf16 weights rather than autocast:
+    no per-layer casts, so the VGG takes ~5 ms a scan on an AMX CPU instead of ~8."""
+    from torch.nn.utils.fusion import fuse_conv_bn_eval, fuse_linear_bn_eval
+
+    net = copy.deepcopy(net).eval()
+    pairs = ((torch.nn.Conv2d, torch.nn.BatchNorm2d, fuse_conv_bn_eval),
+             (torch.nn.Linear, torch.nn.BatchNorm1d, fuse_linear_bn_eval))
+    for seq in [m for m in net.modules() if isinstance(m, torch.nn.Sequential)]:
+        names = list(seq._modules)
+        for a, b in zip(names, names[1:]):
+            first, second = seq._modules[a], seq._modules[b]
+            for layer, norm, fuse in pairs:
+                if type(second) is norm and isinstance(first, layer) and second.track_running_stats:
+                    seq._modules[a], seq._modules[b] = fuse(first, second), torch.nn.Identity()
+    return net.to(dtype=dtype, memory_format=torch.channels_last)
+
+
+@torch.inference_mode()
+def forward(net: torch.nn.Module, x: torch.Tensor) -> torch.Tensor:
+    """Outputs in fp32 of a model from :func:`prepare_for_inference` on a (N, C, H, W) batch."""
+    dtype = next(net.parameters()).dtype
+    return net(x.to(dtype).contiguous(memory_format=torch.channels_last)).float()
+
+
+def probabilities(out: torch.Tensor, model_name: str) -> torch.Tensor:
+    """Class probabilities from a model's outputs: logits, or log-probabilities where the
+    model's spec says so."""
+    from .registry import model_spec
+
+    return out.float().exp() if model_spec(model_name).log_probs else out.float().softmax(-1)

@@ -1,0 +1,70 @@
+"""LightningModule with the paper's recipe: cross-entropy, SGD (lr 1e-4, momentum 0.9, weight
+decay 5e-4); torchmetrics accuracy. One step serves train, val and test; what the test shows
+beyond accuracy (confusion, gate weights, Grad-CAM, rotation) lives in callbacks, which
+receive each step's outputs."""
+
+from __future__ import annotations
+
+import lightning as L
+import torch
+import torch.nn.functional as F
+from torch import nn
+from torchmetrics.classification import MulticlassAccuracy
+
+from .. import CATEGORIES
+
+STAGES = ("train", "val", "test")
+
+
+class PlaceClassifier(L.LightningModule):
+    def __init__(self, net: nn.Module, lr: float = 1e-4, momentum: float = 0.9,
+                 weight_decay: float = 5e-4, class_names: list[str] | None = None,
+                 model_name: str = "", modality: str = "", in_channels: int = 1,
+                 model_kwargs: dict | None = None, fold: int | None = None,
+                 data_fingerprint: str = ""):
+        # fold and data_fingerprint travel in the checkpoint: a fusion refuses a member trained
+        # on another fold (whose training set held this fold's test set) or other data.
+        super().__init__()
+        self.save_hyperparameters(ignore=["net"])
+        self.net = net
+        self.class_names = list(class_names or CATEGORIES)
+        for stage in STAGES:  # train_acc, val_acc, test_acc
+            setattr(self, f"{stage}_acc", MulticlassAccuracy(len(self.class_names), average="micro",
+                                                             validate_args=False))
+        self.start_epoch: int | None = None  # set when fit starts (resumed runs: > 0)
+        self.start_global_step: int | None = None
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(x)
+
+    def on_train_start(self) -> None:
+        # The epoch fit starts from: 0 for a fresh run, the restored one when resuming.
+        self.start_epoch, self.start_global_step = self.current_epoch, self.global_step
+
+    def _step(self, batch, stage: str) -> dict:
+        x, y = batch
+        out = self(x)
+        loss = F.cross_entropy(out, y)  # on log-probabilities too: their log-softmax is themselves
+        acc = getattr(self, f"{stage}_acc")
+        acc(out, y)
+        train = stage == "train"
+        # val / test: epoch means over all ranks (shards may differ in size under DDP)
+        self.log(f"{stage}/loss", loss, on_step=train, on_epoch=True, prog_bar=stage != "test",
+                 sync_dist=not train)
+        self.log(f"{stage}/acc", acc, on_step=False, on_epoch=True, prog_bar=stage == "val")
+        return {"loss": loss, "outputs": out.detach()}
+
+    def training_step(self, batch, batch_idx):
+        return self._step(batch, "train")
+
+    def validation_step(self, batch, batch_idx):
+        return self._step(batch, "val")
+
+    def test_step(self, batch, batch_idx):
+        return self._step(batch, "test")
+
+    def configure_optimizers(self):
+        h = self.hparams
+        trainable = [p for p in self.parameters() if p.requires_grad]  # fusion: the gate only
+        return torch.optim.SGD(trainable, lr=h.lr, momentum=h.momentum,
+                               weight_decay=h.weight_decay)
