@@ -38,7 +38,7 @@ train:  ## one fold with the defaults (ARGS="model=vgg_hcc fold=3" to override)
 tensorboard:  ## TensorBoard over every run in outputs/
 	$(VENV)/bin/tensorboard --logdir outputs
 
-reproduce-table3:  ## the paper's multi-modal table (QUICK=1: 30-min CPU profile; DATA=mpo_sparse DATA_ROOT=dir; OUTPUTS=dir)
+reproduce-table3:  ## the paper's multi-modal table, paper profile (QUICK=1: 30-min CPU profile; DATA=mpo_sparse DATA_ROOT=dir; OUTPUTS=dir)
 	$(REPRO) table3
 
 reproduce-unimodal:  ## the paper's uni-modal table: 4 VGG variants + ResNet-20, depth and reflectance

@@ -1,5 +1,5 @@
 # Entry config of `python -m mpo_lightning.train`. Every run writes to
-#   <paths.output_root>/<experiment>/<model>/<modality>/fold=<k>/
+#   <paths.output_root>/<experiment_name>/<model>/<modality>/fold=<k>/
 defaults:
   - paths: default
   - data: synthetic
@@ -9,11 +9,15 @@ defaults:
   - logger: tensorboard
   - hydra: default
   - _self_
+  - experiment: null       # a profile: tiny | quick | paper (conf/experiment/)
+  - hparams_search: null   # optuna (conf/hparams_search/)
 
-experiment: default     # names the output folder: <output_root>/<experiment>/<model>/...
+experiment_name: default  # names the output folder: <output_root>/<experiment_name>/<model>/...
+model_width: 1.0          # filter scale of every model with a width (experiments set it)
+optimized_metric: null    # what a sweeper optimises (returned by the task): a metrics.json key
 fold: 0
 seed: 0
-run_dir: ${paths.output_root}/${experiment}/${model.name}/${data.modality}/fold=${fold}
+run_dir: ${paths.output_root}/${experiment_name}/${model.name}/${data.modality}/fold=${fold}
 
 # Speed knobs (see the README's performance section). Grad-CAM always runs in fp32 on the
 # uncompiled module.

@@ -32,5 +32,5 @@ PY
 # time is short; the sweep's per-fold wall_s in metrics.json then gives the per-epoch cost.
 epochs=${EPOCHS:+trainer.max_epochs=$EPOCHS}
 /usr/bin/time -f "full-size 10-fold vgg sweep: %e s" $py -m mpo_lightning.train -m fold=0..9 \
-    data.preset=full experiment=gpu_check paths.output_root="$out/runs" $epochs 2>&1 \
+    data.preset=full experiment_name=gpu_check paths.output_root="$out/runs" $epochs 2>&1 \
     | tail -20 | tee "$out/sweep.txt"

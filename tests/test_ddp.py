@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from tests.conftest import run_train
+from tests.helpers import run_train
 
 pytestmark = pytest.mark.e2e
 

@@ -5,7 +5,7 @@ import torch
 
 from mpo_lightning.core.errors import ConfigError
 from mpo_lightning.models import AdaptiveFusion, SoftmaxAverage, create
-from tests.conftest import run_train
+from tests.helpers import run_train
 
 
 def members():
@@ -70,7 +70,7 @@ def test_every_trainable_config_trains_and_tests(cache_dir, tmp_path):
 @pytest.mark.e2e
 def test_member_fusions_from_checkpoints(cache_dir, tmp_path):
     # a fusion run before its members exist: one line naming the file and the command
-    r = run_train("model=softmax_average", cache_dir=cache_dir, output_root=tmp_path, width=None)
+    r = run_train("model=softmax_average", cache_dir=cache_dir, output_root=tmp_path)
     assert r.returncode == 2 and "Traceback" not in r.stderr
     out = r.stdout + r.stderr
     assert "vgg/depth/fold=0/checkpoints/best.ckpt does not exist" in out
@@ -81,25 +81,25 @@ def test_member_fusions_from_checkpoints(cache_dir, tmp_path):
                       output_root=tmp_path)
         assert r.returncode == 0, r.stderr[-3000:]
     r = run_train("model=softmax_average,adaptive_fusion", cache_dir=cache_dir,
-                  output_root=tmp_path, multirun=True, width=None)
+                  output_root=tmp_path, multirun=True)
     assert r.returncode == 0, r.stderr[-3000:]
     root = tmp_path / "default"
     # a checkpoint of a different model where a member is expected: one clear line
     wrong = root / "vgg_hcc_rwmp" / "reflectance" / "fold=0" / "checkpoints" / "best.ckpt"
-    r = run_train("model=softmax_average", f"model.members.depth.ckpt='{wrong}'", "experiment=x",
-                  cache_dir=cache_dir, output_root=tmp_path, width=None)
+    r = run_train("model=softmax_average", f"model.members.depth.ckpt='{wrong}'", "experiment_name=x",
+                  cache_dir=cache_dir, output_root=tmp_path)
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert "holds a vgg_hcc_rwmp model, but model.members.depth.model is vgg" in r.stdout + r.stderr
     # members of fold 0 in a fold-1 fusion: they were trained on fold 1's test set
     depth0 = root / "vgg" / "depth" / "fold=0" / "checkpoints" / "best.ckpt"
     members = [f"model.members.depth.ckpt='{depth0}'", f"model.members.reflectance.ckpt='{wrong}'"]
     r = run_train("model=softmax_average", "fold=1", *members, cache_dir=cache_dir,
-                  output_root=tmp_path, width=None)
+                  output_root=tmp_path)
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert "was trained with fold=0, this run has fold=1" in r.stdout + r.stderr
     # ... or on other data (another simulator seed): refused before anything is simulated
     r = run_train("model=softmax_average", "data.sim_seed=7", cache_dir=cache_dir,
-                  output_root=tmp_path, width=None)
+                  output_root=tmp_path)
     assert r.returncode == 2 and "data_fingerprint=" in r.stdout + r.stderr
     assert not list(cache_dir.glob("*seed7*"))
     avg = json.loads((root / "softmax_average" / "both" / "fold=0" / "metrics.json").read_text())

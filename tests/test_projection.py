@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from mpo_lightning.data import HDL32E, Sensor, to_panorama
-from tests.conftest import beam_grid_points
+from tests.helpers import beam_grid_points
 
 # Full resolution (no resize) so that a pixel is one beam x one firing.
 FULL = Sensor(height=32, width=2166)

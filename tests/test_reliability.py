@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from tests.conftest import TINY, run_train
+from tests.helpers import TINY, run_train
 
 pytestmark = pytest.mark.e2e
 VOLATILE = {"wall_s", "best_checkpoint"}
@@ -32,7 +32,7 @@ def test_finished_run_is_skipped(cache_dir, tmp_path):
 def test_same_seed_same_metrics(cache_dir, tmp_path):
     out = []
     for name in ("a", "b"):
-        r = run_train("trainer.max_epochs=2", f"experiment={name}", cache_dir=cache_dir,
+        r = run_train("trainer.max_epochs=2", f"experiment_name={name}", cache_dir=cache_dir,
                       output_root=tmp_path)
         assert r.returncode == 0, r.stderr[-2000:]
         m = json.loads((tmp_path / name / "vgg" / "depth" / "fold=0" / "metrics.json").read_text())
@@ -52,7 +52,7 @@ def test_sweep_with_a_failing_job_keeps_the_others(cache_dir, tmp_path):
 
 
 def test_killed_run_resumes_from_last_checkpoint(cache_dir, tmp_path):
-    args = [sys.executable, "-m", "mpo_lightning.train", *TINY, "model.width=0.125",
+    args = [sys.executable, "-m", "mpo_lightning.train", *TINY,
             "trainer.max_epochs=8", "callbacks.early_stopping.patience=100",
             f"paths.cache_dir={cache_dir}", f"paths.output_root={tmp_path}"]
     run = tmp_path / "default" / "vgg" / "depth" / "fold=0"

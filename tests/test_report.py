@@ -5,7 +5,7 @@ import pytest
 from mpo_lightning import CATEGORIES
 from mpo_lightning.paper.tables import build, paper_results
 from mpo_lightning.report import main
-from tests.conftest import run_train
+from tests.helpers import run_train
 
 
 def fake_runs(root, folds=range(10)):
@@ -78,7 +78,7 @@ def test_slurm_launcher_config_composes(tmp_path):
 def test_svm_baselines_reach_the_unimodal_table(cache_dir, tmp_path):
     from mpo_lightning.paper import baselines
 
-    written = baselines.run(tmp_path, "unimodal", "tiny", [0], cache_dir)
+    written = baselines.run(tmp_path, "unimodal", [0], cache_dir / "synthetic-tiny-seed0")
     assert len(written) == 5  # LBP, GIST on two modalities + Spin-Image on depth
     for path in written:  # each baseline learns: chance is 16.7 %
         m = json.loads(path.read_text())
@@ -115,7 +115,7 @@ def test_svm_baselines_on_an_ingested_cache(tmp_path):
 
     root = make_tree(tmp_path / "scans", n_sets=3, n_scans=2)
     cache = ingest(root, tmp_path / "cache", workers=1)
-    written = baselines.run(tmp_path / "out", "unimodal", "tiny", [1], tmp_path, cache_path=cache)
+    written = baselines.run(tmp_path / "out", "unimodal", [1], cache)
     m = json.loads(written[-1].read_text())
     assert (m["model"], m["modality"], m["fold"], m["n_test"]) == ("spin_image_rbf_svm", "depth", 1, 12)
 

@@ -106,11 +106,11 @@ def test_eval_shards_count_every_scan_exactly_once(n, world):
 
 def test_setup_places_the_fold_on_the_trainers_device(cache_dir, monkeypatch):
     dm = tiny(cache_dir)  # set up before any trainer: host memory
-    assert dm._split["train"].x.device.type == "cpu"
+    assert dm.tensors("train")[0].device.type == "cpu"
     monkeypatch.setattr(dm, "_device", lambda: torch.device("meta"))  # a trainer on a device
     dm.setup("fit")
-    assert {b.x.device.type for b in dm._split.values()} == {"meta"}
-    assert {b.y.device.type for b in dm._split.values()} == {"meta"}
+    for split in ("train", "val", "test"):
+        assert {t.device.type for t in dm.tensors(split)} == {"meta"}
 
 
 def test_flat_layout_ranks_sets_within_each_category(tmp_path):
@@ -150,7 +150,7 @@ def test_a_tiny_run_learns_well_above_chance(cache_dir, tmp_path, modality, fold
     dead gradient or a test on the wrong scans all end near chance (16.7 %)."""
     import json
 
-    from tests.conftest import run_train
+    from tests.helpers import run_train
 
     r = run_train(f"data.modality={modality}", f"fold={fold}", "trainer.max_epochs=10",
                   "optim.lr=1e-2", "data.batch_size=16", "~callbacks.rotation", "~callbacks.gradcam",

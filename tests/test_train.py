@@ -7,7 +7,7 @@ import pytest
 
 from mpo_lightning import CATEGORIES
 from mpo_lightning.core.cli import expand_ranges
-from tests.conftest import run_train
+from tests.helpers import run_train
 
 pytestmark = pytest.mark.e2e
 

@@ -1,7 +1,7 @@
 run:
   dir: ${run_dir}
 sweep:
-  dir: ${paths.output_root}/${experiment}
+  dir: ${paths.output_root}/${experiment_name}
   subdir: ${model.name}/${data.modality}/fold=${fold}
 job:
   chdir: false
@@ -11,7 +11,7 @@ help:
     ${hydra.help.header}
 
     Train and test one fold of a place-categorization model (Nakashima et al. 2018).
-    Results: <paths.output_root>/<experiment>/<model>/<modality>/fold=<k>/metrics.json
+    Results: <paths.output_root>/<experiment_name>/<model>/<modality>/fold=<k>/metrics.json
 
     Examples:
       python -m mpo_lightning.train                                  # fold 0, vgg, depth
@@ -23,7 +23,8 @@ help:
     parses the command line, so `fold=0..9` sweeps folds 0 to 9 inclusive.
 
     Keys users override: fold, seed, model, model.width, data, data.modality, data.root,
-    data.preset, trainer.max_epochs, paths.output_root, experiment.
+    data.preset, trainer.max_epochs, paths.output_root, experiment_name, and the
+    profiles experiment=tiny|quick|paper.
 
     == Config groups ==
     $APP_CONFIG_GROUPS

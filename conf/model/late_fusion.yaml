@@ -3,6 +3,6 @@
 model:
   name: late_fusion
   base: vgg              # any VGG variant: vgg | vgg_hcc | vgg_rwmp | vgg_hcc_rwmp
-  width: 1.0
+  width: ${model_width}  # experiments scale it (model_width)
 data:
   modality: both

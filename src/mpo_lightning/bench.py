@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from .core.cli import run_tool
 from .data.projection import HDL32E, Sensor, resize_bilinear, to_panorama
 
 
@@ -197,17 +197,17 @@ def bench_training(width: float | None = None, steps: int = 40, batch: int = 64)
     import torch
 
     from .core.hardware import cpu_has_fast_bf16, default_precision, use_channels_last
-    from .data.datamodule import MPODataModule
     from .models import create
     from .models.module import PlaceClassifier
+    from .runs.config import compose_train, datamodule
 
     device = "cuda" if torch.cuda.is_available() else "cpu"
     width = width or (1.0 if device == "cuda" else 0.5)
     steps = steps * 5 if device == "cuda" else steps
-    dm = MPODataModule(preset="quick", cache_dir="data/cache", batch_size=batch)
+    dm = datamodule(compose_train(["data.preset=quick", f"data.batch_size={batch}"]))
     dm.prepare_data()
     dm.setup("fit")
-    x, y = dm._split["train"].x, dm._split["train"].y
+    x, y = dm.tensors("train")
     precision = default_precision()
     bf16 = precision == "bf16-mixed"
 
@@ -236,7 +236,7 @@ def bench_training(width: float | None = None, steps: int = 40, batch: int = 64)
         net = net.to(memory_format=torch.channels_last)
         dm.channels_last = True
     trainer.fit(PlaceClassifier(net), datamodule=dm)
-    fit_data_device = str(dm._split["train"].x.device)  # setup moved the fold to the trainer's
+    fit_data_device = str(dm.tensors("train")[0].device)  # setup moved the fold to the trainer's
     torch.manual_seed(0)
     bare = max(bare_first, _bare_loop_images_per_s(create("vgg", width=width), x, y, batch, steps,
                                                    bf16, device))
@@ -275,9 +275,12 @@ def bench_channels_last(steps: int = 6, batch: int = 64) -> dict:
 
 
 def bench_cache() -> dict:
-    from .data.cache import build_synthetic, load_cache
+    from .data.cache import load_cache
+    from .runs.config import compose_train, datamodule
 
-    path = build_synthetic(Path("data/cache") / "synthetic-quick-seed0", "quick")
+    dm = datamodule(compose_train(["data.preset=quick"]))  # the cache training uses
+    dm.prepare_data()
+    path = dm.cache_path
     n = len(load_cache(path).source)
     size = (path / "panoramas.npy").stat().st_size
     load_cache(path)  # warm the page cache: the figure is the loader's, not the disk's
@@ -393,5 +396,10 @@ def main(argv: list[str] | None = None) -> int:
     return 0 if ok else 1
 
 
+def cli() -> None:
+    """The console script."""
+    run_tool(main)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    cli()

@@ -6,11 +6,11 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 
+from .core.cli import run_tool
 from .viz.figures import rotation_curves, save
 
 
@@ -53,5 +53,10 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def cli() -> None:
+    """The console script."""
+    run_tool(main)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    cli()

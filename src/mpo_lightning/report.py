@@ -9,13 +9,13 @@ from pathlib import Path
 
 from .core.cli import run_tool
 from .core.errors import ConfigError
-from .paper.tables import TABLES, write_tables
+from .paper.tables import table_names, write_tables
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m mpo_lightning.report", description=__doc__)
     ap.add_argument("dir", type=Path, help="a folder of runs (searched for metrics.json)")
-    ap.add_argument("--table", choices=list(TABLES), default="table3")
+    ap.add_argument("--table", choices=table_names(), default="table3")
     ap.add_argument("--out", type=Path, help="where the tables go (default: dir)")
     ap.add_argument("--title", default="")
     ap.add_argument("--folds", type=int, default=10)
@@ -26,5 +26,10 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-if __name__ == "__main__":
+def cli() -> None:
+    """The console script."""
     run_tool(main)
+
+
+if __name__ == "__main__":
+    cli()

@@ -1,76 +1,148 @@
-"""``python -m mpo_lightning.reproduce table3 [--quick] [--outputs DIR] [--data NAME]
-[--data-root DIR] [-- OVERRIDES]``: every run a paper table needs, in dependency order, then
-the table. Finished runs are skipped and killed ones resume (see ``train``); a failed sweep
-does not stop the others, and its folds show in the table as missing."""
+"""``python -m mpo_lightning.reproduce table3|unimodal [--quick] [--outputs DIR] [--data NAME]
+[--data-root DIR] [--folds 0..9] [--plan] [-- OVERRIDES]``: every run a paper table needs, in
+dependency order, then the table. The runs and rows come from ``conf/table/<table>.yaml``, the
+training profile from ``conf/experiment/`` (``paper``, or ``quick`` with ``--quick``). Before it
+starts it prints its plan: runs, folds, what is already done, and an estimate of the wall time
+from a short timing on this machine (``--plan``: only that). Finished runs are skipped and
+killed ones resume (see ``train``); a failed sweep does not stop the others, and its folds show
+in the table as missing."""
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import subprocess
 import sys
+import time
 from pathlib import Path
 
-from .core.cli import parse_range
-from .paper.tables import write_tables
+from .core.cli import parse_range, run_tool
+from .core.errors import ConfigError
+from .paper.tables import load_table, table_names, write_tables
 
-# The quick profile: the same table on a 2-core CPU in under 30 minutes. It is not the paper's
-# protocol, and the table's title says so.
-QUICK_DATA = ["data.preset=quick"]
-QUICK_MODEL = ["model.width=0.125"]
-QUICK_TRAIN = ["trainer.max_epochs=5", "optim.lr=1e-3", "callbacks.rotation.step_deg=90"]
-QUICK_TITLE = ("QUICK profile — synthetic MPO `quick` preset (20 scans per set), model.width=0.125, "
-               "at most 5 epochs, SGD lr 1e-3: a smoke test of the whole pipeline, not the paper's "
-               "protocol")
 
-SWEEPS = {
-    # (overrides, takes model.width)
-    "table3": [
-        (["model=vgg", "data.modality=depth"], True),
-        (["model=vgg_hcc_rwmp", "data.modality=reflectance"], True),
-        (["model=early_fusion,late_fusion"], True),
-        (["model=softmax_average,adaptive_fusion"], False),  # members: the two sweeps above
-    ],
-    "unimodal": [
-        (["model=vgg,vgg_rwmp,vgg_hcc,vgg_hcc_rwmp,resnet20", "data.modality=depth,reflectance"], True),
-    ],
-}
+def expand(overrides: list[str]) -> list[list[str]]:
+    """A sweep's overrides (``key=a,b``) as the list of its runs' overrides."""
+    choices = [[f"{k}={v}" for v in vals.split(",")] for k, _, vals in (o.partition("=") for o in overrides)]
+    return [list(c) for c in itertools.product(*choices)]
+
+
+def plan(table: str, common: list[str], folds: list[int], extra: list[str]) -> list[dict]:
+    """Every run of the table: its overrides, config, and whether it is already finished."""
+    from .runs.config import compose_train
+    from .runs.resume import config_key, finished_metrics
+
+    runs = []
+    for sweep in load_table(table)["sweeps"]:
+        for run in expand(list(sweep)):
+            for k in folds:
+                cfg = compose_train([*common, *run, f"fold={k}", *extra])
+                runs.append({"sweep": sweep, "overrides": run, "fold": k, "cfg": cfg,
+                             "done": finished_metrics(Path(cfg.run_dir), config_key(cfg)) is not None})
+    return runs
+
+
+def _seconds_per_step(cfg) -> float:
+    """One training step of the run's model at its batch size and precision, timed here (the
+    best of 3 after 2 warm-ups, in the layout the entry point picks)."""
+    import torch
+    import torch.nn.functional as F
+    from omegaconf import OmegaConf
+
+    from .core.hardware import use_channels_last
+    from .data.inputs import CHANNELS
+    from .models import create, model_spec
+
+    if model_spec(cfg.model.name).needs_members:
+        return 0.0  # nothing to train from scratch: its members' runs are counted
+    kwargs = {k: v for k, v in OmegaConf.to_container(cfg.model, resolve=True).items() if k != "name"}
+    c = len(CHANNELS[cfg.data.modality])
+    net = create(cfg.model.name, in_channels=c, **kwargs)
+    layout = (torch.channels_last if use_channels_last(net, cfg.perf.channels_last)
+              else torch.contiguous_format)
+    net = net.to(memory_format=layout)
+    opt = torch.optim.SGD(net.parameters(), lr=1e-4)
+    x = torch.rand(cfg.data.batch_size, c, 32, 384).contiguous(memory_format=layout)
+    y = torch.randint(0, 6, (cfg.data.batch_size,))
+    bf16 = str(cfg.trainer.precision).startswith("bf16")
+    times = []
+    for _ in range(5):
+        t = time.perf_counter()
+        with torch.autocast("cpu", torch.bfloat16, enabled=bf16):
+            loss = F.cross_entropy(net(x), y)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        times.append(time.perf_counter() - t)
+    return min(times[2:])
+
+
+def estimate(runs: list[dict]) -> float:
+    """Upper bound of the wall time of the runs not yet done: every epoch up to the cap."""
+    from .data.synthetic.simulator import scans_per_set
+
+    step_s: dict = {}
+    total = 0.0
+    for r in runs:
+        if r["done"]:
+            continue
+        cfg = r["cfg"]
+        key = (cfg.model.name, str(cfg.model.get("width")), cfg.data.modality)
+        if key not in step_s:
+            step_s[key] = _seconds_per_step(cfg)
+        counts = scans_per_set(cfg.data.preset) if cfg.data.source == "synthetic" else None
+        n_train = int(counts.sum() * (counts.shape[1] - 2) / counts.shape[1]) if counts is not None else 0
+        steps = -(-n_train // cfg.data.batch_size) * int(cfg.trainer.max_epochs)
+        total += steps * step_s[key] * 1.15  # validation, checkpoints and test on top
+    return total
+
+
+def _hms(seconds: float) -> str:
+    h, rem = divmod(int(seconds), 3600)
+    return f"{h} h {rem // 60} min" if h else f"{rem // 60} min {rem % 60} s"
 
 
 def run(table: str, outputs: Path, quick: bool, data: str, data_root: str | None, folds: str,
-        extra: list[str]) -> int:
-    experiment = f"{table}_quick" if quick else table
-    common = [f"experiment={experiment}", f"paths.output_root={outputs}", f"data={data}",
-              f"fold={folds}", *([f"data.root={data_root}"] if data_root else []),
-              *(QUICK_DATA + QUICK_TRAIN if quick and data == "synthetic" else
-                QUICK_TRAIN if quick else [])]
+        extra: list[str], plan_only: bool = False) -> int:
+    spec = load_table(table)
+    experiment_name = f"{table}_quick" if quick else table
+    profile = "quick" if quick else "paper"
+    common = [f"experiment={profile}", f"experiment_name={experiment_name}",
+              f"paths.output_root={outputs}", f"data={data}",
+              *([f"data.root={data_root}"] if data_root else [])]
+    fold_list = parse_range(folds)
+    runs = plan(table, common, fold_list, extra)
+    done = sum(r["done"] for r in runs)
+    print(f"plan: {table} ({profile} profile), {len(spec['sweeps'])} sweeps, {len(runs)} runs "
+          f"over folds {folds}; {done} already done", flush=True)
+    for sweep in spec["sweeps"]:
+        mine = [r for r in runs if r["sweep"] == sweep]
+        print(f"  {' '.join(sweep):60s} {len(mine):3d} runs, {sum(r['done'] for r in mine):3d} done")
+    print(f"estimate: at most {_hms(estimate(runs))} of training on this machine for the "
+          f"{len(runs) - done} runs left (every epoch up to trainer.max_epochs; early stopping "
+          "cuts it)", flush=True)
+    if plan_only:
+        return 0
     failed = 0
-    for overrides, has_width in SWEEPS[table]:
-        cmd = [sys.executable, "-m", "mpo_lightning.train", "-m", *common, *overrides,
-               *(QUICK_MODEL if quick and has_width else []), *extra]
+    for sweep in spec["sweeps"]:
+        cmd = [sys.executable, "-m", "mpo_lightning.train", "-m", *common, *sweep, f"fold={folds}", *extra]
         print("$", " ".join(cmd[1:]), flush=True)
         rc = subprocess.call(cmd)
         if rc:
             print(f"sweep failed (exit {rc}): its failed folds show as missing", flush=True)
             failed += 1
-    if table == "unimodal":
+    if spec.get("baselines"):
         from .paper import baselines
+        from .runs.config import datamodule
 
-        preset = "quick" if quick else "small"
-        for x in extra:  # a data.preset override applies to the baselines too
-            if x.startswith("data.preset="):
-                preset = x.split("=", 1)[1]
-        cache_path = None
-        if data != "synthetic":  # the same ingested cache as the CNN runs
-            from .data.datamodule import MPODataModule
-
-            dm = MPODataModule(source="scans", root=data_root, cache_dir="data/cache")
-            dm.prepare_data()
-            cache_path = dm.cache_path
-        baselines.run(outputs, experiment, preset, parse_range(folds), Path("data/cache"),
-                      cache_path=cache_path)
-    n = len(parse_range(folds))
-    title = QUICK_TITLE if quick else f"{table}: {data} data, {n} folds"
-    write_tables(outputs / experiment, table, outputs / experiment, title, n_folds=n)
+        dm = datamodule(runs[0]["cfg"])  # the same data and cache as the CNN runs
+        dm.prepare_data()
+        baselines.run(outputs, experiment_name, fold_list, dm.cache_path)
+    title = (f"{spec['title']}: QUICK profile — {data} data, `quick` preset (20 scans per set), "
+             "filters x 0.125, at most 5 epochs, SGD lr 1e-3: a smoke test of the whole pipeline, "
+             "not the paper's protocol" if quick else f"{spec['title']}: {data} data, {len(fold_list)} folds")
+    write_tables(outputs / experiment_name, table, outputs / experiment_name, title,
+                 n_folds=len(fold_list))
     return 1 if failed else 0
 
 
@@ -79,15 +151,24 @@ def main(argv: list[str] | None = None) -> int:
     extra = argv[argv.index("--") + 1:] if "--" in argv else []
     argv = argv[: argv.index("--")] if "--" in argv else argv
     ap = argparse.ArgumentParser(prog="python -m mpo_lightning.reproduce", description=__doc__)
-    ap.add_argument("table", choices=list(SWEEPS))
-    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("table", choices=table_names())
+    ap.add_argument("--quick", action="store_true", help="the quick profile (conf/experiment/quick.yaml)")
     ap.add_argument("--outputs", type=Path, default=Path("outputs"))
     ap.add_argument("--data", default="synthetic")
     ap.add_argument("--data-root")
     ap.add_argument("--folds", default="0..9")
+    ap.add_argument("--plan", action="store_true", help="print the plan and the estimate, run nothing")
     args = ap.parse_args(argv)
-    return run(args.table, args.outputs, args.quick, args.data, args.data_root, args.folds, extra)
+    if args.data != "synthetic" and not args.data_root:
+        raise ConfigError(f"--data {args.data} needs --data-root DIR")
+    return run(args.table, args.outputs, args.quick, args.data, args.data_root, args.folds, extra,
+               args.plan)
+
+
+def cli() -> None:
+    """The console script."""
+    run_tool(main)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    cli()

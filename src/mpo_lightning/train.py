@@ -1,7 +1,7 @@
 """``python -m mpo_lightning.train``: fit and test one fold; ``-m fold=0..9`` sweeps folds.
 
 Writes ``metrics.json`` (atomically), checkpoints and TensorBoard events into
-``<paths.output_root>/<experiment>/<model>/<modality>/fold=<k>/``.
+``<paths.output_root>/<experiment_name>/<model>/<modality>/fold=<k>/``.
 """
 
 from __future__ import annotations
@@ -15,17 +15,14 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from .core.cli import expand_ranges, user_errors
-from .core.errors import MPOError
-from .core.hardware import default_deterministic, default_precision, use_channels_last
+from .core.errors import ConfigError, MPOError
+from .core.hardware import use_channels_last
 from .core.io import atomic_write_json
+from .runs import config as _resolvers  # noqa: F401  (the config's resolvers)
 from .runs.resume import config_key, finished_metrics, resume_checkpoint
 from .runs.status import record_failure, summarize, write_status
 
 log = logging.getLogger("mpo_lightning.train")
-OmegaConf.register_new_resolver("mpo_precision", default_precision, replace=True)
-OmegaConf.register_new_resolver("mpo_deterministic", default_deterministic, replace=True)
-OmegaConf.register_new_resolver("mpo_cuda", lambda: __import__("torch").cuda.is_available(),
-                                replace=True)
 
 def _quiet_lightning_console() -> None:
     """Lightning adds its own console handlers; under Hydra its records already reach the
@@ -43,7 +40,7 @@ def train(cfg: DictConfig) -> dict:
     from hydra.utils import instantiate
 
     from . import CATEGORIES
-    from .callbacks import ConfusionMatrix, GateWeights, collect_reports
+    from .callbacks import ConfusionMatrix, FitStart, GateWeights, collect_reports
     from .data.inputs import CHANNELS
     from .models import create
     from .models.module import PlaceClassifier
@@ -77,19 +74,20 @@ def train(cfg: DictConfig) -> dict:
                              in_channels=in_channels, model_kwargs=model_kwargs,
                              fold=int(cfg.fold), data_fingerprint=data_fingerprint)
     # what metrics.json needs always runs; Grad-CAM, rotation and the rest come from the config
-    callbacks = [ConfusionMatrix(), GateWeights(),
+    callbacks = [ConfusionMatrix(), GateWeights(), FitStart(),
                  *(instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c)]
     loggers = [instantiate(c) for c in (cfg.get("logger") or {}).values() if c]
     trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
 
     start = time.time()
-    best = None
+    best = best_val_loss = None
     if any(p.requires_grad for p in net.parameters()):
         resume = resume_checkpoint(run_dir)
         if resume:
             log.info("resuming from %s", resume)
         trainer.fit(module, datamodule=datamodule, ckpt_path=resume, weights_only=False)
-        best = getattr(trainer.checkpoint_callback, "best_model_path", "") or None
+        best = trainer.checkpoint_callback.best_model_path or None
+        best_val_loss = trainer.checkpoint_callback.best_model_score
     else:  # softmax average: nothing to train, evaluate the members' mean
         log.info("%s has no trainable parameters: testing only", cfg.model.name)
     trainer.test(module, datamodule=datamodule, ckpt_path=best, weights_only=False)
@@ -99,14 +97,13 @@ def train(cfg: DictConfig) -> dict:
         "fold": int(cfg.fold),
         "total": float(trainer.callback_metrics["test/acc"]) * 100,
         "test_loss": float(trainer.callback_metrics["test/loss"]),
-        **collect_reports(trainer),  # per_category, confusion, gate_weights, rotation
+        **collect_reports(trainer),  # per_category, confusion, gate, rotation, start_epoch
         "n_test": datamodule.counts["test"],
         "n_train": datamodule.counts["train"],
         "n_val": datamodule.counts["val"],
         "epochs": int(trainer.current_epoch),
-        "start_epoch": module.start_epoch,  # > 0: resumed from last.ckpt at that epoch
-        "start_global_step": module.start_global_step,
         "best_checkpoint": best,
+        "best_val_loss": None if best_val_loss is None else float(best_val_loss),
         "precision": str(trainer.precision),
         "data_fingerprint": data_fingerprint,
         "wall_s": round(time.time() - start, 2),
@@ -140,7 +137,10 @@ def _hydra_main(cfg: DictConfig) -> float | None:
         raise
     write_status(run_dir, "skipped" if metrics.get("skipped") else "completed",
                  overrides=list(hc.overrides.task), total=metrics["total"])
-    return metrics["total"]
+    key = cfg.get("optimized_metric")  # what a sweeper (Optuna) optimises; never the test set's
+    if key and metrics.get(key) is None:
+        raise ConfigError(f"optimized_metric={key}: metrics.json has no value for it")
+    return metrics[key] if key else metrics["total"]
 
 
 def main() -> None:

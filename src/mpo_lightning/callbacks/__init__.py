@@ -5,8 +5,8 @@ subclass :class:`Reports`."""
 from .confusion import ConfusionMatrix
 from .gate import GateWeights
 from .gradcam import GradCAM
-from .report import Reports, collect_reports
+from .report import FitStart, Reports, collect_reports
 from .rotation import RotationRobustness
 
-__all__ = ["ConfusionMatrix", "GateWeights", "GradCAM", "Reports", "RotationRobustness",
-           "collect_reports"]
+__all__ = ["ConfusionMatrix", "FitStart", "GateWeights", "GradCAM", "Reports",
+           "RotationRobustness", "collect_reports"]

@@ -20,3 +20,17 @@ def collect_reports(trainer: L.Trainer) -> dict:
         if isinstance(cb, Reports):
             out.update(cb.report())
     return out
+
+
+class FitStart(Reports):
+    """Where fit started: epoch and optimiser step 0 for a fresh run, the restored ones when
+    Lightning resumed from ``last.ckpt`` (proof that a resume is not a restart)."""
+
+    def __init__(self):
+        self.results: dict = {"start_epoch": None, "start_global_step": None}
+
+    def on_train_start(self, trainer, pl_module) -> None:
+        self.results = {"start_epoch": trainer.current_epoch, "start_global_step": trainer.global_step}
+
+    def report(self) -> dict:
+        return self.results

@@ -125,6 +125,10 @@ class MPODataModule(L.LightningDataModule):
         if self._split["train"].x.device != device:
             self._split = {k: _Batches(b.x.to(device), b.y.to(device)) for k, b in self._split.items()}
 
+    def tensors(self, split: str) -> tuple[torch.Tensor, torch.Tensor]:
+        """The panoramas (float16) and labels of ``train``, ``val`` or ``test``, where they live."""
+        return self._split[split].x, self._split[split].y
+
     def _load_split(self) -> dict[str, _Batches]:
         h = self.hparams
         cache = load_cache(self.cache_path or self._cache_path())

@@ -4,5 +4,11 @@ shows; the code is :mod:`mpo_lightning.data.synthetic.generate`."""
 from ..core.cli import run_tool
 from .synthetic.generate import main
 
-if __name__ == "__main__":
+
+def cli() -> None:
+    """The console script."""
     run_tool(main)
+
+
+if __name__ == "__main__":
+    cli()

@@ -31,15 +31,9 @@ class PlaceClassifier(L.LightningModule):
         for stage in STAGES:  # train_acc, val_acc, test_acc
             setattr(self, f"{stage}_acc", MulticlassAccuracy(len(self.class_names), average="micro",
                                                              validate_args=False))
-        self.start_epoch: int | None = None  # set when fit starts (resumed runs: > 0)
-        self.start_global_step: int | None = None
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(x)
-
-    def on_train_start(self) -> None:
-        # The epoch fit starts from: 0 for a fresh run, the restored one when resuming.
-        self.start_epoch, self.start_global_step = self.current_epoch, self.global_step
 
     def _step(self, batch, stage: str) -> dict:
         x, y = batch

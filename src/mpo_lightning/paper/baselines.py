@@ -16,7 +16,7 @@ import numpy as np
 from .. import CATEGORIES
 from ..core.errors import ConfigError
 from ..core.io import atomic_write_json
-from ..data.cache import build_synthetic, load_cache
+from ..data.cache import load_cache
 from ..data.folds import fold_split
 from ..data.projection import HDL32E
 
@@ -153,11 +153,9 @@ def fit_and_test(features: np.ndarray, labels: np.ndarray, sets: np.ndarray, spl
     return pred, search.best_params_
 
 
-def run(outputs: Path, experiment: str, preset: str, folds: list[int], cache_dir: Path,
-        seed: int = 0, cache_path: Path | None = None) -> list[Path]:
-    """``cache_path``: an existing cache (e.g. ingested real scans); else the synthetic MPO."""
-    if cache_path is None:
-        cache_path = build_synthetic(cache_dir / f"synthetic-{preset}-seed{seed}", preset, seed)
+def run(outputs: Path, experiment: str, folds: list[int], cache_path: Path) -> list[Path]:
+    """Every approach on every fold of the cache at ``cache_path`` (the one the CNN runs of the
+    same data use: :func:`mpo_lightning.runs.config.datamodule` builds it)."""
     cache = load_cache(cache_path, mmap=True)
     written = []
     for approach, (extract, modalities) in APPROACHES.items():
@@ -174,7 +172,7 @@ def run(outputs: Path, experiment: str, preset: str, folds: list[int], cache_dir
                 atomic_write_json(path, {
                     "model": approach, "modality": modality, "fold": k,
                     "total": float((pred == y).mean() * 100), "per_category": per,
-                    "n_test": int(len(y)), "best_params": best, "preset": preset,
+                    "n_test": int(len(y)), "best_params": best, "cache": str(cache_path),
                     "wall_s": round(time.time() - start, 2)})
                 written.append(path)
                 print(f"{approach:20s} {modality:12s} fold {k}: {(pred == y).mean() * 100:6.2f} %  {best}")

@@ -13,21 +13,30 @@ from pathlib import Path
 import numpy as np
 
 from .. import CATEGORIES
+from ..core.errors import ConfigError
 from ..core.io import atomic_write_text
 
-# The paper's rows: (table in the paper's CSV, input, approach) -> (our model, our modality).
-TABLES = {
-    "table3": [("multimodal", "depth", "vgg", "depth"),
-               ("multimodal", "reflectance", "vgg_hcc_rwmp", "reflectance"),
-               ("multimodal", "depth+reflectance", "softmax_average", "both"),
-               ("multimodal", "depth+reflectance", "adaptive_fusion", "both"),
-               ("multimodal", "depth+reflectance", "early_fusion", "both"),
-               ("multimodal", "depth+reflectance", "late_fusion", "both")],
-    "unimodal": [("unimodal", inp, a, inp) for inp in ("depth", "reflectance") for a in
-                 (["spin_image_rbf_svm"] if inp == "depth" else []) +
-                 ["gist_rbf_svm", "lbp_rbf_svm", "resnet20", "vgg", "vgg_rwmp", "vgg_hcc",
-                  "vgg_hcc_rwmp"]],
-}
+TABLES_DIR = Path(__file__).resolve().parents[1] / "conf" / "table"
+
+
+def load_table(name: str) -> dict:
+    """``conf/table/<name>.yaml``: the table's sweeps (for the driver) and rows (for the report):
+    each row (paper's table, input, approach = our model, our modality)."""
+    from omegaconf import OmegaConf
+
+    path = TABLES_DIR / f"{name}.yaml"
+    if not path.is_file():
+        raise ConfigError(f"table={name!r}: no {path} (tables: "
+                          f"{', '.join(sorted(p.stem for p in TABLES_DIR.glob('*.yaml')))})")
+    spec = OmegaConf.to_container(OmegaConf.load(path))
+    spec["rows"] = [tuple(r) for r in spec["rows"]]
+    return spec
+
+
+def table_names() -> list[str]:
+    return sorted(p.stem for p in TABLES_DIR.glob("*.yaml"))
+
+
 COLUMNS = [*CATEGORIES, "total"]
 SHORT = {"coast": "Coast", "forest": "Forest", "parking_in": "In. P.", "parking_out": "Out. P.",
          "residential": "Res.", "urban": "Urban", "total": "Total"}
@@ -55,7 +64,7 @@ def build(root: Path, table: str = "table3", n_folds: int = 10) -> list[dict]:
     paper = paper_results()
     runs = collect(root)
     rows = []
-    for key_table, inp, approach, modality in TABLES[table]:
+    for key_table, inp, approach, modality in load_table(table)["rows"]:
         folds = runs.get((approach, modality), {})
         present = sorted(f for f in folds if f < n_folds)
         row = {"input": inp, "approach": approach, "n_folds": len(present),

@@ -26,11 +26,43 @@ def record_failure(run_dir: Path, exc: BaseException, overrides: list[str]) -> N
     write_status(run_dir, "failed", error=f"{type(exc).__name__}: {exc}", overrides=overrides)
 
 
+def count_jobs(overrides: list[str]) -> int | None:
+    """How many jobs a basic sweep over these command-line overrides launches (None when a
+    sweeper chooses them itself, as Optuna does)."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    n = 1
+    for o in OverridesParser.create().parse_overrides(list(overrides)):
+        if o.is_sweep_override():
+            if o.is_discrete_sweep():
+                n *= len(list(o.sweep_string_iterator()))
+            else:
+                return None
+    return n
+
+
+def _duration(seconds: float) -> str:
+    m, s = divmod(int(seconds), 60)
+    return f"{m // 60}:{m % 60:02d}:{s:02d}"
+
+
 class SweepSummary(Callback):
-    """Notes where a multirun writes (runs in the launching process, for every launcher)."""
+    """Notes where a multirun writes (in the launching process, for every launcher) and, after
+    each job of an in-process sweep, one progress line: run i of N, elapsed, ETA."""
 
     def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
-        _SWEEP.update(dir=Path(config.hydra.sweep.dir), start=time.time())
+        sweeper = str(config.hydra.sweeper.get("_target_", ""))
+        n = count_jobs(config.hydra.overrides.task) if "BasicSweeper" in sweeper else None
+        _SWEEP.update(dir=Path(config.hydra.sweep.dir), start=time.time(), total=n, done=0)
+
+    def on_job_end(self, config: DictConfig, job_return, **kwargs) -> None:
+        if not _SWEEP or "done" not in _SWEEP:
+            return  # a job in a launcher's own process: the launching process counts nothing
+        _SWEEP["done"] += 1
+        i, n = _SWEEP["done"], _SWEEP["total"]
+        elapsed = time.time() - _SWEEP["start"]
+        eta = f", ETA {_duration(elapsed / i * (n - i))}" if n else ""
+        print(f"sweep: run {i} of {n or '?'} done, elapsed {_duration(elapsed)}{eta}", flush=True)
 
 
 def summarize() -> int:

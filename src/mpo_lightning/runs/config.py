@@ -1,0 +1,36 @@
+"""The train config, inside and outside the entry point: its resolvers, and Hydra's compose API
+for the tools (``reproduce``, ``baselines``, ``bench``), so that the cache location, presets and
+profiles come from one place (``paths.cache_dir``, ``data.*``, ``experiment=``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from omegaconf import DictConfig, OmegaConf
+
+from ..core.hardware import default_deterministic, default_precision
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+
+OmegaConf.register_new_resolver("mpo_precision", default_precision, replace=True)
+OmegaConf.register_new_resolver("mpo_deterministic", default_deterministic, replace=True)
+OmegaConf.register_new_resolver("mpo_cuda", lambda: __import__("torch").cuda.is_available(),
+                                replace=True)
+
+
+def compose_train(overrides: list[str] | None = None) -> DictConfig:
+    """``conf/train.yaml`` with ``overrides``, as ``python -m mpo_lightning.train`` sees it."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    if GlobalHydra.instance().is_initialized():
+        return compose("train", overrides=list(overrides or []))
+    with initialize_config_dir(str(CONF), version_base="1.3"):
+        return compose("train", overrides=list(overrides or []))
+
+
+def datamodule(cfg: DictConfig):
+    """The run's DataModule from its ``data`` config, as the entry point builds it."""
+    from hydra.utils import instantiate
+
+    return instantiate(cfg.data)

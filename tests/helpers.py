@@ -1,0 +1,32 @@
+"""Helpers of the test suite: the real entry point run on the tiny profile, and a full beam grid."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+# conf/experiment/tiny.yaml (tiny preset, filters x 0.125, one epoch), in the folder the tests
+# read ("default")
+TINY = ["experiment=tiny", "experiment_name=default"]
+
+
+def run_train(*overrides: str, cache_dir: Path, output_root: Path, multirun: bool = False,
+              timeout: int = 300, env: dict | None = None, width: float | None = None
+              ) -> subprocess.CompletedProcess:
+    """The real entry point in a subprocess, on the tiny synthetic MPO (``width``: another
+    filter scale than the profile's)."""
+    cmd = [sys.executable, "-m", "mpo_lightning.train", *(["-m"] if multirun else []), *TINY,
+           *([f"model_width={width}"] if width else []),
+           f"paths.cache_dir={cache_dir}", f"paths.output_root={output_root}", *overrides]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=output_root,
+                          env={**os.environ, **(env or {})})
+
+
+def beam_grid_points(ranges=10.0, intensity=100.0) -> np.ndarray:
+    from mpo_lightning.data.projection import beam_directions
+
+    d = beam_directions()
+    r = np.broadcast_to(np.asarray(ranges, np.float32), (len(d),))[:, None]
+    return np.column_stack([d * r, np.full(len(d), intensity)]).astype(np.float32)
