@@ -14,18 +14,24 @@ log = logging.getLogger(__name__)
 
 SCAN_SUFFIXES = (".pcd", ".ply", ".bin", ".npy")
 PANORAMA_SUFFIXES = (".npy", ".npz")
-_INTENSITY_FIELDS = ("intensity", "intensities", "reflectance", "remission", "scalar_intensity")
+_INTENSITY_FIELDS = ("intensity", "intensities", "reflectance", "remission", "scalar_intensity",
+                     "reflectivity", "i")
+_RING_FIELDS = ("ring", "laser_id", "channel")  # laser index, 0 = the lowest beam
 
 
 @dataclass
 class Scan:
     """A point cloud: ``points`` (N, 4) x y z intensity; ``rows`` the laser row of each point
-    (0 = top beam) when the file says so; ``n_dropped`` NaN / inf points removed."""
+    (0 = top beam) when the file says so; ``n_dropped`` NaN / inf points removed;
+    ``n_no_returns`` points at exactly (0, 0, 0), a driver's placeholder for a missing return,
+    removed; ``format`` what the file was read as."""
 
     points: np.ndarray
     rows: np.ndarray | None = None
     has_intensity: bool = True
     n_dropped: int = 0
+    n_no_returns: int = 0
+    format: str = ""
 
 
 def read_scan(path: str | Path, require_intensity: bool = False) -> np.ndarray:
@@ -44,6 +50,8 @@ def load_scan(path: str | Path, require_intensity: bool = False, n_rings: int = 
     try:
         if suffix in (".pcd", ".ply"):
             scan = _read_open3d(path, n_rings)
+        elif path.name.lower().endswith(".pcd.bin"):
+            scan = _read_nuscenes(path, n_rings)
         elif suffix == ".bin":
             scan = _read_bin(path)
         elif suffix == ".npy":
@@ -105,12 +113,44 @@ def _read_open3d(path: Path, n_rings: int) -> Scan:
         intensity = pcd.point[field].numpy().astype(np.float32).reshape(len(xyz), -1)[:, 0]
     else:
         intensity = np.zeros(len(xyz), np.float32)
+    ring_field = next((k for k in _RING_FIELDS if k in pcd.point), None)
     rows = None
-    if "ring" in pcd.point:
-        ring = pcd.point["ring"].numpy().reshape(-1).astype(np.int64)
+    if ring_field is not None:
+        ring = pcd.point[ring_field].numpy().reshape(-1).astype(np.int64)
         rows = (n_rings - 1) - ring  # Velodyne drivers count rings from the lowest beam up
     points = np.column_stack([xyz, intensity]).astype(np.float32, copy=False)
-    return Scan(points, rows=rows, has_intensity=field is not None)
+    scan = Scan(points, rows=rows, has_intensity=field is not None,
+                format=f"{path.suffix.lower()[1:].upper()} (intensity: {field or 'none'}, "
+                       f"ring: {ring_field or 'none'})")
+    return _drop_placeholders(scan)
+
+
+def _drop_placeholders(scan: Scan) -> Scan:
+    """Points at exactly (0, 0, 0) are no-returns that a driver kept in place, not returns at
+    0 m: they are removed and counted."""
+    placeholder = ~np.any(scan.points[:, :3] != 0, axis=1)
+    if placeholder.any():
+        scan.n_no_returns = int(placeholder.sum())
+        scan.points = scan.points[~placeholder]
+        scan.rows = None if scan.rows is None else scan.rows[~placeholder]
+    return scan
+
+
+def _read_nuscenes(path: Path, n_rings: int) -> Scan:
+    """nuScenes ``LIDAR_TOP`` ``.pcd.bin``: float32 N x 5 (x, y, z, intensity 0-255, ring with
+    0 = the lowest laser), the HDL-32E's ring id kept as each point's row."""
+    size = path.stat().st_size
+    if size % 20:
+        raise ScanError(f"{path}: {size} bytes is not a multiple of 20 (nuScenes .pcd.bin: float32 "
+                        "x y z intensity ring)")
+    data = np.fromfile(path, dtype="<f4").reshape(-1, 5)
+    ring = data[:, 4]
+    if not np.isfinite(ring).all() or ring.min() < 0 or ring.max() >= n_rings or (ring % 1).any():
+        raise ScanError(f"{path}: its 5th column is not a ring id in 0..{n_rings - 1} "
+                        "(not a nuScenes .pcd.bin of a 32-beam sensor)")
+    rows = (n_rings - 1) - ring.astype(np.int64)
+    return Scan(np.ascontiguousarray(data[:, :4]), rows=rows,
+                format="nuScenes .pcd.bin (intensity 0-255, ring)")
 
 
 def _read_bin(path: Path) -> Scan:
@@ -118,7 +158,7 @@ def _read_bin(path: Path) -> Scan:
     if size % 16:
         raise ScanError(f"{path}: {size} bytes is not a multiple of 16 (float32 x y z intensity)")
     points = np.fromfile(path, dtype="<f4").reshape(-1, 4)
-    return Scan(points.astype(np.float32, copy=False))
+    return Scan(points.astype(np.float32, copy=False), format="KITTI .bin (float32 x y z intensity)")
 
 
 def _read_npy(path: Path) -> Scan:
