@@ -13,12 +13,9 @@ TINY = ["experiment=tiny", "experiment_name=default"]
 
 
 def run_train(*overrides: str, cache_dir: Path, output_root: Path, multirun: bool = False,
-              timeout: int = 300, env: dict | None = None, width: float | None = None
-              ) -> subprocess.CompletedProcess:
-    """The real entry point in a subprocess, on the tiny synthetic MPO (``width``: another
-    filter scale than the profile's)."""
+              timeout: int = 300, env: dict | None = None) -> subprocess.CompletedProcess:
+    """The real entry point in a subprocess, on the tiny synthetic MPO."""
     cmd = [sys.executable, "-m", "mpo_lightning.train", *(["-m"] if multirun else []), *TINY,
-           *([f"model_width={width}"] if width else []),
            f"paths.cache_dir={cache_dir}", f"paths.output_root={output_root}", *overrides]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=output_root,
                           env={**os.environ, **(env or {})})

@@ -86,10 +86,10 @@ def test_optuna_search_composes_over_lr_weight_decay_and_width():
 @pytest.mark.parametrize("table", options("table"))
 def test_tables_name_registered_models_and_sweep_them_first(table):
     from mpo_lightning.paper.tables import load_table
-    from mpo_lightning.reproduce import expand
+    from mpo_lightning.runs.status import sweep_runs
 
     spec = load_table(table)
-    swept = {o.split("=", 1)[1] for sweep in spec["sweeps"] for run in expand(list(sweep))
+    swept = {o.split("=", 1)[1] for sweep in spec["sweeps"] for run in sweep_runs(list(sweep))
              for o in run if o.startswith("model=")}
     rows = {r[2] for r in spec["rows"]}
     assert rows - swept <= {"spin_image_rbf_svm", "gist_rbf_svm", "lbp_rbf_svm"}

@@ -37,7 +37,19 @@ def test_nuscenes_pcd_bin_is_five_floats_with_its_ring_as_row(real):
     by_ring = (to_panorama(scan.points, rows=scan.rows)[0] > 0).mean()
     by_elevation = (to_panorama(scan.points)[0] > 0).mean()
     assert by_ring > by_elevation + 0.01
-    assert "nuScenes" in scan.format
+    assert "nuScenes" in scan.format and scan.firings == 1084
+
+
+def test_a_20_hz_scan_is_projected_on_its_own_azimuth_grid(real):
+    """nuScenes spins at 20 Hz: 1,084 firings a turn. On the HDL-32E's 10 Hz grid of 2,166
+    columns every other column is empty and the resize halves the depths (median 0.040)."""
+    from mpo_lightning.data.inputs import read_as_panorama
+    from mpo_lightning.data.projection import HDL32E
+
+    pano, has_reflectance, _ = read_as_panorama(real("nuscenes_n015_lidar_top.pcd.bin"), HDL32E)
+    depth = pano[0][pano[0] > 0]
+    assert pano.shape == (2, 32, 384) and has_reflectance
+    assert (pano[0] > 0).mean() > 0.84 and np.median(depth) > 0.07
 
 
 def test_a_pcd_bin_that_is_not_nuscenes_is_refused(tmp_path):
@@ -72,3 +84,18 @@ def test_pcd_field_aliases_for_intensity_and_ring(tmp_path):
     np.testing.assert_array_equal(scan.rows, 31 - np.arange(64) % 32)
     assert "reflectivity" in scan.format and "laser_id" in scan.format
     np.testing.assert_allclose(read_scan(tmp_path / "a.pcd")[:, :3], pts)
+
+
+def test_kitti_reflectance_in_0_1_reaches_the_reflectance_channel(real):
+    scan = load_scan(real("kitti_seq00_000000.bin"))
+    assert len(scan.points) == 124_668 and "[0, 1], scaled to 0-255" in scan.format
+    pano = to_panorama(scan.points)
+    assert np.median(pano[1][pano[0] > 0]) > 0.1  # read as 0-255 it was ~0.001
+
+
+def test_a_bin_on_the_velodyne_scale_is_kept(tmp_path):
+    pts = np.random.default_rng(2).uniform(0, 50, (100, 4)).astype(np.float32)
+    pts.tofile(tmp_path / "v.bin")
+    scan = load_scan(tmp_path / "v.bin")
+    np.testing.assert_array_equal(scan.points, pts)
+    assert "0-255" in scan.format and "scaled" not in scan.format

@@ -148,47 +148,6 @@ def bench_gist(sizes: tuple[int, ...] = (64, 1024)) -> dict:
     return out
 
 
-def _sync(device: str) -> None:
-    import torch
-
-    if device == "cuda":
-        torch.cuda.synchronize()
-
-
-def _bare_loop_images_per_s(net, x, y, batch: int, steps: int, bf16: bool,
-                            device: str = "cpu", channels_last: bool | str = "auto") -> float:
-    """A bare PyTorch training loop over in-memory tensors: the upper bound of any framework.
-    Memory layout as the entry point picks it (``perf.channels_last: auto``) unless given."""
-    import torch
-    import torch.nn.functional as F
-
-    from .core.hardware import use_channels_last
-
-    layout = (torch.channels_last if use_channels_last(net, channels_last)
-              else torch.contiguous_format)
-    net, x, y = net.to(device, memory_format=layout), x.to(device), y.to(device)
-    opt = torch.optim.SGD(net.parameters(), lr=1e-4, momentum=0.9, weight_decay=5e-4)
-    net.train()
-    n = len(x)
-
-    def step(i):
-        idx = torch.randint(0, n, (batch,), device=device)
-        with torch.autocast(device, torch.bfloat16, enabled=bf16):
-            loss = F.cross_entropy(net(x[idx].float().contiguous(memory_format=layout)), y[idx])
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
-
-    for i in range(3):
-        step(i)
-    _sync(device)
-    t = time.perf_counter()
-    for i in range(steps):
-        step(i)
-    _sync(device)
-    return steps * batch / (time.perf_counter() - t)
-
-
 def bench_training(width: float | None = None, steps: int = 40, batch: int = 64) -> dict:
     """Lightning fit on the DataModule (on-device augmentation included) against a bare loop,
     same model, batch, data and device (the GPU when there is one: full-width vgg there,
@@ -199,6 +158,7 @@ def bench_training(width: float | None = None, steps: int = 40, batch: int = 64)
     from .core.hardware import cpu_has_fast_bf16, default_precision, use_channels_last
     from .models import create
     from .models.module import PlaceClassifier
+    from .models.timing import bare_loop_images_per_s, sync
     from .runs.config import compose_train, datamodule
 
     device = "cuda" if torch.cuda.is_available() else "cpu"
@@ -214,17 +174,17 @@ def bench_training(width: float | None = None, steps: int = 40, batch: int = 64)
     class Clock(L.Callback):
         def on_train_batch_start(self, trainer, *a):
             if trainer.global_step == 3:  # after warm-up
-                _sync(device)
+                sync(device)
                 self.t, self.start = time.perf_counter(), trainer.global_step
 
         def on_train_end(self, trainer, *a):
-            _sync(device)
+            sync(device)
             self.rate = (trainer.global_step - self.start) * batch / (time.perf_counter() - self.t)
 
     # Each side is measured after the other has warmed the kernel caches (oneDNN, cuDNN), and
     # the bare loop twice (before and after), keeping its best: the order flatters no one.
     torch.manual_seed(0)
-    bare_first = _bare_loop_images_per_s(create("vgg", width=width), x, y, batch, steps // 2, bf16,
+    bare_first = bare_loop_images_per_s(create("vgg", width=width), x, y, batch, steps // 2, bf16,
                                          device)
     clock = Clock()
     trainer = L.Trainer(accelerator=device, devices=1, max_steps=steps + 3, precision=precision,
@@ -238,11 +198,11 @@ def bench_training(width: float | None = None, steps: int = 40, batch: int = 64)
     trainer.fit(PlaceClassifier(net), datamodule=dm)
     fit_data_device = str(dm.tensors("train")[0].device)  # setup moved the fold to the trainer's
     torch.manual_seed(0)
-    bare = max(bare_first, _bare_loop_images_per_s(create("vgg", width=width), x, y, batch, steps,
+    bare = max(bare_first, bare_loop_images_per_s(create("vgg", width=width), x, y, batch, steps,
                                                    bf16, device))
     x, y = x.cpu(), y.cpu()
-    full_bf16 = _bare_loop_images_per_s(create("vgg"), x, y, batch, 8, True)
-    full_fp32 = _bare_loop_images_per_s(create("vgg"), x, y, batch, 8, False)
+    full_bf16 = bare_loop_images_per_s(create("vgg"), x, y, batch, 8, True)
+    full_fp32 = bare_loop_images_per_s(create("vgg"), x, y, batch, 8, False)
     cpu = {"vgg_train_images_per_s_bf16": full_bf16, "vgg_train_images_per_s_fp32": full_fp32,
            "bf16_speedup": full_bf16 / full_fp32, "cpu_has_fast_bf16": str(cpu_has_fast_bf16())}
     return {"train_device": torch.cuda.get_device_name() if device == "cuda" else "cpu",
@@ -259,6 +219,7 @@ def bench_channels_last(steps: int = 6, batch: int = 64) -> dict:
 
     from .core.hardware import default_precision
     from .models import create
+    from .models.timing import bare_loop_images_per_s
 
     bf16 = default_precision() == "bf16-mixed"
     gen = torch.Generator().manual_seed(0)
@@ -268,7 +229,7 @@ def bench_channels_last(steps: int = 6, batch: int = 64) -> dict:
         rate = {}
         for layout in (False, True):
             torch.manual_seed(0)
-            rate[layout] = _bare_loop_images_per_s(create(name, width=width), x, y, batch, steps,
+            rate[layout] = bare_loop_images_per_s(create(name, width=width), x, y, batch, steps,
                                                    bf16, channels_last=layout)
         out[f"channels_last_speedup_{name}_w{width:g}"] = rate[True] / rate[False]
     return out

@@ -10,10 +10,8 @@ in the table as missing."""
 from __future__ import annotations
 
 import argparse
-import itertools
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 from .core.cli import parse_range, run_tool
@@ -21,20 +19,15 @@ from .core.errors import ConfigError
 from .paper.tables import load_table, table_names, write_tables
 
 
-def expand(overrides: list[str]) -> list[list[str]]:
-    """A sweep's overrides (``key=a,b``) as the list of its runs' overrides."""
-    choices = [[f"{k}={v}" for v in vals.split(",")] for k, _, vals in (o.partition("=") for o in overrides)]
-    return [list(c) for c in itertools.product(*choices)]
-
-
 def plan(table: str, common: list[str], folds: list[int], extra: list[str]) -> list[dict]:
     """Every run of the table: its overrides, config, and whether it is already finished."""
     from .runs.config import compose_train
     from .runs.resume import config_key, finished_metrics
+    from .runs.status import sweep_runs
 
     runs = []
     for sweep in load_table(table)["sweeps"]:
-        for run in expand(list(sweep)):
+        for run in sweep_runs(list(sweep)):
             for k in folds:
                 cfg = compose_train([*common, *run, f"fold={k}", *extra])
                 runs.append({"sweep": sweep, "overrides": run, "fold": k, "cfg": cfg,
@@ -43,42 +36,29 @@ def plan(table: str, common: list[str], folds: list[int], extra: list[str]) -> l
 
 
 def _seconds_per_step(cfg) -> float:
-    """One training step of the run's model at its batch size and precision, timed here (the
-    best of 3 after 2 warm-ups, in the layout the entry point picks)."""
+    """One training step of the run's model at its batch size and precision, timed here by
+    the bench's bare loop (a few steps, in the layout the entry point picks)."""
     import torch
-    import torch.nn.functional as F
     from omegaconf import OmegaConf
 
-    from .core.hardware import use_channels_last
     from .data.inputs import CHANNELS
     from .models import create, model_spec
+    from .models.timing import bare_loop_images_per_s
 
     if model_spec(cfg.model.name).needs_members:
         return 0.0  # nothing to train from scratch: its members' runs are counted
     kwargs = {k: v for k, v in OmegaConf.to_container(cfg.model, resolve=True).items() if k != "name"}
-    c = len(CHANNELS[cfg.data.modality])
+    c, batch = len(CHANNELS[cfg.data.modality]), cfg.data.batch_size
     net = create(cfg.model.name, in_channels=c, **kwargs)
-    layout = (torch.channels_last if use_channels_last(net, cfg.perf.channels_last)
-              else torch.contiguous_format)
-    net = net.to(memory_format=layout)
-    opt = torch.optim.SGD(net.parameters(), lr=1e-4)
-    x = torch.rand(cfg.data.batch_size, c, 32, 384).contiguous(memory_format=layout)
-    y = torch.randint(0, 6, (cfg.data.batch_size,))
-    bf16 = str(cfg.trainer.precision).startswith("bf16")
-    times = []
-    for _ in range(5):
-        t = time.perf_counter()
-        with torch.autocast("cpu", torch.bfloat16, enabled=bf16):
-            loss = F.cross_entropy(net(x), y)
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-        times.append(time.perf_counter() - t)
-    return min(times[2:])
+    x, y = torch.rand(batch, c, 32, 384), torch.randint(0, 6, (batch,))
+    rate = bare_loop_images_per_s(net, x, y, batch, 3, str(cfg.trainer.precision).startswith("bf16"),
+                                  channels_last=cfg.perf.channels_last)
+    return batch / rate
 
 
-def estimate(runs: list[dict]) -> float:
-    """Upper bound of the wall time of the runs not yet done: every epoch up to the cap."""
+def estimate(runs: list[dict]) -> float | None:
+    """Upper bound of the wall time of the runs not yet done, every epoch up to the cap; None
+    for scan folders, whose size is known only once they are ingested."""
     from .data.synthetic.simulator import scans_per_set
 
     step_s: dict = {}
@@ -87,11 +67,13 @@ def estimate(runs: list[dict]) -> float:
         if r["done"]:
             continue
         cfg = r["cfg"]
+        if cfg.data.source != "synthetic":
+            return None
         key = (cfg.model.name, str(cfg.model.get("width")), cfg.data.modality)
         if key not in step_s:
             step_s[key] = _seconds_per_step(cfg)
-        counts = scans_per_set(cfg.data.preset) if cfg.data.source == "synthetic" else None
-        n_train = int(counts.sum() * (counts.shape[1] - 2) / counts.shape[1]) if counts is not None else 0
+        counts = scans_per_set(cfg.data.preset)  # training: all sets but the test and val ones
+        n_train = int(counts.sum() * (counts.shape[1] - 2) / counts.shape[1])
         steps = -(-n_train // cfg.data.batch_size) * int(cfg.trainer.max_epochs)
         total += steps * step_s[key] * 1.15  # validation, checkpoints and test on top
     return total
@@ -118,9 +100,11 @@ def run(table: str, outputs: Path, quick: bool, data: str, data_root: str | None
     for sweep in spec["sweeps"]:
         mine = [r for r in runs if r["sweep"] == sweep]
         print(f"  {' '.join(sweep):60s} {len(mine):3d} runs, {sum(r['done'] for r in mine):3d} done")
-    print(f"estimate: at most {_hms(estimate(runs))} of training on this machine for the "
+    seconds = estimate(runs)
+    print(f"estimate: at most {_hms(seconds)} of training on this machine for the "
           f"{len(runs) - done} runs left (every epoch up to trainer.max_epochs; early stopping "
-          "cuts it)", flush=True)
+          "cuts it)" if seconds is not None else
+          f"estimate: none before data={data} is ingested (its size is not known yet)", flush=True)
     if plan_only:
         return 0
     failed = 0
@@ -131,16 +115,19 @@ def run(table: str, outputs: Path, quick: bool, data: str, data_root: str | None
         if rc:
             print(f"sweep failed (exit {rc}): its failed folds show as missing", flush=True)
             failed += 1
+    cfg = runs[0]["cfg"]  # what the profile trains with, as the runs composed it
     if spec.get("baselines"):
         from .paper import baselines
         from .runs.config import datamodule
 
-        dm = datamodule(runs[0]["cfg"])  # the same data and cache as the CNN runs
+        dm = datamodule(cfg)  # the same data and cache as the CNN runs
         dm.prepare_data()
         baselines.run(outputs, experiment_name, fold_list, dm.cache_path)
-    title = (f"{spec['title']}: QUICK profile — {data} data, `quick` preset (20 scans per set), "
-             "filters x 0.125, at most 5 epochs, SGD lr 1e-3: a smoke test of the whole pipeline, "
-             "not the paper's protocol" if quick else f"{spec['title']}: {data} data, {len(fold_list)} folds")
+    title = (f"{spec['title']}: {'QUICK' if quick else 'paper'} profile — {data} data, "
+             + (f"preset {cfg.data.preset}, " if data == "synthetic" else "")
+             + f"filters x {cfg.model_width:g}, at most "
+             f"{cfg.trainer.max_epochs} epochs, SGD lr {cfg.optim.lr:g}, {len(fold_list)} folds"
+             + (": a smoke test of the whole pipeline, not the paper's protocol" if quick else ""))
     write_tables(outputs / experiment_name, table, outputs / experiment_name, title,
                  n_folds=len(fold_list))
     return 1 if failed else 0

@@ -263,9 +263,11 @@ def scans_fingerprint(root: Path, entries: list[tuple], sensor: Sensor = HDL32E,
 
 
 def ingest(root: Path, path: Path, sensor: Sensor = HDL32E, workers: int = 0,
-           on_bad_scan: str = "raise", category_dirs: dict | None = None) -> Path:
-    """Project every scan under ``root`` into a cache at ``path`` (reused when current)."""
-    entries = list_dataset(root, category_dirs)
+           on_bad_scan: str = "raise", category_dirs: dict | None = None,
+           entries: list[tuple] | None = None) -> Path:
+    """Project every scan under ``root`` into a cache at ``path`` (reused when current);
+    ``entries``: its :func:`list_dataset`, when the caller has already listed it."""
+    entries = entries if entries is not None else list_dataset(root, category_dirs)
     fingerprint = scans_fingerprint(root, entries, sensor, on_bad_scan)
     path = Path(path)
     if _is_current(path, fingerprint):
@@ -274,7 +276,7 @@ def ingest(root: Path, path: Path, sensor: Sensor = HDL32E, workers: int = 0,
     chunk = max(16, len(entries) // (workers * 8) or 1)
     jobs = [(entries[i:i + chunk], sensor, on_bad_scan) for i in range(0, len(entries), chunk)]
     results = run_jobs(_ingest_chunk, jobs, workers if len(jobs) > 1 else 1,
-                        f"ingesting {root}", len(entries))
+                       f"ingesting {root}", len(entries))
     bad = [b for r in results for b in r[2]]
     for b in bad:
         log.warning("skipped bad scan: %s", b)

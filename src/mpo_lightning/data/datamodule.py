@@ -21,7 +21,14 @@ from torch.utils.data import (
 from .. import CATEGORIES, MODALITIES
 from ..core.errors import ConfigError, ScanError
 from .augment import random_flip_shift
-from .cache import build_synthetic, ingest, load_cache
+from .cache import (
+    build_synthetic,
+    ingest,
+    list_dataset,
+    load_cache,
+    scans_fingerprint,
+    synthetic_fingerprint,
+)
 from .folds import fold_split
 from .projection import Sensor
 
@@ -105,18 +112,20 @@ class MPODataModule(L.LightningDataModule):
                                               h.workers)
         else:
             self.cache_path = ingest(Path(h.root), self._cache_path(), self.sensor, h.workers,
-                                     h.on_bad_scan, self.category_dirs)
+                                     h.on_bad_scan, self.category_dirs, self._listing())
+
+    def _listing(self) -> list[tuple]:
+        """The scan folder's files, listed once (a real dataset has tens of thousands)."""
+        if getattr(self, "_entries", None) is None:
+            self._entries = list_dataset(Path(self.hparams.root), self.category_dirs)
+        return self._entries
 
     def fingerprint(self) -> str:
         """The content's fingerprint without building anything (the cache records the same)."""
-        from .cache import list_dataset, scans_fingerprint, synthetic_fingerprint
-
         h = self.hparams
         if h.source == "synthetic":
             return synthetic_fingerprint(h.preset, h.sim_seed, self.sensor)
-        root = Path(h.root)
-        return scans_fingerprint(root, list_dataset(root, self.category_dirs), self.sensor,
-                                 h.on_bad_scan)
+        return scans_fingerprint(Path(h.root), self._listing(), self.sensor, h.on_bad_scan)
 
     def setup(self, stage: str | None = None) -> None:
         if getattr(self, "_split", None) is None:

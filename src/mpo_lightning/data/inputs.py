@@ -4,6 +4,8 @@ is, and the files a ``predict`` input names (a file, a folder, a glob)."""
 from __future__ import annotations
 
 import glob
+import logging
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +16,8 @@ from .io import PANORAMA_SUFFIXES, SCAN_SUFFIXES, load_scan, read_panorama
 from .projection import Sensor, to_panorama
 
 CHANNELS = {"depth": [0], "reflectance": [1], "both": [0, 1]}
+log = logging.getLogger(__name__)
+_TOLD: set = set()  # (firings, columns) already logged by this process
 
 
 def read_as_panorama(path: Path, sensor: Sensor) -> tuple[np.ndarray, bool, int]:
@@ -35,6 +39,15 @@ def read_as_panorama(path: Path, sensor: Sensor) -> tuple[np.ndarray, bool, int]
             out[: min(2, len(pano))] = pano[:2]
             return out, len(pano) >= 2, 0
     scan = load_scan(path, n_rings=sensor.n_rings)
+    if scan.firings and abs(scan.firings - sensor.n_columns) > 0.1 * sensor.n_columns:
+        # The azimuth grid is the recording's (nuScenes spins at 20 Hz: 1,084 firings a turn,
+        # not the 2,166 of 10 Hz): on a grid twice as fine every other column is empty, and
+        # the resize to the model's width would average depths with those holes.
+        if (scan.firings, sensor.n_columns) not in _TOLD:
+            _TOLD.add((scan.firings, sensor.n_columns))
+            log.info("%s: %d firings per turn: projected on %d columns, not sensor.n_columns=%d",
+                     path, scan.firings, scan.firings, sensor.n_columns)
+        sensor = replace(sensor, n_columns=scan.firings)
     return to_panorama(scan.points, sensor, rows=scan.rows), scan.has_intensity, scan.n_dropped
 
 

@@ -24,7 +24,8 @@ class Scan:
     """A point cloud: ``points`` (N, 4) x y z intensity; ``rows`` the laser row of each point
     (0 = top beam) when the file says so; ``n_dropped`` NaN / inf points removed;
     ``n_no_returns`` points at exactly (0, 0, 0), a driver's placeholder for a missing return,
-    removed; ``format`` what the file was read as."""
+    removed; ``format`` what the file was read as; ``firings`` the firings per turn where the
+    file says so (a 20 Hz recording has half the columns of a 10 Hz one)."""
 
     points: np.ndarray
     rows: np.ndarray | None = None
@@ -32,6 +33,7 @@ class Scan:
     n_dropped: int = 0
     n_no_returns: int = 0
     format: str = ""
+    firings: int | None = None
 
 
 def read_scan(path: str | Path, require_intensity: bool = False) -> np.ndarray:
@@ -149,16 +151,25 @@ def _read_nuscenes(path: Path, n_rings: int) -> Scan:
         raise ScanError(f"{path}: its 5th column is not a ring id in 0..{n_rings - 1} "
                         "(not a nuScenes .pcd.bin of a 32-beam sensor)")
     rows = (n_rings - 1) - ring.astype(np.int64)
-    return Scan(np.ascontiguousarray(data[:, :4]), rows=rows,
-                format="nuScenes .pcd.bin (intensity 0-255, ring)")
+    per_ring = np.bincount(rows, minlength=n_rings)
+    firings = int(per_ring[0]) if (per_ring == per_ring[0]).all() else None  # one point per laser
+    return Scan(np.ascontiguousarray(data[:, :4]), rows=rows, firings=firings,
+                format=f"nuScenes .pcd.bin (intensity 0-255, ring; {firings or '?'} firings per turn)")
 
 
 def _read_bin(path: Path) -> Scan:
     size = path.stat().st_size
     if size % 16:
         raise ScanError(f"{path}: {size} bytes is not a multiple of 16 (float32 x y z intensity)")
-    points = np.fromfile(path, dtype="<f4").reshape(-1, 4)
-    return Scan(points.astype(np.float32, copy=False), format="KITTI .bin (float32 x y z intensity)")
+    points = np.fromfile(path, dtype="<f4").reshape(-1, 4).copy()
+    intensity = points[:, 3][np.isfinite(points[:, 3])]
+    if intensity.size and 0 < intensity.max() <= 1.0:
+        # KITTI stores reflectance in [0, 1]; read as 0-255 it would leave the reflectance
+        # channel at ~0. A Velodyne scan on 0-255 has returns far above 1.
+        points[:, 3] *= 255.0
+        log.info("%s: intensity in [0, 1] (KITTI reflectance): scaled to 0-255", path)
+        return Scan(points, format="KITTI .bin (float32 x y z reflectance in [0, 1], scaled to 0-255)")
+    return Scan(points, format="KITTI-layout .bin (float32 x y z intensity 0-255)")
 
 
 def _read_npy(path: Path) -> Scan:
@@ -170,16 +181,15 @@ def _read_npy(path: Path) -> Scan:
     elif array.ndim == 3 and array.shape[2] >= 3:
         # An organised cloud H x W x (x, y, z[, reflectance]): its rows are the laser rows.
         h, w, c = array.shape
-        points = array.reshape(h * w, c)
-        rows = np.repeat(np.arange(h), w)
-        keep = np.any(points[:, :3] != 0, axis=1)  # all-zero pixels are "no return"
-        points, rows = points[keep], rows[keep]
+        points, rows = array.reshape(h * w, c), np.repeat(np.arange(h), w)
     else:
         raise ScanError(f"{path}: shape {array.shape} is neither N x >=3 points nor H x W x >=3")
     has_intensity = points.shape[1] >= 4
     if not has_intensity:
         points = np.column_stack([points, np.zeros(len(points))])
-    return Scan(points[:, :4].astype(np.float32), rows=rows, has_intensity=has_intensity)
+    scan = Scan(points[:, :4].astype(np.float32), rows=rows, has_intensity=has_intensity,
+                format=f".npy {'organised H x W' if rows is not None else 'N'} x {array.shape[-1]}")
+    return _drop_placeholders(scan)
 
 
 def read_panorama(path: str | Path, height: int = 32, width: int = 384) -> np.ndarray:

@@ -57,9 +57,6 @@ def _gabor_bank(shape: tuple[int, int]) -> tuple[np.ndarray, int]:
     bank = []
     for kern in kernels:
         kh, kw = kern.shape
-        if kw > w:  # wider than the panorama: keep its centre columns
-            kern = kern[:, (kw - w) // 2:(kw - w) // 2 + w]
-            kh, kw = kern.shape
         full = np.zeros((h, w), np.float32)
         full[:kh, :kw] = kern
         bank.append(np.fft.rfft2(np.roll(full, (-(kh // 2), -(kw // 2)), (0, 1))))

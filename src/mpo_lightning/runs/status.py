@@ -26,19 +26,24 @@ def record_failure(run_dir: Path, exc: BaseException, overrides: list[str]) -> N
     write_status(run_dir, "failed", error=f"{type(exc).__name__}: {exc}", overrides=overrides)
 
 
-def count_jobs(overrides: list[str]) -> int | None:
-    """How many jobs a basic sweep over these command-line overrides launches (None when a
-    sweeper chooses them itself, as Optuna does)."""
+def sweep_runs(overrides: list[str]) -> list[list[str]] | None:
+    """The runs a basic sweep over these overrides launches, each as its overrides (Hydra's
+    own parser: ``a,b``, ``range(...)``, ``choice(...)``); None when a sweep is not a list of
+    values (an Optuna ``interval``: the sweeper chooses)."""
+    import itertools
+
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
-    n = 1
+    choices = []
     for o in OverridesParser.create().parse_overrides(list(overrides)):
-        if o.is_sweep_override():
-            if o.is_discrete_sweep():
-                n *= len(list(o.sweep_string_iterator()))
-            else:
-                return None
-    return n
+        key = o.get_key_element()
+        if not o.is_sweep_override():
+            choices.append([f"{key}={o.get_value_element_as_str()}"])
+        elif o.is_discrete_sweep():
+            choices.append([f"{key}={v}" for v in o.sweep_string_iterator()])
+        else:
+            return None
+    return [list(run) for run in itertools.product(*choices)]
 
 
 def _duration(seconds: float) -> str:
@@ -52,7 +57,8 @@ class SweepSummary(Callback):
 
     def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
         sweeper = str(config.hydra.sweeper.get("_target_", ""))
-        n = count_jobs(config.hydra.overrides.task) if "BasicSweeper" in sweeper else None
+        runs = sweep_runs(config.hydra.overrides.task) if "BasicSweeper" in sweeper else None
+        n = None if runs is None else len(runs)
         _SWEEP.update(dir=Path(config.hydra.sweep.dir), start=time.time(), total=n, done=0)
 
     def on_job_end(self, config: DictConfig, job_return, **kwargs) -> None:

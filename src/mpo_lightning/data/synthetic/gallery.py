@@ -5,7 +5,6 @@ figure) and a 3D view of its point cloud, to PNG and to TensorBoard."""
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -65,7 +64,3 @@ def main(argv: list[str] | None = None) -> int:
     if writer:
         writer.close()
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -6,13 +6,11 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from ... import CATEGORIES
-from ...core.errors import MPOError
 from ..cache import build_synthetic, run_jobs
 from .simulator import scans_per_set
 
@@ -46,7 +44,7 @@ def write_scan_files(out: Path, preset: str = "tiny", seed: int = 0, workers: in
     jobs = [(Path(out), c, s, int(counts[ci, s]), seed)
             for ci, c in enumerate(CATEGORIES) for s in range(counts.shape[1])]
     run_jobs(_write_set, jobs, workers or min(os.cpu_count() or 1, 8), f"writing {out}",
-              int(counts.sum()))
+             int(counts.sum()))
     return Path(out)
 
 
@@ -58,17 +56,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=0, help="processes (0: one per core)")
     args = ap.parse_args(argv)
-    try:
-        if args.format == "pcd":
-            path = write_scan_files(args.out, args.preset, args.seed, args.workers)
-        else:
-            path = build_synthetic(args.out, args.preset, args.seed, workers=args.workers)
-    except MPOError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    if args.format == "pcd":
+        path = write_scan_files(args.out, args.preset, args.seed, args.workers)
+    else:
+        path = build_synthetic(args.out, args.preset, args.seed, workers=args.workers)
     print(f"wrote {path}")
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

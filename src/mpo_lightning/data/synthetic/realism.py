@@ -6,12 +6,12 @@ depths (quantiles; median ratio)."""
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from ... import CATEGORIES
+from ...core.errors import ConfigError
 from ..io import read_panorama
 from ..projection import to_panorama
 from .simulator import simulate_scan
@@ -49,8 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scans", type=int, default=2)
     args = ap.parse_args(argv)
     if not args.real.is_file():
-        print(f"error: {args.real}: no such file (give --real)", file=sys.stderr)
-        return 2
+        raise ConfigError(f"{args.real}: no such file (give --real)")
     r = compare(args.real, args.sets, args.scans)
     real = r["real"]
     q = " ".join(f"q{int(100 * p)}" for p in QUANTILES)
@@ -68,7 +67,3 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'real':12s} " + " ".join(f"{v:.2f}" for v in real["missing_rows"]))
     print(f"{best:12s} " + " ".join(f"{v:.2f}" for v in r[best]["missing_rows"]))
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
