@@ -3,6 +3,7 @@
 defaults:
   - paths: default
   - data: synthetic
+  - sensor: hdl32e          # the LiDAR: hdl32e | hdl64e | vlp16 | vlp32c | os1-32 | os1-64 | os1-128
   - model: vgg
   - trainer: default
   - callbacks: default

@@ -17,5 +17,5 @@ shift: true
 workers: 0               # processes for simulation / ingest; 0 = one per core
 on_bad_scan: raise       # raise | skip
 category_dirs: {}
-sensor: {}               # overrides of mpo_lightning.data.Sensor (HDL-32E by default)
+sensor: ${sensor}        # the sensor config group (conf/sensor), or a preset name: data.sensor=vlp16
 on_device: true          # keep the fold on the training device (GPU) and slice batches there

@@ -249,6 +249,32 @@ def bench_cache() -> dict:
     return {"cache_bytes_per_scan": size / n, "cache_load_scans_per_s": n / t, "cache_scans": n}
 
 
+def bench_readers(shared: str | None = None) -> dict:
+    """Real LiDAR in, one thread: ms per nuScenes ``.pcd.bin`` read, rotations per second
+    from the Velodyne pcap, and scans per second from a ROS 1 bag written from its rotations
+    (``../shared/real/``, or $MPO_SHARED_DIR/real)."""
+    import os
+    import tempfile
+
+    from .data.io import load_scan
+    from .data.recordings import read_sequence, write_bag
+
+    beside = Path(__file__).resolve().parents[2].parent / "shared"  # beside the checkout
+    real = Path(shared or os.environ.get("MPO_SHARED_DIR", beside)) / "real"
+    nuscenes, pcap = real / "nuscenes_n015_lidar_top.pcd.bin", real / "hdl32e_road.pcap"
+    if not (nuscenes.is_file() and pcap.is_file()):
+        raise FileNotFoundError(f"{real}: the real scans are not there (set MPO_SHARED_DIR)")
+    out = {"nuscenes_read_ms": 1000 * _best_of(lambda: load_scan(nuscenes), 5, 50)}
+    recording = read_sequence(pcap)
+    rotations = list(recording)
+    out["pcap_rotations_per_s"] = len(rotations) / _best_of(lambda: list(recording), 3, 5)
+    with tempfile.TemporaryDirectory() as tmp:
+        bag = write_bag(Path(tmp) / "drive.bag", rotations * 8)
+        from_bag = read_sequence(bag)
+        out["bag_scans_per_s"] = len(rotations) * 8 / _best_of(lambda: list(from_bag), 3, 2)
+    return out
+
+
 def bench_predict() -> dict:
     """One raw .pcd scan to a category on the CPU, read + project + forward at batch 1, through
     the functions that ``mpo_lightning.predict`` calls."""
@@ -309,10 +335,14 @@ GOALS = {
     "predict_latency_ms": ("<=", 25.0),
     "bf16_speedup": (">=", 2.5),
     "gist_peak_growth_ratio": ("<=", 1.5),
+    "nuscenes_read_ms": ("<=", 1.0),
+    "pcap_rotations_per_s": (">=", 100.0),
+    "bag_scans_per_s": (">=", 200.0),
 }
 BENCHES = {"projection": bench_projection, "simulator": bench_simulator, "cache": bench_cache,
            "predict": bench_predict, "training": bench_training, "callbacks": bench_callbacks,
-           "channels_last": bench_channels_last, "gist": bench_gist, "precision": bench_precision}
+           "channels_last": bench_channels_last, "gist": bench_gist, "precision": bench_precision,
+           "readers": bench_readers}
 
 
 def _machine() -> dict:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import logging
 import sys
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 import hydra
@@ -72,7 +73,9 @@ def train(cfg: DictConfig) -> dict:
     module = PlaceClassifier(net, **cfg.optim, class_names=list(CATEGORIES),
                              model_name=cfg.model.name, modality=cfg.data.modality,
                              in_channels=in_channels, model_kwargs=model_kwargs,
-                             fold=int(cfg.fold), data_fingerprint=data_fingerprint)
+                             fold=int(cfg.fold), data_fingerprint=data_fingerprint,
+                             input_sensor=asdict(datamodule.sensor),
+                             input_intensity_scale=datamodule.reading["intensity_scale"])
     # what metrics.json needs always runs; Grad-CAM, rotation and the rest come from the config
     callbacks = [ConfusionMatrix(), GateWeights(), FitStart(),
                  *(instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c)]

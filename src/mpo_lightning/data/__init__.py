@@ -4,12 +4,14 @@ the LightningDataModule lives in :mod:`mpo_lightning.data.datamodule`)."""
 from ..core.errors import DatasetError, ScanError
 from .cache import build_synthetic, ingest, list_dataset, load_cache
 from .folds import fold_split
-from .io import load_scan, read_panorama, read_scan
-from .projection import HDL32E, Sensor, to_panorama
+from .io import Scan, load_scan, read_panorama, read_scan
+from .projection import to_grid, to_panorama
+from .recordings import read_sequence
+from .sensors import HDL32E, SENSORS, Sensor, make_sensor
 from .synthetic.simulator import scans_per_set, simulate_scan
 
 __all__ = [
-    "HDL32E", "DatasetError", "ScanError", "Sensor", "build_synthetic", "fold_split", "ingest",
-    "list_dataset", "load_cache", "load_scan", "read_panorama", "read_scan", "scans_per_set",
-    "simulate_scan", "to_panorama",
+    "HDL32E", "SENSORS", "DatasetError", "Scan", "ScanError", "Sensor", "build_synthetic",
+    "fold_split", "ingest", "list_dataset", "load_cache", "load_scan", "make_sensor", "read_panorama",
+    "read_scan", "read_sequence", "scans_per_set", "simulate_scan", "to_grid", "to_panorama",
 ]

@@ -14,6 +14,7 @@ import logging
 import os
 import re
 import shutil
+from collections import Counter
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
 from multiprocessing import get_context
@@ -24,9 +25,10 @@ from tqdm.auto import tqdm
 
 from .. import CATEGORIES
 from ..core.errors import DatasetError, ScanError
-from .inputs import read_as_panorama
+from .inputs import assumptions, read_as_panorama, scan_panorama
 from .io import PANORAMA_SUFFIXES, SCAN_SUFFIXES
 from .projection import HDL32E, Sensor, to_panorama
+from .recordings import RECORDING_SUFFIXES, is_recording, read_sequence
 
 log = logging.getLogger(__name__)
 
@@ -173,7 +175,8 @@ def _natural_key(name: str):
 
 def list_dataset(root: Path, category_dirs: dict | None = None) -> list[tuple]:
     """(category, set, scan, file) of every scan under ``root``, in either layout:
-    ``<root>/<category>/<set>/<scan>`` or flat ``class{c}_set{sss}_scan{nnnnn}.npy`` files."""
+    ``<root>/<category>/<set>/<scan>`` or flat ``class{c}_set{sss}_scan{nnnnn}.npy`` files.
+    A set that is one recording is one entry (category, set, None, recording)."""
     root = Path(root)
     if not root.is_dir():
         raise DatasetError(f"data.root={root}: no such directory")
@@ -189,10 +192,16 @@ def list_dataset(root: Path, category_dirs: dict | None = None) -> list[tuple]:
                 f"{root}: category {category!r} is missing (looked for a folder named "
                 f"{' or '.join(names[category])}; map other names with data.category_dirs)")
         cat_dir = found[0]
-        set_dirs = sorted((p for p in cat_dir.iterdir() if p.is_dir()), key=lambda p: _natural_key(p.name))
+        # a set is a folder of scans, or one recording (a bag, a pcap: one drive)
+        set_dirs = sorted((p for p in cat_dir.iterdir() if p.is_dir() or is_recording(p)),
+                          key=lambda p: _natural_key(p.name))
         if not set_dirs:
-            raise DatasetError(f"{cat_dir}: no set folders (expected <category>/<set>/<scan>)")
+            raise DatasetError(f"{cat_dir}: no sets (expected <category>/<set>/<scan> folders, or "
+                               f"recordings: {', '.join(RECORDING_SUFFIXES)})")
         for s, set_dir in enumerate(set_dirs):
+            if is_recording(set_dir):
+                entries.append((category, s, None, set_dir))  # its rotations are found at ingest
+                continue
             scans = sorted((p for p in set_dir.iterdir()
                             if p.is_file() and p.suffix.lower() in SCAN_SUFFIXES + PANORAMA_SUFFIXES),
                            key=lambda p: _natural_key(p.name))
@@ -236,12 +245,13 @@ def _check_sets(root: Path, entries: list[tuple]) -> None:
                                "every category needs the same sets for the folds")
 
 
-def _ingest_chunk(entries: list[tuple], sensor: Sensor, on_bad_scan: str):
+def _ingest_chunk(entries: list[tuple], sensor: Sensor, on_bad_scan: str, reading: dict):
     out = np.empty((len(entries), 2, sensor.height, sensor.width), np.float16)
-    rows, bad, k, dropped = [], [], 0, 0
+    rows, bad, k, dropped, notes = [], [], 0, 0, Counter()
     for category, s, n, path in entries:
         try:
-            out[k], has_reflectance, n_nan = read_as_panorama(Path(path), sensor)
+            out[k], has_reflectance, n_nan, note = read_as_panorama(Path(path), sensor,
+                                                                    reading["intensity_scale"])
         except ScanError as exc:
             if on_bad_scan != "skip":
                 raise
@@ -249,42 +259,101 @@ def _ingest_chunk(entries: list[tuple], sensor: Sensor, on_bad_scan: str):
             continue
         rows.append((category, s, n, str(path), int(has_reflectance)))
         dropped += n_nan
+        notes[note] += 1
         k += 1
-    return out[:k], rows, bad, dropped
+    return out[:k], rows, bad, dropped, notes
+
+
+def _ingest_recording(category: str, s: int, path: Path, sensor: Sensor, on_bad_scan: str,
+                      reading: dict):
+    """Every ``every_n``-th rotation of one recording, as the scans of set ``s``."""
+    recording = read_sequence(path, reading["topic"], reading["every_n"], reading["intensity_scale"],
+                              sensor.n_rings)
+    panoramas, rows, dropped, notes = [], [], 0, Counter()
+    try:
+        for i, scan in enumerate(recording):
+            panoramas.append(scan_panorama(scan, sensor, path).astype(np.float16))
+            rows.append((category, s, i, f"{path}#{recording.n_rotations - 1}", int(scan.has_intensity)))
+            dropped += scan.n_dropped
+            notes[f"{recording.kind}: " + assumptions(scan, sensor)] += 1
+    except ScanError as exc:
+        if on_bad_scan != "skip":
+            raise
+        return np.empty((0, 2, sensor.height, sensor.width), np.float16), [], [str(exc)], 0, notes
+    bad = [f"{path}: {recording.n_skipped} unreadable messages skipped (first: {recording.first_error})"
+           ] if recording.n_skipped else []
+    if not rows:
+        raise DatasetError(f"{path}: no rotations read (set {s} of {category} would be empty)")
+    return np.stack(panoramas), rows, bad, dropped, notes
+
+
+def _ingest_job(kind: str, *args):
+    return (_ingest_recording if kind == "recording" else _ingest_chunk)(*args)
+
+
+def _listing_key(path: Path) -> list:
+    """Names, sizes and times of a scan file, or of every file of a recording folder."""
+    path = Path(path)
+    files = sorted(f for f in path.rglob("*") if f.is_file()) if path.is_dir() else [path]
+    return [(f.name, f.stat().st_size, f.stat().st_mtime_ns) for f in files]
 
 
 def scans_fingerprint(root: Path, entries: list[tuple], sensor: Sensor = HDL32E,
-                      on_bad_scan: str = "raise") -> str:
-    """What identifies an ingested cache: the listing (names, sizes, times) and the sensor."""
-    listing = [(str(Path(p).relative_to(root)), Path(p).stat().st_size, Path(p).stat().st_mtime_ns)
-               for *_, p in entries]
+                      on_bad_scan: str = "raise", reading: dict | None = None) -> str:
+    """What identifies an ingested cache: the listing (names, sizes, times), the sensor and
+    how files are read (intensity scale, every_n, topic)."""
+    listing = [(str(Path(p).relative_to(root)), _listing_key(p)) for *_, p in entries]
     return _fingerprint({"v": CACHE_VERSION, "listing": listing, "sensor": asdict(sensor),
-                         "on_bad_scan": on_bad_scan})
+                         "on_bad_scan": on_bad_scan, "reading": _reading(reading)})
+
+
+def _reading(reading: dict | None) -> dict:
+    return {"intensity_scale": "auto", "every_n": 1, "topic": None, **(reading or {})}
 
 
 def ingest(root: Path, path: Path, sensor: Sensor = HDL32E, workers: int = 0,
            on_bad_scan: str = "raise", category_dirs: dict | None = None,
-           entries: list[tuple] | None = None) -> Path:
+           entries: list[tuple] | None = None, reading: dict | None = None) -> Path:
     """Project every scan under ``root`` into a cache at ``path`` (reused when current);
-    ``entries``: its :func:`list_dataset`, when the caller has already listed it."""
+    ``entries``: its :func:`list_dataset`, when the caller has already listed it; ``reading``:
+    ``intensity_scale``, ``every_n`` and ``topic`` (data.* keys)."""
     entries = entries if entries is not None else list_dataset(root, category_dirs)
-    fingerprint = scans_fingerprint(root, entries, sensor, on_bad_scan)
+    reading = _reading(reading)
+    fingerprint = scans_fingerprint(root, entries, sensor, on_bad_scan, reading)
     path = Path(path)
     if _is_current(path, fingerprint):
         return path
     workers = workers or min(os.cpu_count() or 1, 8)
-    chunk = max(16, len(entries) // (workers * 8) or 1)
-    jobs = [(entries[i:i + chunk], sensor, on_bad_scan) for i in range(0, len(entries), chunk)]
-    results = run_jobs(_ingest_chunk, jobs, workers if len(jobs) > 1 else 1,
-                       f"ingesting {root}", len(entries))
+    files = [e for e in entries if e[2] is not None]
+    chunk = max(16, len(files) // (workers * 8) or 1)
+    jobs = [("files", files[i:i + chunk], sensor, on_bad_scan, reading)
+            for i in range(0, len(files), chunk)]
+    jobs += [("recording", c, s, p, sensor, on_bad_scan, reading) for c, s, n, p in entries if n is None]
+    total = len(files) + sum(_rotations_estimate(e[3], reading["every_n"]) for e in entries if e[2] is None)
+    results = run_jobs(_ingest_job, jobs, workers if len(jobs) > 1 else 1, f"ingesting {root}", total)
     bad = [b for r in results for b in r[2]]
     for b in bad:
         log.warning("skipped bad scan: %s", b)
     n_nan = sum(r[3] for r in results)
     if n_nan:
         log.info("dropped %d NaN / inf points (no-return markers of organised clouds)", n_nan)
+    notes = sum((r[4] for r in results), Counter())
+    for note, n in notes.most_common():  # what was assumed, said once per dataset
+        log.info("%s: %d scans read as: %s", root, n, note)
     panoramas = np.concatenate([r[0] for r in results])
     rows = [row for r in results for row in r[1]]
     meta = {"fingerprint": fingerprint, "kind": "scans", "root": str(root), "n": len(rows),
-            "sensor": asdict(sensor), "skipped": bad, "nan_points_dropped": n_nan}
+            "sensor": asdict(sensor), "reading": reading, "read_as": dict(notes), "skipped": bad,
+            "nan_points_dropped": n_nan}
     return _write_cache(path, panoramas, rows, meta)
+
+
+def _rotations_estimate(path: Path, every_n: int) -> int:
+    """For the progress bar only: the rotations a recording will give."""
+    path = Path(path)
+    if path.is_dir():
+        n = sum(1 for _ in path.rglob("*.bin")) or sum(
+            f.stat().st_size for f in path.rglob("*") if f.is_file()) // 1_000_000
+    else:
+        n = path.stat().st_size // (200_000 if path.suffix.lower() == ".pcap" else 1_000_000)
+    return max(1, n // every_n)

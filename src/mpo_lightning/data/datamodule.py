@@ -30,7 +30,7 @@ from .cache import (
     synthetic_fingerprint,
 )
 from .folds import fold_split
-from .projection import Sensor
+from .sensors import make_sensor
 
 log = logging.getLogger(__name__)
 CHANNELS = {"depth": [0], "reflectance": [1], "both": [0, 1]}
@@ -65,6 +65,13 @@ def eval_shard(n: int, rank: int, world_size: int) -> range:
     return range(rank, n, world_size)
 
 
+def _positive_number(value) -> bool:
+    try:
+        return float(value) > 0
+    except (TypeError, ValueError):
+        return False
+
+
 class MPODataModule(L.LightningDataModule):
     """Fold ``fold`` of the synthetic MPO (``source="synthetic"``) or of scans under ``root``.
 
@@ -78,7 +85,8 @@ class MPODataModule(L.LightningDataModule):
                  val_split: str = "set", val_fraction: float = 0.1, split_seed: int = 0,
                  flip: bool = True, shift: bool = True, workers: int = 0,
                  on_bad_scan: str = "raise", category_dirs: dict | None = None,
-                 sensor: dict | None = None, on_device: bool = True):
+                 sensor: dict | str | None = None, on_device: bool = True,
+                 intensity_scale: float | str = "auto", every_n: int = 1, topic: str | None = None):
         super().__init__()
         if modality not in MODALITIES:
             raise ConfigError(f"data.modality={modality!r}: choose one of {', '.join(MODALITIES)}")
@@ -88,9 +96,15 @@ class MPODataModule(L.LightningDataModule):
             raise ConfigError("data.root is not set: point it at a Sparse MPO folder")
         if on_bad_scan not in ("raise", "skip"):
             raise ConfigError(f"data.on_bad_scan={on_bad_scan!r}: choose 'raise' or 'skip'")
+        if int(every_n) < 1:
+            raise ConfigError(f"data.every_n={every_n}: take every n-th rotation, n >= 1")
+        if intensity_scale != "auto" and not _positive_number(intensity_scale):
+            raise ConfigError(f"data.intensity_scale={intensity_scale!r}: 'auto' or the files' "
+                              "full-scale intensity (1 for [0, 1], 255, 65535)")
         self.save_hyperparameters(ignore=["category_dirs"])
         self.category_dirs = dict(category_dirs or {})
-        self.sensor = Sensor(**(sensor or {}))
+        self.sensor = make_sensor(sensor)
+        self.reading = {"intensity_scale": intensity_scale, "every_n": int(every_n), "topic": topic}
         self.modality = modality
         self.in_channels = len(CHANNELS[modality])
         self.class_names = list(CATEGORIES)
@@ -112,7 +126,7 @@ class MPODataModule(L.LightningDataModule):
                                               h.workers)
         else:
             self.cache_path = ingest(Path(h.root), self._cache_path(), self.sensor, h.workers,
-                                     h.on_bad_scan, self.category_dirs, self._listing())
+                                     h.on_bad_scan, self.category_dirs, self._listing(), self.reading)
 
     def _listing(self) -> list[tuple]:
         """The scan folder's files, listed once (a real dataset has tens of thousands)."""
@@ -125,7 +139,8 @@ class MPODataModule(L.LightningDataModule):
         h = self.hparams
         if h.source == "synthetic":
             return synthetic_fingerprint(h.preset, h.sim_seed, self.sensor)
-        return scans_fingerprint(Path(h.root), self._listing(), self.sensor, h.on_bad_scan)
+        return scans_fingerprint(Path(h.root), self._listing(), self.sensor, h.on_bad_scan,
+                                 self.reading)
 
     def setup(self, stage: str | None = None) -> None:
         if getattr(self, "_split", None) is None:

@@ -12,18 +12,21 @@ import numpy as np
 import torch
 
 from ..core.errors import ConfigError, ScanError
-from .io import PANORAMA_SUFFIXES, SCAN_SUFFIXES, load_scan, read_panorama
-from .projection import Sensor, to_panorama
+from .io import PANORAMA_SUFFIXES, SCAN_SUFFIXES, Scan, load_scan, read_panorama
+from .projection import Sensor, to_grid, to_panorama
+from .sensors import make_sensor
 
 CHANNELS = {"depth": [0], "reflectance": [1], "both": [0, 1]}
 log = logging.getLogger(__name__)
 _TOLD: set = set()  # (firings, columns) already logged by this process
 
 
-def read_as_panorama(path: Path, sensor: Sensor) -> tuple[np.ndarray, bool, int]:
-    """A scan file as a (2, H, W) panorama, whether it had reflectance, and how many NaN / inf
-    points were dropped: preprocessed panoramas are read as they are, point clouds (and
-    organised H x W x >=3 arrays) are projected."""
+def read_as_panorama(path: Path, sensor: Sensor, intensity_scale: float | str = "auto"
+                     ) -> tuple[np.ndarray, bool, int, str]:
+    """A scan file as a (2, H, W) panorama, whether it had reflectance, how many NaN / inf
+    points were dropped, and what was assumed (format, intensity scale, rows): preprocessed
+    panoramas are read as they are, point clouds (and organised H x W x >=3 arrays) are
+    projected."""
     if path.suffix.lower() in (".npy", ".npz"):
         shape = None
         if path.suffix.lower() == ".npy":
@@ -37,24 +40,65 @@ def read_as_panorama(path: Path, sensor: Sensor) -> tuple[np.ndarray, bool, int]
             pano = read_panorama(path, sensor.height, sensor.width)
             out = np.zeros((2, sensor.height, sensor.width), np.float32)
             out[: min(2, len(pano))] = pano[:2]
-            return out, len(pano) >= 2, 0
-    scan = load_scan(path, n_rings=sensor.n_rings)
-    if scan.firings and abs(scan.firings - sensor.n_columns) > 0.1 * sensor.n_columns:
-        # The azimuth grid is the recording's (nuScenes spins at 20 Hz: 1,084 firings a turn,
-        # not the 2,166 of 10 Hz): on a grid twice as fine every other column is empty, and
-        # the resize to the model's width would average depths with those holes.
-        if (scan.firings, sensor.n_columns) not in _TOLD:
-            _TOLD.add((scan.firings, sensor.n_columns))
+            return out, len(pano) >= 2, 0, "panorama (read as stored)"
+    scan = load_scan(path, n_rings=sensor.n_rings, intensity_scale=intensity_scale)
+    pano = scan_panorama(scan, sensor, path)
+    return pano, scan.has_intensity, scan.n_dropped, assumptions(scan, sensor)
+
+
+def assumptions(scan: Scan, sensor: Sensor) -> str:
+    """What a projection of ``scan`` assumed, in one line (logged once per kind of file)."""
+    by_ring = scan.rows is not None and sensor.rows != "elevation"
+    rows = scan.ring if by_ring else "elevation"
+    columns = "firing" if _uses_firings(scan, sensor) else "azimuth"
+    return (f"{scan.format}; intensity {scan.intensity_rule}; rows from {rows}; columns from "
+            f"{columns}; sensor {sensor.name}")
+
+
+def projection_sensor(scan: Scan, sensor: Sensor, path) -> Sensor:
+    """The sensor with the scan's own azimuth grid: one column per firing where the scan says
+    each point's firing, or where its firings per turn differ from ``n_columns`` by more than
+    10 % (nuScenes spins at 20 Hz: 1,084 firings a turn, not the 2,166 of 10 Hz; on a grid
+    twice as fine every other column is empty, and the resize to the model's width would
+    average depths with those holes). Scans with rings say their firings (most points one
+    ring holds)."""
+    firings = scan.firings
+    if firings is None and scan.rows is not None and len(scan.rows):
+        firings = int(np.bincount(scan.rows).max())
+        if firings >= 0.9 * sensor.n_columns:
+            return sensor  # a turn as fine as the grid, or dual returns: keep the grid
+    organised = _uses_firings(scan, sensor)
+    if firings and firings != sensor.n_columns and (
+            organised or abs(firings - sensor.n_columns) > 0.1 * sensor.n_columns):
+        if (firings, sensor.n_columns) not in _TOLD:
+            _TOLD.add((firings, sensor.n_columns))
             log.info("%s: %d firings per turn: projected on %d columns, not sensor.n_columns=%d",
-                     path, scan.firings, scan.firings, sensor.n_columns)
-        sensor = replace(sensor, n_columns=scan.firings)
-    return to_panorama(scan.points, sensor, rows=scan.rows), scan.has_intensity, scan.n_dropped
+                     path, firings, firings, sensor.n_columns)
+        return replace(sensor, n_columns=firings)
+    return sensor
+
+
+def _uses_firings(scan: Scan, sensor: Sensor) -> bool:
+    return scan.columns is not None and scan.firings is not None and sensor.rows != "elevation"
+
+
+def scan_panorama(scan: Scan, sensor: Sensor, path, full_grid: bool = False) -> np.ndarray:
+    """A read scan projected as training data is: rows from its ring and columns from its
+    firings unless ``sensor.rows=elevation`` (then both from the point's direction), on its
+    own azimuth grid. ``full_grid``: the grid before the resize (:func:`to_grid`)."""
+    if sensor.rows == "ring" and scan.rows is None:
+        raise ScanError(f"{path}: no ring field, but sensor.rows=ring (use auto or elevation)")
+    rows = None if sensor.rows == "elevation" else scan.rows
+    columns = scan.columns if _uses_firings(scan, sensor) else None
+    project = to_grid if full_grid else to_panorama
+    return project(scan.points, projection_sensor(scan, sensor, path), rows=rows, columns=columns)
 
 
 def read_input(path: str | Path, hp: dict, sensor: Sensor | None = None) -> torch.Tensor:
     """A scan or panorama file as the model's input (C, 32, 384)."""
-    sensor = sensor or Sensor()
-    pano, has_reflectance, _ = read_as_panorama(Path(path), sensor)
+    sensor = make_sensor(sensor or hp.get("input_sensor"))
+    pano, has_reflectance, _, _ = read_as_panorama(Path(path), sensor,
+                                                   hp.get("input_intensity_scale", "auto"))
     channels = CHANNELS[hp.get("modality") or "depth"]
     if 1 in channels and not has_reflectance:
         raise ScanError(f"{path}: has no reflectance, but the model was trained on "

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.errors import ScanError
+from ..core.errors import ConfigError, ScanError
 
 log = logging.getLogger(__name__)
 
@@ -21,11 +21,17 @@ _RING_FIELDS = ("ring", "laser_id", "channel")  # laser index, 0 = the lowest be
 
 @dataclass
 class Scan:
-    """A point cloud: ``points`` (N, 4) x y z intensity; ``rows`` the laser row of each point
-    (0 = top beam) when the file says so; ``n_dropped`` NaN / inf points removed;
-    ``n_no_returns`` points at exactly (0, 0, 0), a driver's placeholder for a missing return,
-    removed; ``format`` what the file was read as; ``firings`` the firings per turn where the
-    file says so (a 20 Hz recording has half the columns of a 10 Hz one)."""
+    """A point cloud and what its reader assumed about it.
+
+    ``points`` (N, 4) x, y, z in metres and intensity on the Velodyne 0-255 scale whatever the
+    file stores; ``rows`` the laser row of each point (0 = top beam) where the file carries a
+    ring id, else None; ``n_dropped`` NaN / inf points removed; ``n_no_returns`` points at
+    exactly (0, 0, 0), a driver's placeholder for a missing return, removed; ``format`` what
+    the file was read as; ``fields`` its fields and their dtypes; ``intensity_scale`` the full
+    scale the file's intensity was read on, and ``intensity_rule`` why; ``ring`` how rows were
+    found; ``firings`` the firings per turn where the file says so (a 20 Hz recording has half
+    the columns of a 10 Hz one); ``timestamp`` seconds, for a rotation of a recording.
+    """
 
     points: np.ndarray
     rows: np.ndarray | None = None
@@ -34,15 +40,34 @@ class Scan:
     n_no_returns: int = 0
     format: str = ""
     firings: int | None = None
+    fields: tuple = ()
+    intensity_scale: float | None = None
+    intensity_rule: str = ""
+    ring: str = "none"
+    timestamp: float | None = None
+    ring_ids: np.ndarray | None = None  # as stored; ``rows`` are derived from them
+    columns: np.ndarray | None = None  # each point's firing (0 .. firings - 1), where known
+    ring_order: str | None = None  # "lowest": ring 0 is the lowest beam by format; None: from the data
+
+    def describe(self) -> str:
+        """One line: what was read and assumed."""
+        return (f"{self.format}; {len(self.points)} points (dropped: {self.n_no_returns} no-returns "
+                f"at (0, 0, 0), {self.n_dropped} NaN/inf); intensity: {self.intensity_rule or 'none'}; "
+                f"rows: {self.ring}")
 
 
-def read_scan(path: str | Path, require_intensity: bool = False) -> np.ndarray:
-    """Read a scan as float32 (N, 4): x, y, z in metres and raw intensity."""
-    return load_scan(path, require_intensity=require_intensity).points
+def read_scan(path: str | Path, require_intensity: bool = False,
+              intensity_scale: float | str = "auto") -> np.ndarray:
+    """Read a scan as float32 (N, 4): x, y, z in metres and intensity on the 0-255 scale."""
+    return load_scan(path, require_intensity=require_intensity, intensity_scale=intensity_scale).points
 
 
-def load_scan(path: str | Path, require_intensity: bool = False, n_rings: int = 32) -> Scan:
-    """Like :func:`read_scan`, keeping the ring field and the count of dropped points."""
+def load_scan(path: str | Path, require_intensity: bool = False, n_rings: int = 32,
+              intensity_scale: float | str = "auto") -> Scan:
+    """Like :func:`read_scan`, keeping the rows, the counts of dropped points and what the
+    reader assumed. ``intensity_scale``: the full scale of the file's intensity where its
+    format does not fix one (``auto``: decided from the data, e.g. [0, 1] when no value
+    exceeds 1); ``n_rings``: the sensor's, to check ring ids against."""
     path = Path(path)
     if not path.is_file():
         raise ScanError(f"{path}: no such file")
@@ -51,7 +76,7 @@ def load_scan(path: str | Path, require_intensity: bool = False, n_rings: int = 
     suffix = path.suffix.lower()
     try:
         if suffix in (".pcd", ".ply"):
-            scan = _read_open3d(path, n_rings)
+            scan = _read_open3d(path)
         elif path.name.lower().endswith(".pcd.bin"):
             scan = _read_nuscenes(path, n_rings)
         elif suffix == ".bin":
@@ -60,21 +85,112 @@ def load_scan(path: str | Path, require_intensity: bool = False, n_rings: int = 
             scan = _read_npy(path)
         else:
             raise ScanError(
-                f"{path}: unknown scan suffix {suffix!r} (expected one of {', '.join(SCAN_SUFFIXES)})"
+                f"{path}: unknown scan suffix {suffix!r} (expected one of {', '.join(SCAN_SUFFIXES)}; "
+                "recordings (.pcap, .bag, .db3, .mcap) are read with read_sequence)"
             )
     except ScanError:
         raise
     except Exception as exc:  # any reader failure on garbage bytes becomes one clear error
         raise ScanError(f"{path}: cannot read scan ({type(exc).__name__}: {exc})") from exc
+    return finish_scan(scan, path, n_rings, intensity_scale, require_intensity)
+
+
+def finish_scan(scan: Scan, path, n_rings: int = 32, intensity_scale: float | str = "auto",
+                require_intensity: bool = False) -> Scan:
+    """What every reader shares: NaN / inf and (0, 0, 0) points dropped, ring ids checked and
+    turned into rows, intensity brought to 0-255."""
     if require_intensity and not scan.has_intensity:
         raise ScanError(f"{path}: no intensity field, but the reflectance modality needs one")
-    finite = np.isfinite(scan.points).all(axis=1)
-    if not finite.all():
+    if not np.isfinite(scan.points).all():  # one pass over the common case
+        finite = np.isfinite(scan.points).all(axis=1)
         scan.n_dropped = int((~finite).sum())
-        scan.points = scan.points[finite]
-        scan.rows = None if scan.rows is None else scan.rows[finite]
-        log.debug("%s: dropped %d NaN/inf points", path, scan.n_dropped)
+        _keep(scan, finite)
+    on_axis = np.flatnonzero(scan.points[:, 0] == 0)  # (0, 0, 0) candidates, few
+    placeholder = on_axis[~np.any(scan.points[on_axis, 1:3] != 0, axis=1)]
+    if placeholder.size:
+        scan.n_no_returns = int(placeholder.size)
+        keep = np.ones(len(scan.points), bool)
+        keep[placeholder] = False
+        _keep(scan, keep)
+    if scan.ring_ids is not None:
+        scan.rows, scan.ring = _rows_from_ring(scan.ring_ids, scan.points, n_rings, path, scan.ring,
+                                               scan.ring_order)
+    _scale_intensity(scan, path, intensity_scale)
     return scan
+
+
+def _keep(scan: Scan, mask: np.ndarray) -> None:
+    scan.points = scan.points[mask]
+    scan.rows = None if scan.rows is None else scan.rows[mask]
+    scan.ring_ids = None if scan.ring_ids is None else scan.ring_ids[mask]
+    scan.columns = None if scan.columns is None else scan.columns[mask]
+
+
+def _rows_from_ring(ring: np.ndarray, points: np.ndarray, n_rings: int, path, field: str,
+                    order: str | None = None):
+    """Rows (0 = top beam) from ring ids. Velodyne drivers count rings from the lowest beam
+    up, Ouster's from the top down: where the format does not say (``order``), the order is
+    read from the data (the mean elevation of the first and last ring present), and said."""
+    if ring.size == 0:
+        return ring.astype(np.int64), f"ring ({field})"
+    if not np.issubdtype(ring.dtype, np.integer):
+        if not np.isfinite(ring).all() or (ring % 1).any():
+            raise ScanError(f"{path}: ring field {field!r} holds non-integer values")
+    ring = ring.astype(np.int64)
+    lo, hi = int(ring.min()), int(ring.max())
+    if lo < 0 or hi >= n_rings:
+        raise ScanError(f"{path}: ring ids {lo}..{hi} do not fit a {n_rings}-ring sensor "
+                        "(choose the sensor preset, e.g. sensor=hdl64e, or sensor.rows=elevation)")
+    if order == "lowest":
+        return (n_rings - 1) - ring, f"ring ({field}: ring 0 = the lowest beam, by format)"
+    if lo == hi:
+        return (n_rings - 1) - ring, f"ring ({field}, one ring only: taken as Velodyne order)"
+
+    def sine_of_elevation(r: int) -> float:
+        p = points[ring == r, :3]
+        return float((p[:, 2] / np.maximum(np.linalg.norm(p, axis=1), 1e-6)).mean())
+
+    up = sine_of_elevation(lo) < sine_of_elevation(hi)
+    if up:
+        return (n_rings - 1) - ring, f"ring ({field}: ring 0 = the lowest beam, read from the data)"
+    return ring, f"ring ({field}: ring 0 = the top beam, read from the data)"
+
+
+def auto_intensity_scale(intensity: np.ndarray) -> tuple[float, str]:
+    """The full scale of an intensity channel that no format fixes, decided from its values."""
+    finite = intensity[np.isfinite(intensity)]
+    top = float(finite.max()) if finite.size else 0.0
+    if top <= 0:
+        return 255.0, "auto: all zero"
+    if top <= 1.0 and (finite % 1).any():
+        return 1.0, "auto: [0, 1] (no value above 1), scaled to 0-255"
+    if top <= 255.0:
+        return 255.0, "auto: 0-255"
+    if top <= 65535.0:
+        return 65535.0, "auto: 16-bit 0-65535 (values above 255), scaled to 0-255"
+    return top, "auto: the largest value taken as full scale, scaled to 0-255"
+
+
+def _scale_intensity(scan: Scan, path, intensity_scale) -> None:
+    if not scan.has_intensity:
+        scan.intensity_scale, scan.intensity_rule = None, "none (no intensity field)"
+        return
+    if scan.intensity_scale is not None:  # fixed by the format
+        scale = scan.intensity_scale
+    elif intensity_scale in (None, "auto"):
+        scale, scan.intensity_rule = auto_intensity_scale(scan.points[:, 3])
+    else:
+        try:
+            scale = float(intensity_scale)
+        except (TypeError, ValueError):
+            raise ConfigError(f"data.intensity_scale={intensity_scale!r}: 'auto' or the file's "
+                              "full-scale intensity (1 for [0, 1], 255, 65535)") from None
+        if scale <= 0:
+            raise ConfigError(f"data.intensity_scale={intensity_scale!r} must be positive")
+        scan.intensity_rule = f"data.intensity_scale={scale:g}"
+    scan.intensity_scale = scale
+    if scale != 255.0:
+        scan.points[:, 3] *= np.float32(255.0 / scale)
 
 
 def _pcd_header_points(path: Path) -> int | None:
@@ -91,7 +207,7 @@ def _pcd_header_points(path: Path) -> int | None:
     return None
 
 
-def _read_open3d(path: Path, n_rings: int) -> Scan:
+def _read_open3d(path: Path) -> Scan:
     import open3d as o3d
 
     if path.suffix.lower() == ".pcd":
@@ -106,36 +222,23 @@ def _read_open3d(path: Path, n_rings: int) -> Scan:
     # The tensor API keeps custom fields such as intensity and ring; the legacy API drops them.
     pcd = o3d.t.io.read_point_cloud(str(path))
     if "positions" not in pcd.point or len(pcd.point["positions"]) == 0:
-        raise ScanError(f"{path}: no points could be read (truncated or garbled file?)")
+        raise ScanError(f"{path}: no points could be read (no x/y/z, truncated or garbled file?)")
     xyz = pcd.point["positions"].numpy().astype(np.float32, copy=False).reshape(-1, 3)
     if expected is not None and len(xyz) != expected:
         raise ScanError(f"{path}: truncated: header says {expected} points, read {len(xyz)}")
+    fields = tuple((n, str(pcd.point[k].dtype).lower()) for k in pcd.point
+                   for n in (("x", "y", "z") if k == "positions" else (k,)))
     field = next((k for k in _INTENSITY_FIELDS if k in pcd.point), None)
     if field is not None:
         intensity = pcd.point[field].numpy().astype(np.float32).reshape(len(xyz), -1)[:, 0]
     else:
         intensity = np.zeros(len(xyz), np.float32)
     ring_field = next((k for k in _RING_FIELDS if k in pcd.point), None)
-    rows = None
-    if ring_field is not None:
-        ring = pcd.point[ring_field].numpy().reshape(-1).astype(np.int64)
-        rows = (n_rings - 1) - ring  # Velodyne drivers count rings from the lowest beam up
+    ring = None if ring_field is None else pcd.point[ring_field].numpy().reshape(-1)
     points = np.column_stack([xyz, intensity]).astype(np.float32, copy=False)
-    scan = Scan(points, rows=rows, has_intensity=field is not None,
-                format=f"{path.suffix.lower()[1:].upper()} (intensity: {field or 'none'}, "
-                       f"ring: {ring_field or 'none'})")
-    return _drop_placeholders(scan)
-
-
-def _drop_placeholders(scan: Scan) -> Scan:
-    """Points at exactly (0, 0, 0) are no-returns that a driver kept in place, not returns at
-    0 m: they are removed and counted."""
-    placeholder = ~np.any(scan.points[:, :3] != 0, axis=1)
-    if placeholder.any():
-        scan.n_no_returns = int(placeholder.sum())
-        scan.points = scan.points[~placeholder]
-        scan.rows = None if scan.rows is None else scan.rows[~placeholder]
-    return scan
+    return Scan(points, has_intensity=field is not None, fields=fields, ring=ring_field or "none",
+                ring_ids=ring, format=f"{path.suffix.lower()[1:].upper()} (intensity: "
+                                      f"{field or 'none'}, ring: {ring_field or 'none'})")
 
 
 def _read_nuscenes(path: Path, n_rings: int) -> Scan:
@@ -147,14 +250,23 @@ def _read_nuscenes(path: Path, n_rings: int) -> Scan:
                         "x y z intensity ring)")
     data = np.fromfile(path, dtype="<f4").reshape(-1, 5)
     ring = data[:, 4]
-    if not np.isfinite(ring).all() or ring.min() < 0 or ring.max() >= n_rings or (ring % 1).any():
+    # stored firing by firing, rings 0..31 in each: the point's index gives its firing
+    by_firing = len(ring) % n_rings == 0 and bool(
+        (ring.reshape(-1, n_rings) == np.arange(n_rings, dtype=np.float32)).all())
+    if not by_firing and (not np.isfinite(ring).all() or ring.min() < 0 or ring.max() >= n_rings
+                          or (ring % 1).any()):
         raise ScanError(f"{path}: its 5th column is not a ring id in 0..{n_rings - 1} "
                         "(not a nuScenes .pcd.bin of a 32-beam sensor)")
-    rows = (n_rings - 1) - ring.astype(np.int64)
-    per_ring = np.bincount(rows, minlength=n_rings)
-    firings = int(per_ring[0]) if (per_ring == per_ring[0]).all() else None  # one point per laser
-    return Scan(np.ascontiguousarray(data[:, :4]), rows=rows, firings=firings,
-                format=f"nuScenes .pcd.bin (intensity 0-255, ring; {firings or '?'} firings per turn)")
+    ring = ring.astype(np.int64)
+    firings = len(ring) // n_rings if by_firing else None
+    columns = np.arange(len(ring)) // n_rings if by_firing else None
+    return Scan(np.ascontiguousarray(data[:, :4]), ring_ids=ring, firings=firings, ring="ring",
+                columns=columns, ring_order="lowest",
+                fields=(("x", "float32"), ("y", "float32"), ("z", "float32"),
+                        ("intensity", "float32"), ("ring", "float32")),
+                intensity_scale=255.0, intensity_rule="0-255 (nuScenes format)",
+                format="nuScenes .pcd.bin (HDL-32E; " + (f"{firings} firings per turn, stored by firing)"
+                                                          if firings else "not stored by firing)"))
 
 
 def _read_bin(path: Path) -> Scan:
@@ -162,14 +274,10 @@ def _read_bin(path: Path) -> Scan:
     if size % 16:
         raise ScanError(f"{path}: {size} bytes is not a multiple of 16 (float32 x y z intensity)")
     points = np.fromfile(path, dtype="<f4").reshape(-1, 4).copy()
-    intensity = points[:, 3][np.isfinite(points[:, 3])]
-    if intensity.size and 0 < intensity.max() <= 1.0:
-        # KITTI stores reflectance in [0, 1]; read as 0-255 it would leave the reflectance
-        # channel at ~0. A Velodyne scan on 0-255 has returns far above 1.
-        points[:, 3] *= 255.0
-        log.info("%s: intensity in [0, 1] (KITTI reflectance): scaled to 0-255", path)
-        return Scan(points, format="KITTI .bin (float32 x y z reflectance in [0, 1], scaled to 0-255)")
-    return Scan(points, format="KITTI-layout .bin (float32 x y z intensity 0-255)")
+    # KITTI stores reflectance in [0, 1], other exports of this layout 0-255: the auto scale
+    # tells them apart (a Velodyne scan on 0-255 has returns far above 1).
+    return Scan(points, format="KITTI .bin (float32 x y z reflectance; no ring)",
+                fields=tuple((k, "float32") for k in ("x", "y", "z", "reflectance")))
 
 
 def _read_npy(path: Path) -> Scan:
@@ -187,9 +295,14 @@ def _read_npy(path: Path) -> Scan:
     has_intensity = points.shape[1] >= 4
     if not has_intensity:
         points = np.column_stack([points, np.zeros(len(points))])
-    scan = Scan(points[:, :4].astype(np.float32), rows=rows, has_intensity=has_intensity,
-                format=f".npy {'organised H x W' if rows is not None else 'N'} x {array.shape[-1]}")
-    return _drop_placeholders(scan)
+    organised = rows is not None
+    columns = np.tile(np.arange(array.shape[1]), array.shape[0]) if organised else None
+    names = ("x", "y", "z", "intensity")[:min(4, array.shape[-1])]
+    return Scan(points[:, :4].astype(np.float32), rows=rows, has_intensity=has_intensity,
+                firings=array.shape[1] if organised else None, columns=columns,
+                ring="grid row (row 0 = top beam)" if organised else "none",
+                fields=tuple((k, str(array.dtype)) for k in names),
+                format=f".npy {'organised H x W' if organised else 'N'} x {array.shape[-1]} {array.dtype}")
 
 
 def read_panorama(path: str | Path, height: int = 32, width: int = 384) -> np.ndarray:

@@ -21,9 +21,11 @@ class PlaceClassifier(L.LightningModule):
                  weight_decay: float = 5e-4, class_names: list[str] | None = None,
                  model_name: str = "", modality: str = "", in_channels: int = 1,
                  model_kwargs: dict | None = None, fold: int | None = None,
-                 data_fingerprint: str = ""):
+                 data_fingerprint: str = "", input_sensor: dict | None = None,
+                 input_intensity_scale: float | str = "auto"):
         # fold and data_fingerprint travel in the checkpoint: a fusion refuses a member trained
-        # on another fold (whose training set held this fold's test set) or other data.
+        # on another fold (whose training set held this fold's test set) or other data. The
+        # sensor and intensity scale do too: predict projects new scans as training did.
         super().__init__()
         self.save_hyperparameters(ignore=["net"])
         self.net = net

@@ -1,0 +1,5 @@
+# vlp16: see hdl32e.yaml for the keys.
+defaults:
+  - hdl32e
+  - _self_
+preset: vlp16
