@@ -12,7 +12,7 @@ REPRO      = $(PY) -m mpo_lightning.reproduce --outputs $(OUTPUTS) --data $(DATA
              $(if $(DATA_ROOT),--data-root $(DATA_ROOT)) $(if $(QUICK),--quick)
 
 .DEFAULT_GOAL := help
-.PHONY: help install test train tensorboard lint clean bench reproduce-table3 reproduce-unimodal
+.PHONY: help install test train tensorboard lint clean bench reproduce-table3 reproduce-unimodal real-pictures
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z0-9_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-16s %s\n", $$1, $$2}'
@@ -43,6 +43,16 @@ reproduce-table3:  ## the paper's multi-modal table, paper profile (QUICK=1: 30-
 
 reproduce-unimodal:  ## the paper's uni-modal table: 4 VGG variants + ResNet-20, depth and reflectance
 	$(REPRO) unimodal
+
+SHARED ?= ../shared
+real-pictures:  ## docs/real/*.png: inspect's pictures of the real scans in $(SHARED)/real, beside simulated ones
+	@for pair in nuscenes_n015_lidar_top.pcd.bin:urban hdl32e_road.pcap:residential \
+	  kitti_seq00_000000.bin:residential hdl32e_indoor.pcd:parking_in sparse_mpo_depth_sample.npy:urban; do \
+	  f=$${pair%%:*}; c=$${pair##*:}; \
+	  $(PY) -m mpo_lightning.data.inspect $(SHARED)/real/$$f --out docs/real/$${f%%.*}.png --compare $$c || exit 1; \
+	done
+	$(PY) -m mpo_lightning.data.inspect $(SHARED)/real/kitti_seq00_000000.bin --sensor hdl64e \
+	  --out docs/real/kitti_seq00_000000_hdl64e.png --compare residential
 
 bench:  ## measured figures against their goals (BENCH_JSON=file to keep them)
 	$(PY) -m mpo_lightning.bench $(if $(BENCH_JSON),--json $(BENCH_JSON))
