@@ -282,3 +282,25 @@ def test_a_dataset_of_bags_ingests_and_trains_a_two_fold_sweep(tmp_path, rotatio
     cache = load_cache(next((tmp_path / "cache").glob("drives-*")))
     assert len(cache.source) == 36 and {s.rsplit("#", 1)[1] for s in cache.source} == {"0", "2"}
     assert set(cache.set.tolist()) == {0, 1, 2}
+
+
+def test_predict_reads_recordings_one_row_per_rotation(tmp_path, rotations):
+    import csv
+    from pathlib import Path
+
+    from mpo_lightning.predict import predict
+
+    ckpt = Path(__file__).parent / "fixtures" / "vgg_w0.0625_e9bf703.ckpt"
+    drives = tmp_path / "drives"
+    drives.mkdir()
+    write_bag(drives / "a.bag", rotations[:3])
+    shutil.copy(real("hdl32e_road.pcap"), drives / "b.pcap")
+    out = tmp_path / "p.csv"
+    rows = predict([f"ckpt={ckpt}", f"input={drives}", f"out={out}", "batch_size=2", "every_n=2"])
+    names = [r["file"] for r in rows]
+    assert names == [f"{drives / 'a.bag'}#0", f"{drives / 'a.bag'}#2",
+                     f"{drives / 'b.pcap'}#0", f"{drives / 'b.pcap'}#2", f"{drives / 'b.pcap'}#4"]
+    with open(out) as f:
+        table = list(csv.DictReader(f))
+    assert [r["file"] for r in table] == names
+    assert all(abs(sum(float(v) for k, v in r.items() if k.startswith("p_")) - 1) < 1e-3 for r in table)

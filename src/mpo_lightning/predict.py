@@ -12,7 +12,8 @@ from tqdm.auto import tqdm
 
 from .core.cli import parse_key_values, run_tool
 from .core.io import atomic_write_text
-from .data.inputs import expand_inputs, read_input
+from .data.inputs import expand_inputs, read_input, recording_inputs
+from .data.recordings import is_recording
 from .models.inference import (
     forward,
     inference_dtype,
@@ -22,12 +23,15 @@ from .models.inference import (
 )
 
 USAGE = __doc__.strip() + """
-  optional: batch_size=64 precision=auto (bf16 where the processor does bf16 fast; bf16, 32)"""
+  optional: batch_size=64 precision=auto (bf16 where the processor does bf16 fast; bf16, 32)
+  input may be or hold recordings (.pcap, .bag, ROS 2 bags): one row per rotation, <file>#<k>,
+  of every every_n=1-th rotation, from a bag's topic= (its only PointCloud2 topic by default)"""
 
 
 def predict(argv: list[str]) -> list[dict]:
-    args = parse_key_values(argv, ("ckpt", "input", "out"), {"batch_size": "64", "precision": "auto"},
-                      USAGE)
+    args = parse_key_values(argv, ("ckpt", "input", "out"),
+                            {"batch_size": "64", "precision": "auto", "every_n": "1", "topic": None},
+                            USAGE)
     dtype = inference_dtype(args["precision"])
     net, hp = load_model(args["ckpt"])
     net = prepare_for_inference(net, dtype)
@@ -35,18 +39,31 @@ def predict(argv: list[str]) -> list[dict]:
     files = expand_inputs(args["input"])
     bs = int(args["batch_size"])
     rows = []
+
+    def classify(names_in: list[str], x: torch.Tensor) -> None:
+        probs = probabilities(forward(net, x), hp["model_name"])
+        for f, p in zip(names_in, probs.tolist()):
+            rows.append({"file": f, "category": names[max(range(len(p)), key=p.__getitem__)],
+                         **{f"p_{n}": round(v, 6) for n, v in zip(names, p)}})
+
+    scans = [f for f in files if not is_recording(f)]
     # Reading and projecting overlaps with the forward passes (I/O and NumPy release the GIL).
-    with ThreadPoolExecutor(max_workers=2) as pool, tqdm(total=len(files), desc="predict",
-                                                         unit="scan") as bar:
-        for start in range(0, len(files), bs):
-            chunk = files[start:start + bs]
-            x = torch.stack(list(pool.map(lambda f: read_input(f, hp), chunk)))
-            out = forward(net, x)
-            probs = probabilities(out, hp["model_name"])
-            for f, p in zip(chunk, probs.tolist()):
-                rows.append({"file": str(f), "category": names[max(range(len(p)), key=p.__getitem__)],
-                             **{f"p_{n}": round(v, 6) for n, v in zip(names, p)}})
+    with ThreadPoolExecutor(max_workers=2) as pool, tqdm(desc="predict", unit="scan") as bar:
+        for start in range(0, len(scans), bs):
+            chunk = scans[start:start + bs]
+            classify([str(f) for f in chunk], torch.stack(list(pool.map(lambda f: read_input(f, hp), chunk))))
             bar.update(len(chunk))
+        for recording in (f for f in files if is_recording(f)):  # one row per rotation: <file>#<k>
+            batch = []
+            for item in recording_inputs(recording, hp, int(args["every_n"]), args["topic"]):
+                batch.append(item)
+                if len(batch) == bs:
+                    classify(*_stacked(batch))
+                    bar.update(len(batch))
+                    batch = []
+            if batch:
+                classify(*_stacked(batch))
+                bar.update(len(batch))
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=list(rows[0]))
     w.writeheader()
@@ -54,6 +71,10 @@ def predict(argv: list[str]) -> list[dict]:
     atomic_write_text(args["out"], buf.getvalue())
     print(f"wrote {len(rows)} predictions to {args['out']}")
     return rows
+
+
+def _stacked(batch: list[tuple[str, torch.Tensor]]) -> tuple[list[str], torch.Tensor]:
+    return [name for name, _ in batch], torch.stack([x for _, x in batch])
 
 
 def main() -> None:

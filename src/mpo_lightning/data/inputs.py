@@ -14,6 +14,7 @@ import torch
 from ..core.errors import ConfigError, ScanError
 from .io import PANORAMA_SUFFIXES, SCAN_SUFFIXES, Scan, load_scan, read_panorama
 from .projection import Sensor, to_grid, to_panorama
+from .recordings import RECORDING_SUFFIXES, is_recording, read_sequence
 from .sensors import make_sensor
 
 CHANNELS = {"depth": [0], "reflectance": [1], "both": [0, 1]}
@@ -95,10 +96,25 @@ def scan_panorama(scan: Scan, sensor: Sensor, path, full_grid: bool = False) -> 
 
 
 def read_input(path: str | Path, hp: dict, sensor: Sensor | None = None) -> torch.Tensor:
-    """A scan or panorama file as the model's input (C, 32, 384)."""
+    """A scan or panorama file as the model's input (C, 32, 384), projected with the sensor
+    and intensity scale the checkpoint was trained with."""
     sensor = make_sensor(sensor or hp.get("input_sensor"))
     pano, has_reflectance, _, _ = read_as_panorama(Path(path), sensor,
                                                    hp.get("input_intensity_scale", "auto"))
+    return model_input(pano, has_reflectance, hp, path)
+
+
+def recording_inputs(path: Path, hp: dict, every_n: int = 1, topic: str | None = None):
+    """(name, model input) of every ``every_n``-th rotation of a recording: ``<path>#<k>``."""
+    sensor = make_sensor(hp.get("input_sensor"))
+    recording = read_sequence(path, topic, every_n, hp.get("input_intensity_scale", "auto"),
+                              sensor.n_rings)
+    for scan in recording:
+        pano = scan_panorama(scan, sensor, path)
+        yield f"{path}#{recording.n_rotations - 1}", model_input(pano, scan.has_intensity, hp, path)
+
+
+def model_input(pano: np.ndarray, has_reflectance: bool, hp: dict, path) -> torch.Tensor:
     channels = CHANNELS[hp.get("modality") or "depth"]
     if 1 in channels and not has_reflectance:
         raise ScanError(f"{path}: has no reflectance, but the model was trained on "
@@ -107,9 +123,12 @@ def read_input(path: str | Path, hp: dict, sensor: Sensor | None = None) -> torc
 
 
 def expand_inputs(spec: str) -> list[Path]:
-    """A file, a directory (searched recursively) or a glob pattern."""
+    """A file, a directory (searched recursively) or a glob pattern: scan files and
+    recordings (a ROS 2 bag folder counts once, by its storage file)."""
     p = Path(spec)
-    suffixes = set(SCAN_SUFFIXES) | set(PANORAMA_SUFFIXES)
+    if p.is_dir() and is_recording(p) and (p / "metadata.yaml").is_file():
+        return [p]
+    suffixes = set(SCAN_SUFFIXES) | set(PANORAMA_SUFFIXES) | set(RECORDING_SUFFIXES)
     if p.is_dir():
         files = sorted(f for f in p.rglob("*") if f.is_file() and f.suffix.lower() in suffixes)
     elif p.is_file():
