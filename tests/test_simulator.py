@@ -43,11 +43,16 @@ def test_unknown_category():
         simulate_scan("beach", 0, 0)
 
 
-def test_realism_against_the_real_panorama(real_panorama):
-    from mpo_lightning.data.synthetic.realism import compare
+def test_realism_against_every_real_scan(real_panorama, tmp_path):
+    from mpo_lightning.data.synthetic.realism import compare, picture, table
 
-    r = compare(real_panorama, n_sets=3, n_scans=1)
-    best = min(CATEGORIES, key=lambda c: r[c]["row_mae"])
-    assert r[best]["row_mae"] <= 0.10
-    assert 0.5 <= r[best]["median_ratio"] <= 2.0
-    assert r["real"]["missing_rows"][-1] == 1.0 and r[best]["missing_rows"][-1] == 1.0
+    r = compare(real_panorama.parent, n_sets=3, n_scans=1)
+    sample = r["real"][real_panorama.name]  # the Sparse MPO panorama: depth only
+    closest = r["simulated"][sample["closest"]]
+    assert sample["row_mae"] <= 0.10 and sample["intensity_q"] is None
+    assert 0.5 <= closest["depth_q"][1] / sample["depth_q"][1] <= 2.0
+    assert sample["missing_rows"][-1] == 1.0 and closest["missing_rows"][-1] == 1.0
+    text = table(r)
+    assert all(f"real {name}" in text for name in r["real"]) and "simulated urban" in text
+    assert "sparse_mpo_angles_2x32x256.npy" not in r["real"]  # an angle grid, not a scan
+    assert picture(real_panorama.parent, tmp_path / "realism.png").stat().st_size > 10_000

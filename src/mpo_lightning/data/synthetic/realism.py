@@ -1,69 +1,129 @@
-"""``python -m mpo_lightning.data.realism [--real PANORAMA] [--sets N] [--scans N]``: how the
-simulator's panoramas compare with a real Sparse MPO panorama, per category: the per-row share
-of missing pixels (mean absolute difference to the real one) and the distribution of valid
-depths (quantiles; median ratio)."""
+"""``python -m mpo_lightning.data.realism [--real DIR] [--sets N] [--scans N] [--out PNG]``: the
+simulator against every real scan in ``DIR`` (default ``../shared/real``), as the framework
+projects them: missing pixels and their per-row profile, isolated one-pixel holes, depth
+quantiles and intensity / 255 quantiles over returns, per simulated category and per real
+scan; for each real scan, the category whose missing-row profile is closest."""
 
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
 import numpy as np
 
 from ... import CATEGORIES
-from ...core.errors import ConfigError
-from ..io import read_panorama
-from ..projection import to_panorama
+from ...core.errors import ConfigError, ScanError
+from ..inputs import read_as_panorama, scan_panorama
+from ..projection import HDL32E, to_panorama
+from ..recordings import is_recording, read_sequence
 from .simulator import simulate_scan
 
-DEFAULT_REAL = Path(__file__).resolve().parents[5] / "shared" / "real" / "sparse_mpo_depth_sample.npy"
-QUANTILES = (0.1, 0.25, 0.5, 0.75, 0.9)
+DEFAULT_REAL = Path(os.environ.get("MPO_SHARED_DIR", Path(__file__).resolve().parents[5] / "shared")
+                    ) / "real"
+DEPTH_QUANTILES = (0.1, 0.5, 0.9)
+INTENSITY_QUANTILES = (0.5, 0.9, 0.99)
 
 
-def depth_stats(depth: np.ndarray) -> dict:
-    """depth: (..., 32, 384) in [0, 1], 0 = no return."""
-    depth = depth.reshape(-1, *depth.shape[-2:])
-    missing_rows = (depth == 0).mean(axis=(0, 2))
-    valid = depth[depth > 0]
-    return {"missing_rows": missing_rows, "missing": float((depth == 0).mean()),
-            "quantiles": np.quantile(valid, QUANTILES) if valid.size else np.zeros(len(QUANTILES))}
+def panorama_stats(panoramas: np.ndarray, has_reflectance: bool = True) -> dict:
+    """panoramas: (N, 2, 32, 384) in [0, 1], 0 = no return."""
+    from ..inspect import isolated_holes
+
+    panoramas = panoramas.reshape(-1, *panoramas.shape[-3:])
+    depth, refl = panoramas[:, 0], panoramas[:, 1]
+    returns = depth > 0
+    return {
+        "missing": float((~returns).mean()),
+        "missing_rows": (~returns).mean(axis=(0, 2)),
+        "isolated": float(np.mean([isolated_holes(d).mean() for d in depth])),
+        "depth_q": np.quantile(depth[returns], DEPTH_QUANTILES),
+        "intensity_q": np.quantile(refl[returns], INTENSITY_QUANTILES) if has_reflectance else None,
+    }
 
 
-def compare(real_path: Path, n_sets: int = 5, n_scans: int = 2, seed: int = 0) -> dict:
-    real = depth_stats(read_panorama(real_path)[0])
-    out = {"real": real}
-    for c in CATEGORIES:
-        panos = np.stack([to_panorama(simulate_scan(c, s, i, seed))[0]
-                          for s in range(n_sets) for i in range(n_scans)])
-        st = depth_stats(panos)
-        st["row_mae"] = float(np.abs(st["missing_rows"] - real["missing_rows"]).mean())
-        st["median_ratio"] = float(st["quantiles"][2] / real["quantiles"][2])
-        out[c] = st
+def real_panoramas(folder: Path) -> dict[str, tuple[np.ndarray, bool]]:
+    """Every readable scan in ``folder`` (a recording: its first rotation), projected as
+    training data is; files that are not scans (the dataset's angle grid) are left out."""
+    out = {}
+    for path in sorted(folder.iterdir()):
+        if path.suffix.lower() in (".md", ".txt"):
+            continue
+        try:
+            if is_recording(path):
+                scan = next(iter(read_sequence(path)))
+                out[path.name] = (scan_panorama(scan, HDL32E, path), scan.has_intensity)
+            else:
+                pano, has_reflectance, _, note = read_as_panorama(path, HDL32E)
+                out[path.name] = (pano, has_reflectance and "panorama" not in note)
+        except ScanError:
+            continue
     return out
+
+
+def compare(real_dir: Path, n_sets: int = 5, n_scans: int = 2, seed: int = 0) -> dict:
+    real = {name: panorama_stats(p[None], refl) for name, (p, refl) in real_panoramas(real_dir).items()}
+    if not real:
+        raise ConfigError(f"{real_dir}: no real scans found (give --real)")
+    simulated = {}
+    for c in CATEGORIES:
+        panos = np.stack([to_panorama(simulate_scan(c, s, i, seed)) for s in range(n_sets)
+                          for i in range(n_scans)])
+        simulated[c] = panorama_stats(panos)
+    for stats in real.values():
+        mae = {c: float(np.abs(s["missing_rows"] - stats["missing_rows"]).mean())
+               for c, s in simulated.items()}
+        stats["closest"] = min(mae, key=mae.get)
+        stats["row_mae"] = mae[stats["closest"]]
+    return {"real": real, "simulated": simulated}
+
+
+def table(result: dict) -> str:
+    head = (f"{'':40s} {'missing':>7s} {'isolated':>8s}   depth q10 q50 q90   "
+            "intensity/255 q50 q90 q99   closest (row MAE)")
+    lines = [head]
+
+    def row(name, s, extra=""):
+        iq = " ".join(f"{v:.3f}" for v in s["intensity_q"]) if s["intensity_q"] is not None else "-"
+        return (f"{name:40s} {s['missing']:7.3f} {100 * s['isolated']:7.2f}%   "
+                f"{' '.join(f'{v:.3f}' for v in s['depth_q']):17s}   {iq:25s}   {extra}")
+
+    for name, s in result["real"].items():
+        lines.append(row(f"real {name}", s, f"{s['closest']} ({s['row_mae']:.3f})"))
+    for c, s in result["simulated"].items():
+        lines.append(row(f"simulated {c}", s))
+    return "\n".join(lines)
+
+
+def picture(real_dir: Path, out: Path, seed: int = 0) -> Path:
+    """Every real scan's depth and reflectance beside a simulated scan of each category."""
+    from ...viz.figures import plt, save
+
+    panels = [(f"real {name}", p) for name, (p, _) in real_panoramas(real_dir).items()]
+    panels += [(f"simulated {c}", to_panorama(simulate_scan(c, 0, 3, seed))) for c in CATEGORIES]
+    fig, axes = plt.subplots(len(panels), 2, figsize=(16, 0.62 * len(panels) + 0.4), squeeze=False)
+    for (title, pano), (ax_d, ax_r) in zip(panels, axes):
+        ax_d.imshow(pano[0], cmap="turbo", vmin=0, vmax=0.4, aspect="auto", interpolation="nearest")
+        ax_r.imshow(pano[1], cmap="gray", vmin=0, vmax=0.3, aspect="auto", interpolation="nearest")
+        ax_d.set_title(f"{title}: depth", fontsize=7, loc="left")
+        ax_r.set_title("reflectance", fontsize=7, loc="left")
+        ax_d.axis("off")
+        ax_r.axis("off")
+    fig.tight_layout(pad=0.3)
+    path = save(fig, out)
+    plt.close(fig)
+    return path
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m mpo_lightning.data.realism", description=__doc__)
-    ap.add_argument("--real", type=Path, default=DEFAULT_REAL)
+    ap.add_argument("--real", type=Path, default=DEFAULT_REAL, help="folder of real scans")
     ap.add_argument("--sets", type=int, default=5)
     ap.add_argument("--scans", type=int, default=2)
+    ap.add_argument("--out", type=Path, help="write the side-by-side picture here")
     args = ap.parse_args(argv)
-    if not args.real.is_file():
-        raise ConfigError(f"{args.real}: no such file (give --real)")
-    r = compare(args.real, args.sets, args.scans)
-    real = r["real"]
-    q = " ".join(f"q{int(100 * p)}" for p in QUANTILES)
-    print(f"{'':12s} {'missing':>8s} {'row MAE':>8s} {'median x':>9s}   depth quantiles ({q})")
-    print(f"{'real':12s} {real['missing']:8.3f} {'':8s} {'':9s}   " +
-          " ".join(f"{v:.3f}" for v in real["quantiles"]))
-    for c in CATEGORIES:
-        s = r[c]
-        print(f"{c:12s} {s['missing']:8.3f} {s['row_mae']:8.3f} {s['median_ratio']:9.2f}   " +
-              " ".join(f"{v:.3f}" for v in s["quantiles"]))
-    best = min(CATEGORIES, key=lambda c: r[c]["row_mae"])
-    print(f"closest category: {best} (row MAE {r[best]['row_mae']:.3f}, goal <= 0.10; "
-          f"median ratio {r[best]['median_ratio']:.2f}, goal within 0.5-2)")
-    print("per-row missing share, rows 0-31 (top to bottom):")
-    print(f"{'real':12s} " + " ".join(f"{v:.2f}" for v in real["missing_rows"]))
-    print(f"{best:12s} " + " ".join(f"{v:.2f}" for v in r[best]["missing_rows"]))
+    if not args.real.is_dir():
+        raise ConfigError(f"{args.real}: no such folder (give --real)")
+    print(table(compare(args.real, args.sets, args.scans)))
+    if args.out:
+        print(f"wrote {picture(args.real, args.out)}")
     return 0

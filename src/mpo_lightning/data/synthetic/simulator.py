@@ -2,9 +2,10 @@
 
 Sensor model (after CARLA's and BlenSor's LiDAR models): Gaussian range noise plus a fixed
 per-laser bias, random drop-out plus a per-material no-return chance (glass, fences, foliage),
-intensity from the material's reflectivity, the incidence angle and a range fall-off,
-retro-reflectors reading high, and the roof of the vehicle under the sensor (closer than the
-minimum range, so the lowest ring reads nothing, as in the real panoramas).
+intensity from the material's reflectivity, the incidence angle, a range fall-off and
+log-normal speckle (calibrated against real HDL-32E scans), retro-reflectors reading high,
+and the roof of the vehicle under the sensor (closer than the minimum range, so the lowest
+ring reads nothing, as in the real panoramas).
 """
 
 from __future__ import annotations
@@ -33,7 +34,12 @@ PAPER_COUNTS = np.array([
     [674, 787, 667, 724, 563, 973, 717, 720, 977, 662],
     [490, 572, 587, 487, 410, 566, 712, 565, 606, 739],
 ])
-SIM_VERSION = 1  # bump when the scenes or the sensor model change: caches rebuild
+SIM_VERSION = 2  # bump when the scenes or the sensor model change: caches rebuild
+# The intensity model (return_intensity), fitted by a grid search to the real HDL-32E scans of
+# ../shared/real/ (intensity / 255 over a panorama's returns: median, 90th and 99th
+# percentiles of the nuScenes and pcap streets for urban, residential and parking_out, of the
+# indoor scan for parking_in; README, "Realism"). v1 read two to five times too bright.
+INTENSITY = {"gain": 0.9, "near": 5.0, "power": 1.5, "speckle": 0.4, "floor": 1.0}
 PRESETS = {"tiny": 4, "quick": 20, "small": 30, "full": None}
 
 
@@ -93,6 +99,22 @@ def _pose(scene: _Scene, rng: np.random.Generator, scan_index: int) -> tuple[flo
     return x, y, yaw
 
 
+def return_intensity(reflectivity: np.ndarray, cos_incidence: np.ndarray, t: np.ndarray,
+                     rng: np.random.Generator) -> np.ndarray:
+    """Intensity 0-255 of returns: the material's reflectivity, the incidence, a range
+    fall-off, speckle, and the receiver's quantisation."""
+    return _intensity_model(reflectivity, cos_incidence, t, rng, **INTENSITY)
+
+
+def _intensity_model(reflectivity, cos_incidence, t, rng, gain, near, power, speckle, floor):
+    # flat to `near` metres (the receiver saturates close in), then ~ t^-power; speckle is
+    # log-normal with mean 1, the floor the receiver's noise in counts
+    falloff = (near / np.maximum(t, near)) ** power
+    mean = 255.0 * gain * reflectivity * (0.2 + 0.8 * cos_incidence) * falloff
+    noisy = mean * rng.lognormal(-0.5 * speckle ** 2, speckle, len(t)) + rng.normal(0, floor, len(t))
+    return np.clip(np.rint(noisy), 0, 255)
+
+
 def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
                   sensor: Sensor = HDL32E) -> np.ndarray:
     """One simulated scan of ``category``'s area ``set_index``: float32 (N, 4) points
@@ -133,9 +155,7 @@ def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
     keep = np.isfinite(t) & ~(drop & ~roof) & (t < sensor.max_range)
 
     t = t[keep] + bias[keep] + rng.normal(0, RANGE_SIGMA, int(keep.sum())).astype(np.float32)
-    falloff = 1.0 - 0.35 * (t / sensor.max_range)
-    intensity = 255.0 * reflect[keep] * (0.3 + 0.7 * cos_inc[keep]) * falloff
-    intensity = np.clip(intensity + rng.normal(0, 2.0, len(t)), 0, 255)
+    intensity = return_intensity(reflect[keep], cos_inc[keep], t, rng)
     points = np.empty((len(t), 4), np.float32)
     points[:, :3] = d[keep] * t[:, None]
     points[:, 3] = intensity
