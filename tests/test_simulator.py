@@ -32,8 +32,10 @@ def test_categories_look_like_their_descriptions(category):
     assert (pano[0, -1] == 0).all()  # the lowest ring hits the vehicle, as in real panoramas
     if category == "parking_in":
         assert top_missing < 0.05  # a ceiling above: no sky
-    if category in ("coast", "parking_out"):
+    if category == "coast":
         assert top_missing > 0.3  # open sky
+    if category == "parking_out":  # open sky, less of it where buildings close a narrow lot in
+        assert top_missing > 0.2
     depth = pano[0][pano[0] > 0]
     assert 0.01 < np.median(depth) < 0.3
 

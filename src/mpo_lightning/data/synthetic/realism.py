@@ -91,7 +91,7 @@ def table(result: dict) -> str:
         lines.append(row(f"real {name}", s, f"{s['closest']} ({s['row_mae']:.3f})"))
     for c, s in result["simulated"].items():
         lines.append(row(f"simulated {c}", s))
-    return "\n".join(lines)
+    return "\n".join(line.rstrip() for line in lines)
 
 
 def picture(real_dir: Path, out: Path, seed: int = 0) -> Path:

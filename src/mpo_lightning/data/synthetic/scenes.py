@@ -171,7 +171,7 @@ def buildings(p: MeshParts, rng, y_front, depth, height, length, gap, side, glas
 def coast(rng) -> Area:
     p = MeshParts()
     road = rng.uniform(3.0, 4.2)
-    shore = road + rng.uniform(1.0, 12.0)  # beyond it: the sea, which returns nothing
+    shore = road + rng.uniform(1.0, 25.0)  # beyond it: the sea, which returns nothing
     p.add(*quad(-FAR, LENGTH + FAR, -road, road, 0.0), M["asphalt"])
     p.add(*quad(-FAR, LENGTH + FAR, road, FAR, 0.0), M["grass"])
     p.add(*quad(-FAR, LENGTH + FAR, -shore, -road, 0.0), M["sand" if rng.random() < 0.5 else "concrete"])
@@ -180,16 +180,19 @@ def coast(rng) -> Area:
         wall_line(p, rng, -road - 0.6, 0.35, "metal", 0.1, gaps=0.1, z0=0.45)
     if rng.random() < 0.4:  # sea wall
         wall_line(p, rng, -shore, rng.uniform(0.6, 1.5), "concrete", 0.4)
-    x, y = _scatter(rng, rng.uniform(0.001, 0.02), 0, LENGTH, road + 2.0, 70.0, both=False)
+    x, y = _scatter(rng, rng.uniform(0.001, 0.05), 0, LENGTH, road + 2.0, 70.0, both=False)
     trees(p, rng, x, y)
-    if rng.random() < 0.6:
-        buildings(p, rng, (12.0, 60.0), (7, 11), (4, 8), (8, 13), (15, 80), +1, roofs=True)
+    if rng.random() < 0.7:
+        buildings(p, rng, (rng.uniform(5.0, 20.0), 60.0), (7, 11), (4, 8), (8, 13), (5, 80), +1,
+                  roofs=True)
     if rng.random() < 0.5:  # a hillside inland
         wall_line(p, rng, rng.uniform(15, 60), rng.uniform(5, 20), "grass", 8.0, gaps=0.3)
     px = _row(rng, 0, LENGTH, rng.uniform(30, 60), 5)
     poles(p, rng, px, np.full(len(px), road + 1.0))
     n = rng.poisson(LENGTH / rng.uniform(25, 80))
     cars(p, rng, rng.uniform(0, LENGTH, n), rng.choice([-1.7, 1.7], n))
+    borrow(p, rng, "coast", road + 6.0)
+    traffic(p, rng, road, rng.uniform(0.0, 0.03))
     return Area(p, (40.0, LENGTH - 40.0), 1.0)
 
 
@@ -197,9 +200,9 @@ def forest(rng) -> Area:
     p = MeshParts()
     road = rng.uniform(2.3, 3.5)
     ground(p, road, "grass")
-    density = rng.uniform(0.02, 0.12)
+    density = rng.uniform(0.005, 0.12)  # from a wooded field to dense woods
     x, y = _scatter(rng, density, -30, LENGTH + 30, road + 1.0, 60.0)
-    if rng.random() < 0.25:  # one side thinned out, as at a forest edge
+    if rng.random() < 0.4:  # one side thinned out, as at a forest edge
         keep = (y > 0) | (rng.random(len(y)) < 0.25)
         x, y = x[keep], y[keep]
     trees(p, rng, x, y, trunk=(2.0, 9.0), crown=(1.5, 4.5))
@@ -211,6 +214,8 @@ def forest(rng) -> Area:
         buildings(p, rng, (10.0, 40.0), (7, 10), (4, 7), (8, 12), (40, 150), +1, roofs=True)
     n = rng.poisson(LENGTH / rng.uniform(40, 150))
     cars(p, rng, rng.uniform(0, LENGTH, n), rng.choice([-1.5, 1.5], n))
+    borrow(p, rng, "forest", road + 4.0)
+    traffic(p, rng, road, rng.uniform(0.0, 0.02))
     return Area(p, (40.0, LENGTH - 40.0), 0.8)
 
 
@@ -221,7 +226,7 @@ def parking_in(rng) -> Area:
     height = rng.uniform(2.3, 3.0)
     p.add(*quad(-FAR, LENGTH + FAR, -FAR, FAR, 0.0), M["concrete"])
     p.add(*quad(-5, length + 5, -half_w - 1, half_w + 1, height), M["concrete"])
-    open_side = rng.random() < 0.3  # half-open decks see the street on one side
+    open_side = rng.random() < 0.5  # half-open decks see the street on one side
     for y, keep in ((half_w, not open_side), (-half_w, True)):
         if keep:
             wall_line(p, rng, y, height, "concrete", 0.3, x0=-5, x1=length + 5)
@@ -256,7 +261,7 @@ def parking_in(rng) -> Area:
 
 def parking_out(rng) -> Area:
     p = MeshParts()
-    half_w = rng.uniform(20.0, 55.0)
+    half_w = rng.uniform(10.0, 55.0)
     ground(p, half_w, "grass", road="asphalt")
     occupancy = rng.uniform(0.15, 0.9)
     rows = np.arange(4.5, half_w - 3, rng.uniform(5.5, 7.0))
@@ -275,20 +280,25 @@ def parking_out(rng) -> Area:
     trees(p, rng, x, y)
     for side in (-1, 1):
         if rng.random() < 0.8:
-            buildings(p, rng, (half_w + 8, half_w + 70), (10, 30), (5, 25), (10, 50), (5, 60), side,
+            buildings(p, rng, (half_w + 3, half_w + 70), (10, 30), (5, 25), (10, 50), (5, 60), side,
                       glass=0.2)
     n = rng.poisson(LENGTH / 40)
     people(p, rng, rng.uniform(0, LENGTH, n), rng.uniform(-half_w, half_w, n))
+    borrow(p, rng, "parking_out", half_w + 2.0)
+    traffic(p, rng, 3.0, rng.uniform(0.0, 0.03))
     return Area(p, (40.0, LENGTH - 40.0), 2.5)
 
 
 def residential(rng) -> Area:
     p = MeshParts()
-    road = rng.uniform(2.0, 3.3)
+    road = rng.uniform(2.0, 5.5)
     ground(p, road, "grass", road="asphalt")
-    apartments = rng.random() < 0.25
+    apartments = rng.random() < 0.3
+    open_side = rng.choice([-1, 1]) if rng.random() < 0.25 else 0  # a field or a lot on one side
     for side in (-1, 1):
-        front = road + rng.uniform(1.5, 4.0)
+        if side == open_side:
+            continue
+        front = road + rng.uniform(1.5, 9.0)
         height = (7.0, 13.0) if apartments else (4.8, 6.5)
         buildings(p, rng, (front, front + 4.0), (7, 11), height, (7, 13), (1.0, 4.5), side,
                   roofs=not apartments, material="wall")
@@ -305,20 +315,22 @@ def residential(rng) -> Area:
     cars(p, rng, rng.uniform(0, LENGTH, n), rng.choice([-(road + 0.9), road + 0.9], n))
     n = rng.poisson(LENGTH / 50)
     people(p, rng, rng.uniform(0, LENGTH, n), rng.choice([-1, 1], n) * (road + 0.5))
+    borrow(p, rng, "residential", road + 10.0)
+    traffic(p, rng, road, rng.uniform(0.0, 0.03))
     return Area(p, (40.0, LENGTH - 40.0), 0.6)
 
 
 def urban(rng) -> Area:
     p = MeshParts()
-    road = rng.uniform(5.0, 11.0)
+    road = rng.uniform(3.5, 11.0)
     walk = rng.uniform(2.5, 5.0)
     ground(p, road, "concrete", road="asphalt")
     lane_marks(p, rng, 0.0)
     lane_marks(p, rng, road / 2)
-    low, high = sorted(rng.uniform(8.0, 60.0, 2))
+    low, high = sorted(rng.uniform(5.0, 60.0, 2))  # low-rise streets look residential
     glass = rng.uniform(0.15, 0.7)
     for side in (-1, 1):
-        buildings(p, rng, (road + walk, road + walk + 2.0), (15, 30), (max(low, 8.0), high + 8.0),
+        buildings(p, rng, (road + walk, road + walk + 2.0), (15, 30), (low, high + 8.0),
                   (10, 40), (0.0, 3.0), side, glass=glass, material="concrete")
     px = _row(rng, 0, LENGTH, rng.uniform(15, 30), 2)
     for side in (-1, 1):
@@ -331,7 +343,72 @@ def urban(rng) -> Area:
     n = rng.poisson(LENGTH / rng.uniform(3, 15))
     side = rng.choice([-1, 1], n)
     people(p, rng, rng.uniform(0, LENGTH, n), side * rng.uniform(road + 0.5, road + walk, n))
+    borrow(p, rng, "urban", road + walk)
+    traffic(p, rng, road, rng.uniform(0.02, 0.08))
     return Area(p, (40.0, LENGTH - 40.0), road * 0.6)
+
+
+# Real places overlap: a coast road runs past houses and trees, a low-rise street looks
+# residential, a car park sees the street. Each side of an area may borrow its neighbours'
+# elements (BORROW: chance per side), and every outdoor road carries traffic that hides what
+# stands behind it.
+NEIGHBOURS = {
+    "coast": ("residential", "forest", "parking_out"),
+    "forest": ("residential", "parking_out", "coast"),
+    "parking_out": ("urban", "residential", "forest"),
+    "residential": ("urban", "forest", "parking_out"),
+    "urban": ("residential", "parking_out", "forest"),
+}
+BORROW = 0.6
+
+
+def _houses(p, rng, side, y):
+    buildings(p, rng, (y, y + 5.0), (7, 11), (4.8, 6.5), (7, 13), (1.0, 6.0), side, roofs=True,
+              x0=rng.uniform(-60, 150), x1=rng.uniform(170, LENGTH + 60))
+
+
+def _towers(p, rng, side, y):
+    buildings(p, rng, (y, y + 3.0), (15, 30), (10, 40), (10, 40), (0.0, 3.0), side,
+              glass=rng.uniform(0.1, 0.5), material="concrete", x0=rng.uniform(-60, 150),
+              x1=rng.uniform(170, LENGTH + 60))
+
+
+def _woods(p, rng, side, y):
+    x, yy = _scatter(rng, rng.uniform(0.03, 0.1), rng.uniform(-30, 150), rng.uniform(170, LENGTH + 30),
+                     y, y + 40.0, both=False)
+    trees(p, rng, x, side * yy, trunk=(2.0, 9.0), crown=(1.5, 4.5))
+
+
+def _lot(p, rng, side, y):
+    rows = y + np.arange(0.0, rng.uniform(10, 30), rng.uniform(5.5, 7.0))
+    bx = np.arange(rng.uniform(0, 100), rng.uniform(150, LENGTH), 2.6)
+    cx, cy = np.meshgrid(bx, rows)
+    sel = rng.random(cx.size) < rng.uniform(0.2, 0.9)
+    cars(p, rng, cx.ravel()[sel], side * cy.ravel()[sel], yaw=np.pi / 2)
+
+
+_ELEMENTS = {"residential": _houses, "urban": _towers, "forest": _woods, "parking_out": _lot,
+             "coast": lambda p, rng, side, y: None}  # the sea: nothing to add
+
+
+def borrow(p: MeshParts, rng, category: str, near: float) -> None:
+    """Each side, with chance BORROW, a neighbouring category's elements from ``near`` metres
+    out."""
+    for side in (-1, 1):
+        if rng.random() < BORROW:
+            neighbour = NEIGHBOURS[category][rng.integers(len(NEIGHBOURS[category]))]
+            _ELEMENTS[neighbour](p, rng, side, near + rng.uniform(0.0, 8.0))
+
+
+def traffic(p: MeshParts, rng, road: float, density: float) -> None:
+    """Cars and trucks on the road and at its edges (density: vehicles per metre)."""
+    n = rng.poisson(density * LENGTH)
+    cars(p, rng, rng.uniform(0, LENGTH, n), rng.uniform(-road, road, n) * 0.8)
+    n = rng.poisson(density * LENGTH / 4)
+    x, y = rng.uniform(0, LENGTH, n), rng.choice([-1.0, 1.0], n) * rng.uniform(0.3, 0.9, n) * road
+    v, f = instances("box", np.column_stack([x, y, np.full(n, 0.4)]),
+                     np.column_stack([rng.uniform(6, 12, n), np.full(n, 2.5), rng.uniform(2.5, 3.6, n)]))
+    p.add(v, f, M["car"])
 
 
 BUILDERS = {"coast": coast, "forest": forest, "parking_in": parking_in,

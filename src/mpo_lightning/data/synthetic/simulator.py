@@ -34,7 +34,7 @@ PAPER_COUNTS = np.array([
     [674, 787, 667, 724, 563, 973, 717, 720, 977, 662],
     [490, 572, 587, 487, 410, 566, 712, 565, 606, 739],
 ])
-SIM_VERSION = 2  # bump when the scenes or the sensor model change: caches rebuild
+SIM_VERSION = 3  # bump when the scenes or the sensor model change: caches rebuild
 # The intensity model (return_intensity), fitted by a grid search to the real HDL-32E scans of
 # ../shared/real/ (intensity / 255 over a panorama's returns: median, 90th and 99th
 # percentiles of the nuScenes and pcap streets for urban, residential and parking_out, of the
