@@ -18,6 +18,7 @@ model_width: 1.0          # filter scale of every model with a width (experiment
 optimized_metric: null    # what a sweeper optimises (returned by the task): a metrics.json key
 fold: 0
 seed: 0
+trust_checkpoint: false   # true: unpickle resume / member checkpoints the unsafe way (only for files you trust)
 run_dir: ${paths.output_root}/${experiment_name}/${model.name}/${data.modality}/fold=${fold}
 
 # Speed knobs (see the README's performance section). Grad-CAM always runs in fp32 on the

@@ -1,11 +1,22 @@
-model_checkpoint:
+model_checkpoint:         # best.ckpt: the lowest validation loss (what test uses)
   _target_: lightning.pytorch.callbacks.ModelCheckpoint
   dirpath: ${run_dir}/checkpoints
   filename: best
   monitor: val/loss
   mode: min
   save_top_k: 1
-  save_last: true
+  save_last: false
+  auto_insert_metric_name: false
+# last.ckpt every epoch, to resume from (Lightning's save_last only writes it when best.ckpt
+# improves); the previous one is kept as last-previous.ckpt.
+latest_checkpoint:
+  _target_: lightning.pytorch.callbacks.ModelCheckpoint
+  dirpath: ${run_dir}/checkpoints
+  filename: last
+  monitor: null
+  save_top_k: 1
+  every_n_epochs: 1
+  enable_version_counter: false
   auto_insert_metric_name: false
 early_stopping:
   _target_: lightning.pytorch.callbacks.EarlyStopping

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import torch
 
-from .core.cli import parse_key_values, run_tool
+from .core.cli import parse_key_values, run_tool, truthy
 from .data.inputs import read_input
 from .models.inference import load_model, probabilities
 from .viz.figures import grid, save
@@ -17,8 +17,9 @@ USAGE = __doc__.strip() + "\n  optional: layer=pool5 target=<category> (default:
 
 
 def explain(argv: list[str]) -> dict:
-    args = parse_key_values(argv, ("ckpt", "input", "out"), {"layer": "pool5", "target": ""}, USAGE)
-    net, hp = load_model(args["ckpt"])
+    args = parse_key_values(argv, ("ckpt", "input", "out"), {"layer": "pool5", "target": "",
+                                                             "trust_checkpoint": "false"}, USAGE)
+    net, hp = load_model(args["ckpt"], truthy(args["trust_checkpoint"], "trust_checkpoint"))
     names = list(hp["class_names"])
     x = read_input(args["input"], hp)[None]
     with torch.inference_mode():

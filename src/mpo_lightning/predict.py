@@ -10,7 +10,7 @@ from concurrent.futures import ThreadPoolExecutor
 import torch
 from tqdm.auto import tqdm
 
-from .core.cli import parse_key_values, run_tool
+from .core.cli import parse_key_values, run_tool, truthy
 from .core.io import atomic_write_text
 from .data.inputs import expand_inputs, read_input, recording_inputs
 from .data.recordings import is_recording
@@ -25,15 +25,17 @@ from .models.inference import (
 USAGE = __doc__.strip() + """
   optional: batch_size=64 precision=auto (bf16 where the processor does bf16 fast; bf16, 32)
   input may be or hold recordings (.pcap, .bag, ROS 2 bags): one row per rotation, <file>#<k>,
-  of every every_n=1-th rotation, from a bag's topic= (its only PointCloud2 topic by default)"""
+  of every every_n=1-th rotation, from a bag's topic= (its only PointCloud2 topic by default)
+  trust_checkpoint=true: unpickle a checkpoint that wants more than our own types (runs its code)"""
 
 
 def predict(argv: list[str]) -> list[dict]:
     args = parse_key_values(argv, ("ckpt", "input", "out"),
-                            {"batch_size": "64", "precision": "auto", "every_n": "1", "topic": None},
+                            {"batch_size": "64", "precision": "auto", "every_n": "1", "topic": None,
+                             "trust_checkpoint": "false"},
                             USAGE)
     dtype = inference_dtype(args["precision"])
-    net, hp = load_model(args["ckpt"])
+    net, hp = load_model(args["ckpt"], truthy(args["trust_checkpoint"], "trust_checkpoint"))
     net = prepare_for_inference(net, dtype)
     names = list(hp["class_names"])
     files = expand_inputs(args["input"])

@@ -20,7 +20,8 @@ from .core.errors import ConfigError, MPOError
 from .core.hardware import use_channels_last
 from .core.io import atomic_write_json
 from .runs import config as _resolvers  # noqa: F401  (the config's resolvers)
-from .runs.resume import config_key, finished_metrics, resume_checkpoint
+from .runs.lock import RunLocked, run_lock
+from .runs.resume import config_key, damaged_aside, finished_metrics, resume_checkpoint
 from .runs.status import record_failure, summarize, write_status
 
 log = logging.getLogger("mpo_lightning.train")
@@ -41,9 +42,10 @@ def train(cfg: DictConfig) -> dict:
     from hydra.utils import instantiate
 
     from . import CATEGORIES
-    from .callbacks import ConfusionMatrix, FitStart, GateWeights, collect_reports
+    from .callbacks import ConfusionMatrix, FitStart, GateWeights, PreviousCheckpoint, collect_reports
     from .data.inputs import CHANNELS
     from .models import create
+    from .models.checkpoints import safe_loading
     from .models.module import PlaceClassifier
 
     _quiet_lightning_console()
@@ -60,8 +62,9 @@ def train(cfg: DictConfig) -> dict:
     in_channels = len(CHANNELS.get(cfg.data.modality, [0]))
     datamodule = instantiate(cfg.data)
     data_fingerprint = datamodule.fingerprint()
+    trust = bool(cfg.get("trust_checkpoint", False))
     for spec in (model_kwargs.get("members") or {}).values():  # members must match fold and data
-        spec.update(fold=int(cfg.fold), data_fingerprint=data_fingerprint)
+        spec.update(fold=int(cfg.fold), data_fingerprint=data_fingerprint, trust=trust)
     net = create(cfg.model.name, in_channels=in_channels, num_classes=len(CATEGORIES),
                  **model_kwargs)
     perf = cfg.get("perf") or {}
@@ -77,7 +80,7 @@ def train(cfg: DictConfig) -> dict:
                              input_sensor=asdict(datamodule.sensor),
                              input_intensity_scale=datamodule.reading["intensity_scale"])
     # what metrics.json needs always runs; Grad-CAM, rotation and the rest come from the config
-    callbacks = [ConfusionMatrix(), GateWeights(), FitStart(),
+    callbacks = [ConfusionMatrix(), GateWeights(), FitStart(), PreviousCheckpoint(),
                  *(instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c)]
     loggers = [instantiate(c) for c in (cfg.get("logger") or {}).values() if c]
     trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
@@ -85,15 +88,23 @@ def train(cfg: DictConfig) -> dict:
     start = time.time()
     best = best_val_loss = None
     if any(p.requires_grad for p in net.parameters()):
-        resume = resume_checkpoint(run_dir)
+        resume = resume_checkpoint(run_dir, trust)
         if resume:
             log.info("resuming from %s", resume)
-        trainer.fit(module, datamodule=datamodule, ckpt_path=resume, weights_only=False)
-        best = trainer.checkpoint_callback.best_model_path or None
-        best_val_loss = trainer.checkpoint_callback.best_model_score
+        with safe_loading():  # Lightning's own load: the weights-only unpickler too
+            trainer.fit(module, datamodule=datamodule, ckpt_path=resume, weights_only=not trust)
+        ranked = next((cb for cb in trainer.checkpoint_callbacks if cb.monitor), None)  # best.ckpt's
+        best = (ranked.best_model_path or None) if ranked else None
+        best_val_loss = ranked.best_model_score if ranked else None
     else:  # softmax average: nothing to train, evaluate the members' mean
         log.info("%s has no trainable parameters: testing only", cfg.model.name)
-    trainer.test(module, datamodule=datamodule, ckpt_path=best, weights_only=False)
+    tested = Path(best).name if best else "the model's weights after fit"
+    if best and damaged_aside(Path(best), trust):
+        tested = "the last epoch's weights (best.ckpt was damaged and moved aside)"
+        log.warning("testing %s", tested)
+        best = None
+    with safe_loading():
+        trainer.test(module, datamodule=datamodule, ckpt_path=best, weights_only=not trust)
     metrics = {
         "model": cfg.model.name,
         "modality": cfg.data.modality,
@@ -106,6 +117,7 @@ def train(cfg: DictConfig) -> dict:
         "n_val": datamodule.counts["val"],
         "epochs": int(trainer.current_epoch),
         "best_checkpoint": best,
+        "tested_weights": tested,
         "best_val_loss": None if best_val_loss is None else float(best_val_loss),
         "precision": str(trainer.precision),
         "data_fingerprint": data_fingerprint,
@@ -128,7 +140,14 @@ def _hydra_main(cfg: DictConfig) -> float | None:
     hc = HydraConfig.get()
     run_dir = Path(cfg.run_dir)
     try:
-        metrics = train(cfg)
+        with run_lock(run_dir):
+            metrics = train(cfg)
+    except RunLocked as exc:  # the holder's files are left as they are: nothing is written
+        if hc.mode == RunMode.MULTIRUN:
+            log.warning("skipped: %s", exc)
+            return None
+        with user_errors(log):
+            raise
     except Exception as exc:
         record_failure(run_dir, exc, list(hc.overrides.task))
         if hc.mode == RunMode.MULTIRUN:

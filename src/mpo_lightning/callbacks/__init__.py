@@ -5,8 +5,9 @@ subclass :class:`Reports`."""
 from .confusion import ConfusionMatrix
 from .gate import GateWeights
 from .gradcam import GradCAM
+from .previous import PreviousCheckpoint
 from .report import FitStart, Reports, collect_reports
 from .rotation import RotationRobustness
 
-__all__ = ["ConfusionMatrix", "FitStart", "GateWeights", "GradCAM", "Reports",
+__all__ = ["ConfusionMatrix", "FitStart", "GateWeights", "GradCAM", "PreviousCheckpoint", "Reports",
            "RotationRobustness", "collect_reports"]

@@ -58,6 +58,18 @@ def parse_key_values(argv: list[str], required: tuple[str, ...], optional: dict,
     return args
 
 
+def truthy(value: str | bool, key: str) -> bool:
+    """``true`` / ``false`` (and 1 / 0, yes / no) of a ``key=value`` argument."""
+    if isinstance(value, bool):
+        return value
+    v = str(value).strip().lower()
+    if v in ("true", "1", "yes"):
+        return True
+    if v in ("false", "0", "no", ""):
+        return False
+    raise ConfigError(f"{key}={value!r}: true or false")
+
+
 @contextlib.contextmanager
 def user_errors(log: logging.Logger | None = None):
     """An :class:`MPOError` inside ends the process with its one line and exit code 2."""

@@ -15,3 +15,7 @@ class DatasetError(MPOError, ValueError):
 
 class ScanError(MPOError, ValueError):
     """A scan or panorama file cannot be read (names the file)."""
+
+
+class CheckpointError(MPOError, ValueError):
+    """A checkpoint is damaged, not ours, or wants to run code to load (names the file)."""

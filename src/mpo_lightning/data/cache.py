@@ -14,6 +14,7 @@ import logging
 import os
 import re
 import shutil
+import time
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
@@ -57,7 +58,17 @@ class Cache:
 
 
 def load_cache(path: Path, mmap: bool = False) -> Cache:
+    """A cache, checked against its meta.json first (see :func:`content_problem`)."""
     path = Path(path)
+    try:
+        meta = json.loads((path / "meta.json").read_text())
+    except (OSError, ValueError):
+        raise DatasetError(f"{path}: not a cache (no readable meta.json); the training command "
+                           "that uses it rebuilds it") from None
+    problem = content_problem(path, meta)
+    if problem is not None:
+        raise DatasetError(f"{path}: {problem}; run the training command again (it moves a damaged "
+                           "cache aside and rebuilds it from the simulator or data.root)")
     pano = np.load(path / "panoramas.npy", mmap_mode="r" if mmap else None)
     with open(path / "index.csv", newline="") as f:
         rows = list(csv.DictReader(f))
@@ -73,11 +84,50 @@ def _fingerprint(payload: dict) -> str:
 
 
 def _is_current(path: Path, fingerprint: str) -> bool:
+    """The cache at ``path`` holds this fingerprint's content, intact: a damaged one (cut
+    short, bits flipped) is moved aside with one log line, and the caller rebuilds it."""
     try:
         meta = json.loads((path / "meta.json").read_text())
     except (OSError, ValueError):
         return False
-    return meta.get("fingerprint") == fingerprint and (path / "panoramas.npy").is_file()
+    if meta.get("fingerprint") != fingerprint or not (path / "panoramas.npy").is_file():
+        return False
+    problem = content_problem(path, meta)
+    if problem is None:
+        return True
+    aside = path.with_name(f"{path.name}.corrupt-{time.strftime('%Y%m%d-%H%M%S')}")
+    os.replace(path, aside)
+    log.warning("%s: %s; moved aside to %s and rebuilt from its source", path, problem, aside.name)
+    return False
+
+
+_VERIFIED: set = set()  # caches whose checksum this process has checked
+
+
+def _checksum(file: Path) -> str:
+    h = hashlib.blake2b(digest_size=16)
+    with open(file, "rb") as f:
+        while chunk := f.read(1 << 22):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def content_problem(path: Path, meta: dict) -> str | None:
+    """What is wrong with a cache's array file, or None: its size on every load, its
+    BLAKE2b checksum on the first load of each cache by a process (~0.5 s per GB here)."""
+    content = meta.get("content")
+    if not content:
+        return None  # written before checksums were recorded
+    file = path / "panoramas.npy"
+    size = file.stat().st_size
+    if size != content["bytes"]:
+        return f"panoramas.npy holds {size} bytes, its meta.json says {content['bytes']} (cut short?)"
+    key = (str(path.resolve()), content["blake2b"])
+    if key not in _VERIFIED:
+        if _checksum(file) != content["blake2b"]:
+            return "panoramas.npy does not match the checksum in its meta.json (damaged)"
+        _VERIFIED.add(key)
+    return None
 
 
 def _write_cache(path: Path, panoramas: np.ndarray, rows: list[tuple], meta: dict) -> Path:
@@ -87,6 +137,8 @@ def _write_cache(path: Path, panoramas: np.ndarray, rows: list[tuple], meta: dic
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir()
     np.save(tmp / "panoramas.npy", panoramas)
+    meta = {**meta, "content": {"bytes": (tmp / "panoramas.npy").stat().st_size,
+                                "blake2b": _checksum(tmp / "panoramas.npy")}}
     with open(tmp / "index.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["category", "set", "scan", "source", "reflectance"])

@@ -11,13 +11,14 @@ import torch
 from ..core.errors import ConfigError
 
 
-def load_model(ckpt: str | Path):
-    """The checkpoint's model in eval mode and fp32, as trained (Grad-CAM needs it so)."""
+def load_model(ckpt: str | Path, trust: bool = False):
+    """The checkpoint's model in eval mode and fp32, as trained (Grad-CAM needs it so);
+    ``trust``: unpickle it the unsafe way (``trust_checkpoint=true``)."""
     from . import load_checkpoint_model
 
     if not Path(ckpt).is_file():
         raise ConfigError(f"ckpt={ckpt}: no such file")
-    net, hp = load_checkpoint_model(ckpt)
+    net, hp = load_checkpoint_model(ckpt, trust)
     return net.eval(), hp
 
 

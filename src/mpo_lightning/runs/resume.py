@@ -5,15 +5,20 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
+import os
+import time
 from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
+
+log = logging.getLogger(__name__)
 
 
 def config_key(cfg: DictConfig) -> str:
     """What decides a run's result: the resolved config without paths and worker counts."""
     c = OmegaConf.to_container(cfg, resolve=True)
-    for k in ("paths", "run_dir", "perf"):  # where things go and how fast, not what comes out
+    for k in ("paths", "run_dir", "perf", "trust_checkpoint"):  # where and how, not what comes out
         c.pop(k, None)
     for k in ("cache_dir", "workers", "on_device"):
         c.get("data", {}).pop(k, None)
@@ -30,7 +35,35 @@ def finished_metrics(run_dir: Path, key: str) -> dict | None:
     return old if old.get("config_key") == key else None
 
 
-def resume_checkpoint(run_dir: Path) -> Path | None:
-    """``checkpoints/last.ckpt`` of a run that was stopped before it finished."""
-    last = Path(run_dir) / "checkpoints" / "last.ckpt"
-    return last if last.is_file() else None
+def damaged_aside(path: Path, trust: bool = False) -> bool:
+    """Whether ``path`` is damaged; a damaged one is moved aside (``<name>.corrupt-<time>``)
+    with a warning. A checkpoint refused as unsafe raises: it is not ours to move."""
+    from ..core.errors import CheckpointError
+    from ..models.checkpoints import read_checkpoint
+
+    try:
+        read_checkpoint(path, trust)
+        return False
+    except CheckpointError as exc:
+        if "damaged" not in str(exc):
+            raise
+        aside = path.with_name(f"{path.name}.corrupt-{time.strftime('%Y%m%d-%H%M%S')}")
+        os.replace(path, aside)
+        log.warning("%s; moved aside to %s", exc, aside.name)
+        return True
+
+
+def resume_checkpoint(run_dir: Path, trust: bool = False) -> Path | None:
+    """The newest good checkpoint of a run that was stopped before it finished:
+    ``last.ckpt``, else the previous epoch's, else ``best.ckpt``; damaged ones are moved
+    aside. None good: the fold starts over."""
+    from ..callbacks.previous import PREVIOUS
+
+    folder = Path(run_dir) / "checkpoints"
+    for name in ("last.ckpt", PREVIOUS, "best.ckpt"):
+        path = folder / name
+        if path.is_file() and not damaged_aside(path, trust):
+            return path
+    if folder.is_dir() and any(folder.glob("*.corrupt-*")):
+        log.warning("%s: no good checkpoint left: the fold starts over", folder)
+    return None

@@ -1,0 +1,164 @@
+"""Checkpoints that are not to be trusted or are damaged: refused with one line, or recovered
+from without losing what was good."""
+
+import fractions
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from mpo_lightning.core.errors import CheckpointError
+from mpo_lightning.models.checkpoints import load_checkpoint_model, read_checkpoint
+from tests.helpers import run_train
+
+FIXTURE = Path(__file__).parent / "fixtures" / "vgg_w0.0625_e9bf703.ckpt"
+
+
+class _Payload:
+    """Unpickling this runs a command, as a shared checkpoint could."""
+
+    def __init__(self, marker: Path):
+        self.marker = marker
+
+    def __reduce__(self):
+        import os
+
+        return os.system, (f"touch {self.marker}",)
+
+
+def test_a_checkpoint_whose_pickle_runs_code_is_refused_before_it_runs(tmp_path):
+    marker = tmp_path / "it_ran"
+    ckpt = torch.load(FIXTURE, map_location="cpu", weights_only=False)
+    ckpt["callbacks"] = {"x": _Payload(marker)}
+    bad = tmp_path / "shared.ckpt"
+    torch.save(ckpt, bad)
+    r = subprocess.run([sys.executable, "-m", "mpo_lightning.predict", f"ckpt={bad}",
+                        f"input={FIXTURE}", f"out={tmp_path / 'p.csv'}"], capture_output=True, text=True)
+    assert r.returncode == 2 and not marker.exists()
+    err = r.stderr.strip().splitlines()[-1]
+    assert "shared.ckpt: refused: loading it needs" in err and "system" in err
+    assert "trust_checkpoint=true" in err and "Traceback" not in r.stderr
+
+
+def test_trust_checkpoint_loads_what_the_safe_unpickler_refuses(tmp_path):
+    ckpt = torch.load(FIXTURE, map_location="cpu", weights_only=False)
+    ckpt["extra"] = fractions.Fraction(1, 3)  # harmless, but not one of our types
+    path = tmp_path / "extra.ckpt"
+    torch.save(ckpt, path)
+    with pytest.raises(CheckpointError, match=r"extra.ckpt: refused: loading it needs fractions.Fraction"):
+        load_checkpoint_model(path)
+    net, hp = load_checkpoint_model(path, trust=True)
+    assert hp["model_name"] == "vgg"
+    net, hp = load_checkpoint_model(FIXTURE)  # our own checkpoints load safely
+    assert hp["model_name"] == "vgg"
+
+
+def test_damaged_and_foreign_checkpoints_are_one_line(tmp_path):
+    cut = tmp_path / "cut.ckpt"
+    cut.write_bytes(FIXTURE.read_bytes()[: FIXTURE.stat().st_size // 2])
+    with pytest.raises(CheckpointError, match="cut.ckpt: damaged checkpoint, cannot be read"):
+        read_checkpoint(cut)
+    foreign = tmp_path / "foreign.ckpt"
+    torch.save({"weights": torch.zeros(3)}, foreign)
+    with pytest.raises(CheckpointError, match="foreign.ckpt: not a mpo_lightning checkpoint "
+                                              r"\(no 'hyper_parameters' in it\)"):
+        load_checkpoint_model(foreign)
+
+
+@pytest.mark.e2e
+def test_a_damaged_last_ckpt_resumes_from_the_previous_epoch(cache_dir, tmp_path):
+    args = ["~callbacks.gradcam", "~callbacks.rotation", "callbacks.early_stopping.patience=100"]
+    r = run_train("trainer.max_epochs=2", *args, cache_dir=cache_dir, output_root=tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    run = tmp_path / "default" / "vgg" / "depth" / "fold=0"
+    last, previous = run / "checkpoints" / "last.ckpt", run / "checkpoints" / "last-previous.ckpt"
+    assert read_checkpoint(previous)["epoch"] == 0 and read_checkpoint(last)["epoch"] == 1
+    last.write_bytes(last.read_bytes()[:4096])  # a copy cut short
+    (run / "metrics.json").unlink()
+    r = run_train("trainer.max_epochs=3", *args, cache_dir=cache_dir, output_root=tmp_path)
+    out = r.stdout + r.stderr
+    assert r.returncode == 0, out[-2000:]
+    assert "last.ckpt: damaged checkpoint" in out and "moved aside" in out
+    assert len(list(last.parent.glob("last.ckpt.corrupt-*"))) == 1
+    m = json.loads((run / "metrics.json").read_text())
+    assert m["start_epoch"] == 1 and m["epochs"] == 3  # from epoch 0's checkpoint, not from 0
+
+
+@pytest.mark.e2e
+def test_a_damaged_best_ckpt_at_test_time_says_which_weights_it_tested(cache_dir, tmp_path):
+    from mpo_lightning.runs.resume import damaged_aside
+
+    best = tmp_path / "best.ckpt"
+    best.write_bytes(FIXTURE.read_bytes()[:1000])
+    assert damaged_aside(best) and not best.exists() and list(tmp_path.glob("best.ckpt.corrupt-*"))
+    good = tmp_path / "good.ckpt"
+    good.write_bytes(FIXTURE.read_bytes())
+    assert not damaged_aside(good) and good.exists()
+
+
+@pytest.mark.e2e
+def test_a_second_run_on_a_locked_folder_exits_at_once_naming_the_holder(cache_dir, tmp_path):
+    import os
+    import time
+
+    from tests.helpers import TINY
+
+    args = [sys.executable, "-m", "mpo_lightning.train", *TINY, "trainer.max_epochs=6",
+            "callbacks.early_stopping.patience=100", "~callbacks.gradcam", "~callbacks.rotation",
+            f"paths.cache_dir={cache_dir}", f"paths.output_root={tmp_path}"]
+    run = tmp_path / "default" / "vgg" / "depth" / "fold=0"
+    first = subprocess.Popen(args, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.time() + 120
+        while not (run / "checkpoints" / "last.ckpt").exists() and time.time() < deadline:
+            time.sleep(0.05)
+        assert first.poll() is None, "the first run ended before the test could race it"
+        started = time.time()
+        second = subprocess.run(args, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+        assert second.returncode == 2 and time.time() - started < 60
+        assert f"another process (pid {first.pid}) is running this run" in second.stdout + second.stderr
+        assert not (run / "error.txt").exists()  # nothing of the first run's was touched
+        # in a sweep the locked job is skipped and the sweep goes on
+        sweep = subprocess.run([*args[:3], "-m", *args[3:]], cwd=tmp_path, capture_output=True,
+                               text=True, timeout=120)
+        assert "skipped:" in sweep.stdout + sweep.stderr and "pid" in sweep.stdout + sweep.stderr
+    finally:
+        first.wait(timeout=300)
+    assert first.returncode == 0
+    metrics = json.loads((run / "metrics.json").read_text())
+    assert metrics["epochs"] == 6 and metrics["start_epoch"] == 0
+    # the lock of a finished run is free: a rerun is skipped as done
+    again = run_train("trainer.max_epochs=6", "callbacks.early_stopping.patience=100",
+                      "~callbacks.gradcam", "~callbacks.rotation", cache_dir=cache_dir, output_root=tmp_path)
+    assert again.returncode == 0 and "skipping" in again.stdout + again.stderr
+
+
+@pytest.mark.parametrize("damage", ["truncated", "bit_flip"])
+def test_a_damaged_cache_is_moved_aside_and_rebuilt(tmp_path, caplog, damage):
+    import numpy as np
+
+    from mpo_lightning.core.errors import DatasetError
+    from mpo_lightning.data import build_synthetic, load_cache
+    from mpo_lightning.data import cache as cache_module
+
+    path = build_synthetic(tmp_path / "tiny", "tiny", workers=1)
+    good = np.load(path / "panoramas.npy").copy()
+    meta = json.loads((path / "meta.json").read_text())
+    assert meta["content"]["bytes"] == (path / "panoramas.npy").stat().st_size
+    data = bytearray((path / "panoramas.npy").read_bytes())
+    if damage == "truncated":
+        data = data[: len(data) // 2]
+    else:
+        data[len(data) // 2] ^= 0x10  # one bit, which NumPy reads back without a complaint
+    (path / "panoramas.npy").write_bytes(bytes(data))
+    cache_module._VERIFIED.clear()  # a new process: the checksum is checked on first load
+    with pytest.raises(DatasetError, match=r"tiny: panoramas.npy (holds|does not match)"):
+        load_cache(path)
+    with caplog.at_level("WARNING"):
+        again = build_synthetic(tmp_path / "tiny", "tiny", workers=1)
+    assert "moved aside" in caplog.text and "rebuilt from its source" in caplog.text
+    assert len(list(tmp_path.glob("tiny.corrupt-*"))) == 1
+    np.testing.assert_array_equal(load_cache(again).panoramas, good)
