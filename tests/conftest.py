@@ -8,14 +8,21 @@ SHARED = Path(os.environ.get("MPO_SHARED_DIR", REPO.parent / "shared"))
 REAL_PANORAMA = SHARED / "real" / "sparse_mpo_depth_sample.npy"
 
 
+def real_file(name: str) -> Path:
+    """A real scan of ../shared/real beside the checkout: CI has them (a missing one fails
+    there); elsewhere the test is skipped."""
+    path = SHARED / "real" / name
+    if not path.is_file():
+        if os.environ.get("CI"):
+            pytest.fail(f"{path} is missing (set MPO_SHARED_DIR)")
+        pytest.skip(f"{path} not found beside this checkout")
+    return path
+
+
 @pytest.fixture
 def real_panorama() -> Path:
-    """The one real Sparse MPO panorama, in ../shared beside the checkout (CI has it)."""
-    if not REAL_PANORAMA.is_file():
-        if os.environ.get("CI"):
-            pytest.fail(f"{REAL_PANORAMA} is missing (set MPO_SHARED_DIR)")
-        pytest.skip(f"{REAL_PANORAMA} not found beside this checkout")
-    return REAL_PANORAMA
+    """The one real Sparse MPO panorama."""
+    return real_file(REAL_PANORAMA.name)
 
 
 @pytest.fixture(scope="session")

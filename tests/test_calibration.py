@@ -4,26 +4,15 @@ scans of the same kind (the street scans' mean for urban, residential and parkin
 indoor scan for parking_in). coast and forest have no counterpart: their median stays below
 2.5 times the streets'."""
 
-import os
-
 import numpy as np
 import pytest
 
 from mpo_lightning.data import SENSORS, load_scan, read_sequence, simulate_scan, to_panorama
 from mpo_lightning.data.inputs import scan_panorama
-from tests.conftest import SHARED
+from tests.conftest import real_file
 
 QUANTILES = (50, 90, 99)
 KIND = {"urban": "street", "residential": "street", "parking_out": "street", "parking_in": "indoor"}
-
-
-def _real(name):
-    path = SHARED / "real" / name
-    if not path.is_file():
-        if os.environ.get("CI"):
-            pytest.fail(f"{path} is missing (set MPO_SHARED_DIR)")
-        pytest.skip(f"{path} not found beside this checkout")
-    return path
 
 
 def reflectance_quantiles(panorama: np.ndarray) -> np.ndarray:
@@ -33,9 +22,9 @@ def reflectance_quantiles(panorama: np.ndarray) -> np.ndarray:
 @pytest.fixture(scope="module")
 def real_quantiles():
     hdl32e = SENSORS["hdl32e"]
-    nuscenes = _real("nuscenes_n015_lidar_top.pcd.bin")
-    pcap = _real("hdl32e_road.pcap")
-    indoor = _real("hdl32e_indoor.pcd")
+    nuscenes = real_file("nuscenes_n015_lidar_top.pcd.bin")
+    pcap = real_file("hdl32e_road.pcap")
+    indoor = real_file("hdl32e_indoor.pcd")
     streets = [scan_panorama(load_scan(nuscenes), hdl32e, nuscenes),
                scan_panorama(next(iter(read_sequence(pcap))), hdl32e, pcap)]
     return {"street": np.mean([reflectance_quantiles(p) for p in streets], axis=0),

@@ -101,7 +101,6 @@ def test_a_damaged_best_ckpt_at_test_time_says_which_weights_it_tested(cache_dir
 
 @pytest.mark.e2e
 def test_a_second_run_on_a_locked_folder_exits_at_once_naming_the_holder(cache_dir, tmp_path):
-    import os
     import time
 
     from tests.helpers import TINY

@@ -5,21 +5,12 @@ import numpy as np
 import pytest
 
 from mpo_lightning.data import load_scan, read_scan, to_panorama
-from tests.conftest import SHARED
-
-REAL = SHARED / "real"
+from tests.conftest import real_file
 
 
 @pytest.fixture
-def real(request):
-    def find(name):
-        path = REAL / name
-        if not path.is_file():
-            if __import__("os").environ.get("CI"):
-                pytest.fail(f"{path} is missing (set MPO_SHARED_DIR)")
-            pytest.skip(f"{path} not found beside this checkout")
-        return path
-    return find
+def real():
+    return real_file
 
 
 def test_nuscenes_pcd_bin_is_five_floats_with_its_ring_as_row(real):

@@ -1,7 +1,6 @@
 """Recordings (Velodyne pcap, ROS 1 / ROS 2 bags, KITTI sequences), sensor presets, and the
 inspect command, on the real scans of ``../shared/real/``."""
 
-import os
 import shutil
 
 import numpy as np
@@ -12,27 +11,18 @@ from mpo_lightning.data.inputs import scan_panorama
 from mpo_lightning.data.inspect import isolated_holes
 from mpo_lightning.data.inspect import main as inspect_main
 from mpo_lightning.data.recordings import write_bag
-from tests.conftest import SHARED
+from tests.conftest import SHARED, real_file
 
 REAL = SHARED / "real"
 
 
-def real(name):
-    path = REAL / name
-    if not path.is_file():
-        if os.environ.get("CI"):
-            pytest.fail(f"{path} is missing (set MPO_SHARED_DIR)")
-        pytest.skip(f"{path} not found beside this checkout")
-    return path
-
-
 @pytest.fixture(scope="module")
 def rotations():
-    return list(read_sequence(real("hdl32e_road.pcap")))
+    return list(read_sequence(real_file("hdl32e_road.pcap")))
 
 
 def test_pcap_yields_whole_rotations_with_rings(rotations):
-    recording = read_sequence(real("hdl32e_road.pcap"))
+    recording = read_sequence(real_file("hdl32e_road.pcap"))
     assert len(list(recording)) == recording.n_rotations >= 4
     assert recording.n_partial == 1  # the capture ends mid-turn: 29,792 returns, dropped
     for scan in rotations:
@@ -45,7 +35,7 @@ def test_pcap_yields_whole_rotations_with_rings(rotations):
     scan = rotations[0]
     el = np.degrees(np.arcsin(scan.points[:, 2] / np.linalg.norm(scan.points[:, :3], axis=1)))
     assert np.median(el[scan.rows == 0]) > 9 and np.median(el[scan.rows == 31]) < -29
-    kept = list(read_sequence(real("hdl32e_road.pcap"), every_n=2))
+    kept = list(read_sequence(real_file("hdl32e_road.pcap"), every_n=2))
     assert [s.timestamp for s in kept] == stamps[::2]
 
 
@@ -71,7 +61,7 @@ def test_nuscenes_rows_from_its_ring_leave_fewer_isolated_holes_than_elevation_b
     holes the scene made; binning by each point's elevation and azimuth adds one-pixel holes."""
     from dataclasses import replace
 
-    path = real("nuscenes_n015_lidar_top.pcd.bin")
+    path = real_file("nuscenes_n015_lidar_top.pcd.bin")
     scan = load_scan(path)
     by_ring = scan_panorama(scan, SENSORS["hdl32e"], path, full_grid=True)[0]
     elevation = replace(SENSORS["hdl32e"], rows="elevation")
@@ -87,7 +77,7 @@ def test_nuscenes_rows_from_its_ring_leave_fewer_isolated_holes_than_elevation_b
 
 @pytest.mark.parametrize("where", ["drive.bag", "ros2_sqlite", "ros2_mcap"])
 def test_bags_written_with_rosbags_read_back_to_the_same_points(tmp_path, rotations, where):
-    nuscenes = load_scan(real("nuscenes_n015_lidar_top.pcd.bin"))
+    nuscenes = load_scan(real_file("nuscenes_n015_lidar_top.pcd.bin"))
     nuscenes.timestamp = rotations[1].timestamp + 0.1  # a bag is read in time order
     scans = [*rotations[:2], nuscenes]
     storage = "mcap" if where.endswith("mcap") else "sqlite3"
@@ -170,7 +160,7 @@ def test_two_cloud_topics_need_a_topic_and_a_bad_message_is_skipped_and_counted(
 
 
 def test_kitti_sequence_folder_reads_in_order_with_its_times(tmp_path):
-    kitti = real("kitti_seq00_000000.bin")
+    kitti = real_file("kitti_seq00_000000.bin")
     velodyne = tmp_path / "sequences" / "00" / "velodyne"
     velodyne.mkdir(parents=True)
     for i in range(3):
@@ -182,7 +172,7 @@ def test_kitti_sequence_folder_reads_in_order_with_its_times(tmp_path):
 
 
 def test_sensor_presets_resample_to_the_model_input():
-    kitti = load_scan(real("kitti_seq00_000000.bin"))
+    kitti = load_scan(real_file("kitti_seq00_000000.bin"))
     as_32 = to_panorama(kitti.points)  # the HDL-32E's field of view: rows above +2 deg stay empty
     as_64 = to_panorama(kitti.points, sensor=SENSORS["hdl64e"])
     assert as_32.shape == as_64.shape == (2, 32, 384)
@@ -217,10 +207,10 @@ def test_sensor_from_config_and_refusals():
 def test_rows_mode_ring_refuses_a_scan_without_one_and_elevation_ignores_it(tmp_path):
     from dataclasses import replace
 
-    kitti = real("kitti_seq00_000000.bin")
+    kitti = real_file("kitti_seq00_000000.bin")
     with pytest.raises(ScanError, match="kitti_seq00_000000.bin: no ring field, but sensor.rows=ring"):
         scan_panorama(load_scan(kitti), replace(SENSORS["hdl32e"], rows="ring"), kitti)
-    path = real("nuscenes_n015_lidar_top.pcd.bin")
+    path = real_file("nuscenes_n015_lidar_top.pcd.bin")
     scan = load_scan(path)
     by_elevation = scan_panorama(scan, replace(SENSORS["hdl32e"], rows="elevation", n_columns=1084), path)
     np.testing.assert_array_equal(by_elevation, to_panorama(scan.points, replace(SENSORS["hdl32e"],
@@ -230,7 +220,7 @@ def test_rows_mode_ring_refuses_a_scan_without_one_and_elevation_ignores_it(tmp_
 @pytest.mark.parametrize("name", sorted(p.name for p in REAL.glob("*") if p.suffix != ".md")
                          or ["missing"])
 def test_inspect_runs_on_every_real_file(tmp_path, capsys, name):
-    path = real(name)
+    path = real_file(name)
     out = tmp_path / "picture.png"
     assert inspect_main([str(path), "--out", str(out), "--compare", "urban"]) == 0
     text = capsys.readouterr().out
@@ -294,7 +284,7 @@ def test_predict_reads_recordings_one_row_per_rotation(tmp_path, rotations):
     drives = tmp_path / "drives"
     drives.mkdir()
     write_bag(drives / "a.bag", rotations[:3])
-    shutil.copy(real("hdl32e_road.pcap"), drives / "b.pcap")
+    shutil.copy(real_file("hdl32e_road.pcap"), drives / "b.pcap")
     out = tmp_path / "p.csv"
     rows = predict([f"ckpt={ckpt}", f"input={drives}", f"out={out}", "batch_size=2", "every_n=2"])
     names = [r["file"] for r in rows]

@@ -137,7 +137,7 @@ def _is_point_array(path: Path) -> bool:
 
 def draw(path: Path, info: dict, pano: np.ndarray, out: Path, compare: str | None, sensor: Sensor
          ) -> Path:
-    from ..viz.figures import plt, save
+    from ..viz.figures import plt, save, strips
 
     if "drawn" in info:  # not a panorama: its channels on their own range
         panels = [(f"{path.name}: channel {i}", pano[i], "viridis", 1.0) for i in range(2)]
@@ -151,12 +151,7 @@ def draw(path: Path, info: dict, pano: np.ndarray, out: Path, compare: str | Non
         sim = to_panorama(simulate_scan(compare, 0, 3, 0, sensor), sensor)
         panels += [(f"simulated {compare}: depth", sim[0], "turbo", 0.4),
                    (f"simulated {compare}: reflectance", sim[1], "gray", 0.3)]
-    fig, axes = plt.subplots(len(panels), 1, figsize=(12, 1.05 * len(panels) + 0.2), squeeze=False)
-    for ax, (title, image, cmap, vmax) in zip(axes[:, 0], panels):
-        ax.imshow(image, cmap=cmap, aspect="auto", vmin=0, vmax=vmax, interpolation="nearest")
-        ax.set_title(title, fontsize=8, loc="left")
-        ax.axis("off")
-    fig.tight_layout(pad=0.3)
+    fig = strips([[panel] for panel in panels])
     path = save(fig, out)
     plt.close(fig)
     return path

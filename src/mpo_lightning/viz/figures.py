@@ -41,6 +41,21 @@ def grid(panels: list[list[tuple]], col_titles: list[str] | None = None, suptitl
     return fig
 
 
+def strips(rows: list[list[tuple]], width: float = 12.0, row_height: float = 1.05, fontsize: int = 8):
+    """Panorama images as strips: ``rows[r][c] = (title, image, cmap, vmax)``, drawn on
+    [0, vmax] with no smoothing (a hole stays a hole)."""
+    cols = max(len(r) for r in rows)
+    fig, axes = plt.subplots(len(rows), cols, figsize=(width, row_height * len(rows) + 0.2),
+                             squeeze=False)
+    for row, row_axes in zip(rows, axes):
+        for ax, (title, image, cmap, vmax) in zip(row_axes, row):
+            ax.imshow(image, cmap=cmap, aspect="auto", vmin=0, vmax=vmax, interpolation="nearest")
+            ax.set_title(title, fontsize=fontsize, loc="left")
+            ax.axis("off")
+    fig.tight_layout(pad=0.3)
+    return fig
+
+
 def save(fig, path: Path) -> Path:
     """PNG written beside and renamed into place."""
     path = Path(path)

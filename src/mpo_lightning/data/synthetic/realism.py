@@ -96,19 +96,12 @@ def table(result: dict) -> str:
 
 def picture(real_dir: Path, out: Path, seed: int = 0) -> Path:
     """Every real scan's depth and reflectance beside a simulated scan of each category."""
-    from ...viz.figures import plt, save
+    from ...viz.figures import plt, save, strips
 
     panels = [(f"real {name}", p) for name, (p, _) in real_panoramas(real_dir).items()]
     panels += [(f"simulated {c}", to_panorama(simulate_scan(c, 0, 3, seed))) for c in CATEGORIES]
-    fig, axes = plt.subplots(len(panels), 2, figsize=(16, 0.62 * len(panels) + 0.4), squeeze=False)
-    for (title, pano), (ax_d, ax_r) in zip(panels, axes):
-        ax_d.imshow(pano[0], cmap="turbo", vmin=0, vmax=0.4, aspect="auto", interpolation="nearest")
-        ax_r.imshow(pano[1], cmap="gray", vmin=0, vmax=0.3, aspect="auto", interpolation="nearest")
-        ax_d.set_title(f"{title}: depth", fontsize=7, loc="left")
-        ax_r.set_title("reflectance", fontsize=7, loc="left")
-        ax_d.axis("off")
-        ax_r.axis("off")
-    fig.tight_layout(pad=0.3)
+    fig = strips([[(f"{title}: depth", pano[0], "turbo", 0.4), ("reflectance", pano[1], "gray", 0.3)]
+                  for title, pano in panels], width=16, row_height=0.62, fontsize=7)
     path = save(fig, out)
     plt.close(fig)
     return path
