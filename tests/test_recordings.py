@@ -294,3 +294,14 @@ def test_predict_reads_recordings_one_row_per_rotation(tmp_path, rotations):
         table = list(csv.DictReader(f))
     assert [r["file"] for r in table] == names
     assert all(abs(sum(float(v) for k, v in r.items() if k.startswith("p_")) - 1) < 1e-3 for r in table)
+
+
+def test_intensity_scale_key_is_checked_where_it_is_set():
+    from mpo_lightning.core.errors import ConfigError
+    from mpo_lightning.data.datamodule import MPODataModule
+    from mpo_lightning.data.io import check_intensity_scale
+
+    assert check_intensity_scale("auto") == "auto" and check_intensity_scale("255") == 255.0
+    for bad in ("bright", 0, -1):
+        with pytest.raises(ConfigError, match=r"data.intensity_scale="):
+            MPODataModule(intensity_scale=bad)

@@ -30,10 +30,11 @@ from .cache import (
     synthetic_fingerprint,
 )
 from .folds import fold_split
+from .inputs import CHANNELS
+from .io import check_intensity_scale
 from .sensors import make_sensor
 
 log = logging.getLogger(__name__)
-CHANNELS = {"depth": [0], "reflectance": [1], "both": [0, 1]}
 
 
 class _Batches(Dataset):
@@ -65,13 +66,6 @@ def eval_shard(n: int, rank: int, world_size: int) -> range:
     return range(rank, n, world_size)
 
 
-def _positive_number(value) -> bool:
-    try:
-        return float(value) > 0
-    except (TypeError, ValueError):
-        return False
-
-
 class MPODataModule(L.LightningDataModule):
     """Fold ``fold`` of the synthetic MPO (``source="synthetic"``) or of scans under ``root``.
 
@@ -98,9 +92,7 @@ class MPODataModule(L.LightningDataModule):
             raise ConfigError(f"data.on_bad_scan={on_bad_scan!r}: choose 'raise' or 'skip'")
         if int(every_n) < 1:
             raise ConfigError(f"data.every_n={every_n}: take every n-th rotation, n >= 1")
-        if intensity_scale != "auto" and not _positive_number(intensity_scale):
-            raise ConfigError(f"data.intensity_scale={intensity_scale!r}: 'auto' or the files' "
-                              "full-scale intensity (1 for [0, 1], 255, 65535)")
+        check_intensity_scale(intensity_scale)
         self.save_hyperparameters(ignore=["category_dirs"])
         self.category_dirs = dict(category_dirs or {})
         self.sensor = make_sensor(sensor)

@@ -29,15 +29,7 @@ def read_as_panorama(path: Path, sensor: Sensor, intensity_scale: float | str = 
     panoramas are read as they are, point clouds (and organised H x W x >=3 arrays) are
     projected."""
     if path.suffix.lower() in (".npy", ".npz"):
-        shape = None
-        if path.suffix.lower() == ".npy":
-            try:
-                shape = np.load(path, mmap_mode="r", allow_pickle=False).shape
-            except Exception as exc:
-                raise ScanError(f"{path}: cannot read ({type(exc).__name__}: {exc})") from exc
-        is_points = shape is not None and (len(shape) == 2 and shape[1] >= 3 or
-                                           len(shape) == 3 and shape[2] >= 3 and shape[0] > 4)
-        if not is_points:
+        if not is_point_array(path):
             pano = read_panorama(path, sensor.height, sensor.width)
             out = np.zeros((2, sensor.height, sensor.width), np.float32)
             out[: min(2, len(pano))] = pano[:2]
@@ -45,6 +37,17 @@ def read_as_panorama(path: Path, sensor: Sensor, intensity_scale: float | str = 
     scan = load_scan(path, n_rings=sensor.n_rings, intensity_scale=intensity_scale)
     pano = scan_panorama(scan, sensor, path)
     return pano, scan.has_intensity, scan.n_dropped, assumptions(scan, sensor)
+
+
+def is_point_array(path: Path) -> bool:
+    """A ``.npy`` of points (N x >=3) or an organised cloud (H x W x >=3), not a panorama."""
+    if path.suffix.lower() != ".npy":
+        return False
+    try:
+        shape = np.load(path, mmap_mode="r", allow_pickle=False).shape
+    except Exception as exc:
+        raise ScanError(f"{path}: cannot read ({type(exc).__name__}: {exc})") from exc
+    return len(shape) == 2 and shape[1] >= 3 or len(shape) == 3 and shape[2] >= 3 and shape[0] > 4
 
 
 def assumptions(scan: Scan, sensor: Sensor) -> str:

@@ -13,7 +13,7 @@ import numpy as np
 
 from .. import CATEGORIES
 from ..core.errors import ScanError
-from .inputs import assumptions, projection_sensor, scan_panorama
+from .inputs import assumptions, is_point_array, projection_sensor, scan_panorama
 from .io import PANORAMA_SUFFIXES, Scan, load_scan, read_panorama
 from .recordings import is_recording, read_sequence
 from .sensors import SENSORS, Sensor, make_sensor
@@ -21,11 +21,12 @@ from .sensors import SENSORS, Sensor, make_sensor
 
 def isolated_holes(depth: np.ndarray) -> np.ndarray:
     """Empty pixels whose neighbours left, right (around the azimuth) and above and below
-    (where the image has them) all hold returns: holes the scene did not make."""
+    (where the image has them) all hold returns: holes the scene did not make. ``depth``:
+    (..., H, W)."""
     full = depth > 0
-    isolated = ~full & np.roll(full, 1, axis=1) & np.roll(full, -1, axis=1)
-    isolated[1:] &= full[:-1]
-    isolated[:-1] &= full[1:]
+    isolated = ~full & np.roll(full, 1, axis=-1) & np.roll(full, -1, axis=-1)
+    isolated[..., 1:, :] &= full[..., :-1, :]
+    isolated[..., :-1, :] &= full[..., 1:, :]
     return isolated
 
 
@@ -97,7 +98,7 @@ def inspect(path: Path, sensor: Sensor, topic: str | None = None, intensity_scal
                 "duration": f"{duration:.3f} s, {rate}",
                 "shown": f"rotation {index}", **info}
         return info, pano
-    if path.suffix.lower() in PANORAMA_SUFFIXES and not _is_point_array(path):
+    if path.suffix.lower() in PANORAMA_SUFFIXES and not is_point_array(path):
         try:
             pano = read_panorama(path, sensor.height, sensor.width)
         except ScanError as refusal:
@@ -126,13 +127,6 @@ def _other_array(path: Path, refusal: ScanError) -> tuple[dict, np.ndarray]:
     return {"read as": f"array {array.dtype} {array.shape}: not a scan or a panorama",
             "refused by the readers": str(refusal),
             "values": ranges, "drawn": "channels 0 and 1, each scaled to its own range"}, drawn
-
-
-def _is_point_array(path: Path) -> bool:
-    if path.suffix.lower() != ".npy":
-        return False
-    shape = np.load(path, mmap_mode="r", allow_pickle=False).shape
-    return len(shape) == 2 and shape[1] >= 3 or len(shape) == 3 and shape[2] >= 3 and shape[0] > 4
 
 
 def draw(path: Path, info: dict, pano: np.ndarray, out: Path, compare: str | None, sensor: Sensor

@@ -171,6 +171,20 @@ def auto_intensity_scale(intensity: np.ndarray) -> tuple[float, str]:
     return top, "auto: the largest value taken as full scale, scaled to 0-255"
 
 
+def check_intensity_scale(value) -> float | str:
+    """``auto``, or the positive full scale of a file's intensity (the data.intensity_scale key)."""
+    if value in (None, "auto"):
+        return "auto"
+    try:
+        scale = float(value)
+    except (TypeError, ValueError):
+        scale = -1.0
+    if scale <= 0:
+        raise ConfigError(f"data.intensity_scale={value!r}: 'auto' or the files' full-scale "
+                          "intensity, positive (1 for [0, 1], 255, 65535)")
+    return scale
+
+
 def _scale_intensity(scan: Scan, path, intensity_scale) -> None:
     if not scan.has_intensity:
         scan.intensity_scale, scan.intensity_rule = None, "none (no intensity field)"
@@ -180,13 +194,7 @@ def _scale_intensity(scan: Scan, path, intensity_scale) -> None:
     elif intensity_scale in (None, "auto"):
         scale, scan.intensity_rule = auto_intensity_scale(scan.points[:, 3])
     else:
-        try:
-            scale = float(intensity_scale)
-        except (TypeError, ValueError):
-            raise ConfigError(f"data.intensity_scale={intensity_scale!r}: 'auto' or the file's "
-                              "full-scale intensity (1 for [0, 1], 255, 65535)") from None
-        if scale <= 0:
-            raise ConfigError(f"data.intensity_scale={intensity_scale!r} must be positive")
+        scale = check_intensity_scale(intensity_scale)
         scan.intensity_rule = f"data.intensity_scale={scale:g}"
     scan.intensity_scale = scale
     if scale != 255.0:

@@ -35,7 +35,7 @@ def panorama_stats(panoramas: np.ndarray, has_reflectance: bool = True) -> dict:
     return {
         "missing": float((~returns).mean()),
         "missing_rows": (~returns).mean(axis=(0, 2)),
-        "isolated": float(np.mean([isolated_holes(d).mean() for d in depth])),
+        "isolated": float(isolated_holes(depth).mean()),
         "depth_q": np.quantile(depth[returns], DEPTH_QUANTILES),
         "intensity_q": np.quantile(refl[returns], INTENSITY_QUANTILES) if has_reflectance else None,
     }
@@ -53,8 +53,8 @@ def real_panoramas(folder: Path) -> dict[str, tuple[np.ndarray, bool]]:
                 scan = next(iter(read_sequence(path)))
                 out[path.name] = (scan_panorama(scan, HDL32E, path), scan.has_intensity)
             else:
-                pano, has_reflectance, _, note = read_as_panorama(path, HDL32E)
-                out[path.name] = (pano, has_reflectance and "panorama" not in note)
+                pano, has_reflectance, _, _ = read_as_panorama(path, HDL32E)
+                out[path.name] = (pano, has_reflectance)
         except ScanError:
             continue
     return out
