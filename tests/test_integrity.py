@@ -88,6 +88,22 @@ def test_a_damaged_last_ckpt_resumes_from_the_previous_epoch(cache_dir, tmp_path
 
 
 @pytest.mark.e2e
+def test_a_run_of_other_settings_left_in_the_folder_is_set_aside_not_resumed(cache_dir, tmp_path):
+    args = ["~callbacks.gradcam", "~callbacks.rotation"]
+    run = tmp_path / "default" / "vgg" / "depth" / "fold=0"
+    # killed after its first epoch: a last.ckpt and no metrics.json
+    assert run_train(*args, cache_dir=cache_dir, output_root=tmp_path).returncode == 0
+    (run / "metrics.json").unlink()
+    # the same folder with filters x 0.25: its weights do not fit that checkpoint
+    r = run_train("model_width=0.25", *args, cache_dir=cache_dir, output_root=tmp_path)
+    out = r.stdout + r.stderr
+    assert r.returncode == 0, out[-2000:]
+    assert "is of other settings" in out and "the fold starts over" in out
+    assert len(list(run.glob("checkpoints.other-*/best.ckpt"))) == 1  # kept, not overwritten
+    assert json.loads((run / "metrics.json").read_text())["start_epoch"] == 0
+
+
+@pytest.mark.e2e
 def test_a_damaged_best_ckpt_at_test_time_says_which_weights_it_tested(cache_dir, tmp_path):
     from mpo_lightning.runs.resume import damaged_aside
 
@@ -161,3 +177,105 @@ def test_a_damaged_cache_is_moved_aside_and_rebuilt(tmp_path, caplog, damage):
     assert "moved aside" in caplog.text and "rebuilt from its source" in caplog.text
     assert len(list(tmp_path.glob("tiny.corrupt-*"))) == 1
     np.testing.assert_array_equal(load_cache(again).panoramas, good)
+
+
+def _small_tree(root: Path, n_sets: int = 2, n_scans: int = 4) -> Path:
+    from mpo_lightning import CATEGORIES
+    from mpo_lightning.data.synthetic.generate import write_pcd
+    from mpo_lightning.data.synthetic.simulator import simulate_scan
+
+    for c in CATEGORIES:
+        for s in range(n_sets):
+            (root / c / f"set{s}").mkdir(parents=True)
+            for i in range(n_scans):
+                write_pcd(root / c / f"set{s}" / f"{i:03d}.pcd", simulate_scan(c, s, i))
+    return root
+
+
+# Each job of the killed ingest sleeps, so that the test can kill it between two chunks.
+_SLOW_INGEST = """
+import sys, time
+from mpo_lightning.data import cache
+real = cache._ingest_job
+def slow(*job):
+    result = real(*job)
+    time.sleep(0.5)
+    return result
+cache._ingest_job = slow
+cache.ingest(sys.argv[1], sys.argv[2], workers=1, chunk_scans=4)
+"""
+
+
+def test_an_ingest_killed_half_way_continues_to_the_cache_an_uninterrupted_one_gives(tmp_path, caplog):
+    import os
+    import signal
+    import time
+
+    from mpo_lightning.data import ingest
+    from mpo_lightning.data.building import partial_dir
+
+    root = _small_tree(tmp_path / "scans")  # 48 scans: 12 chunks of 4
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-c", _SLOW_INGEST, str(root), str(killed)])
+    deadline = time.time() + 120
+    while len(list(partial_dir(killed).glob("*.json"))) < 4 and time.time() < deadline:
+        assert proc.poll() is None, "the ingest ended before it could be killed"
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    kept = len(list(partial_dir(killed).glob("0*.json")))
+    assert not killed.exists() and 3 <= kept < 12  # no cache yet, finished chunks kept
+    with caplog.at_level("INFO"):
+        resumed = ingest(root, killed, workers=1, chunk_scans=4)
+    assert f"resuming an interrupted build: {kept} of 12 chunks" in caplog.text
+    assert not partial_dir(killed).exists()
+    whole = ingest(root, tmp_path / "whole", workers=1, chunk_scans=4)
+    for name in ("panoramas.npy", "index.csv", "meta.json"):
+        assert (resumed / name).read_bytes() == (whole / name).read_bytes(), name
+
+
+def test_a_build_that_does_not_fit_on_the_disk_is_refused_before_any_work(tmp_path, monkeypatch):
+    import shutil
+
+    from mpo_lightning.core.errors import DatasetError
+    from mpo_lightning.data import build_synthetic, building
+
+    usage = shutil.disk_usage(tmp_path)
+    monkeypatch.setattr(building.shutil, "disk_usage", lambda p: usage._replace(free=1_000_000))
+    # the chunks and the cache: twice the panoramas
+    with pytest.raises(DatasetError, match=r"tiny: building this cache needs \d+ MB on .*, which "
+                                           r"has 1 MB free .*data.cache_dir"):
+        build_synthetic(tmp_path / "tiny", "tiny", workers=1)
+    assert not (tmp_path / "tiny").exists() and not (tmp_path / "tiny.partial").exists()
+
+
+def test_a_damaged_cache_whose_scans_are_gone_names_the_command_that_rebuilds_it(tmp_path):
+    import shutil
+
+    from mpo_lightning.data import load_cache
+    from mpo_lightning.data.datamodule import MPODataModule
+
+    root = _small_tree(tmp_path / "scans", n_sets=1, n_scans=2)
+    dm = MPODataModule(source="scans", root=str(root), cache_dir=str(tmp_path / "cache"), workers=1,
+                       fold=0, val_split="fraction")
+    dm.prepare_data()
+    cache = dm.cache_path
+    shutil.rmtree(root)
+    # intact: used as it is, with the fingerprint it was built with
+    gone = MPODataModule(source="scans", root=str(root), cache_dir=str(tmp_path / "cache"), fold=0,
+                         val_split="fraction")
+    gone.prepare_data()
+    assert gone.cache_path == cache and gone.fingerprint() == dm.fingerprint()
+    assert len(load_cache(cache).source) == 12
+    # damaged: one line, exit code 2, naming the cache and the command
+    data = (cache / "panoramas.npy").read_bytes()
+    (cache / "panoramas.npy").write_bytes(data[: len(data) // 2])
+    run = subprocess.run([sys.executable, "-m", "mpo_lightning.train", "data=mpo_sparse",
+                          f"data.root={root}", f"paths.cache_dir={tmp_path / 'cache'}",
+                          f"paths.output_root={tmp_path / 'out'}"],
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 2, run.stderr[-2000:]
+    line = [x for x in (run.stdout + run.stderr).splitlines() if "is gone" in x]
+    assert len(line) == 1 and str(cache) in line[0] and "cut short" in line[0]
+    assert f"python -m mpo_lightning.train data=mpo_sparse data.root={root}" in line[0]
+    assert "Traceback" not in run.stdout + run.stderr

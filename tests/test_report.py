@@ -134,7 +134,8 @@ def test_reproduce_plans_runs_and_tabulates_one_fold(cache_dir, tmp_path):
 
     cmd = [sys.executable, "-m", "mpo_lightning.reproduce", "table3", "--quick", "--folds", "0",
            "--outputs", str(tmp_path), "--", "data.preset=tiny", "trainer.max_epochs=1",
-           f"paths.cache_dir={cache_dir}", "~callbacks.gradcam", "~callbacks.rotation"]
+           "model_width=0.125", f"paths.cache_dir={cache_dir}", "~callbacks.gradcam",
+           "~callbacks.rotation"]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
     assert "plan: table3 (quick profile), 4 sweeps, 6 runs over folds 0; 0 already done" in r.stdout

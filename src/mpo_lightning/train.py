@@ -50,7 +50,7 @@ def train(cfg: DictConfig) -> dict:
 
     _quiet_lightning_console()
     run_dir = Path(cfg.run_dir)
-    key = config_key(cfg)
+    key, resumable = config_key(cfg), config_key(cfg, resumable=True)
     done = finished_metrics(run_dir, key)
     if done is not None:
         log.info("skipping: %s exists for this config (delete it to run again)",
@@ -80,7 +80,7 @@ def train(cfg: DictConfig) -> dict:
                              input_sensor=asdict(datamodule.sensor),
                              input_intensity_scale=datamodule.reading["intensity_scale"])
     # what metrics.json needs always runs; Grad-CAM, rotation and the rest come from the config
-    callbacks = [ConfusionMatrix(), GateWeights(), FitStart(), PreviousCheckpoint(),
+    callbacks = [ConfusionMatrix(), GateWeights(), FitStart(), PreviousCheckpoint(resumable),
                  *(instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c)]
     loggers = [instantiate(c) for c in (cfg.get("logger") or {}).values() if c]
     trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
@@ -88,7 +88,7 @@ def train(cfg: DictConfig) -> dict:
     start = time.time()
     best = best_val_loss = None
     if any(p.requires_grad for p in net.parameters()):
-        resume = resume_checkpoint(run_dir, trust)
+        resume = resume_checkpoint(run_dir, trust, resumable)
         if resume:
             log.info("resuming from %s", resume)
         with safe_loading():  # Lightning's own load: the weights-only unpickler too

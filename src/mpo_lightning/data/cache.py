@@ -16,16 +16,16 @@ import re
 import shutil
 import time
 from collections import Counter
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
-from tqdm.auto import tqdm
+from filelock import FileLock, Timeout
 
 from .. import CATEGORIES
 from ..core.errors import DatasetError, ScanError
+from .building import partial_dir, run_resumable
 from .inputs import assumptions, read_as_panorama, scan_panorama
 from .io import PANORAMA_SUFFIXES, SCAN_SUFFIXES
 from .projection import HDL32E, Sensor, to_panorama
@@ -130,13 +130,21 @@ def content_problem(path: Path, meta: dict) -> str | None:
     return None
 
 
-def _write_cache(path: Path, panoramas: np.ndarray, rows: list[tuple], meta: dict) -> Path:
-    """Write into ``<path>.tmp-<pid>`` and rename: readers see all of it or nothing."""
+def _write_cache(path: Path, parts: list[np.ndarray], rows: list[tuple], meta: dict) -> Path:
+    """Write into ``<path>.tmp-<pid>`` and rename: readers see all of it or nothing. The
+    panoramas come in ``parts`` (memory-mapped chunks) and are streamed into one array file."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f"{path.name}.tmp-{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir()
-    np.save(tmp / "panoramas.npy", panoramas)
+    shape = (sum(len(p) for p in parts), *parts[0].shape[1:])
+    out = np.lib.format.open_memmap(tmp / "panoramas.npy", mode="w+", dtype=np.float16, shape=shape)
+    start = 0
+    for part in parts:
+        out[start:start + len(part)] = part
+        start += len(part)
+    out.flush()
+    del out
     meta = {**meta, "content": {"bytes": (tmp / "panoramas.npy").stat().st_size,
                                 "blake2b": _checksum(tmp / "panoramas.npy")}}
     with open(tmp / "index.csv", "w", newline="") as f:
@@ -151,28 +159,28 @@ def _write_cache(path: Path, panoramas: np.ndarray, rows: list[tuple], meta: dic
         shutil.rmtree(old, ignore_errors=True)
     else:
         os.replace(tmp, path)
+    shutil.rmtree(partial_dir(path), ignore_errors=True)
     return path
 
 
-def _pool(workers: int):
-    # spawn, not fork: Open3D's and torch's thread pools do not survive a fork.
-    return ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"))
+@contextmanager
+def _building(path: Path):
+    """One process builds a cache at a time; the others wait, then find it current."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lock = FileLock(str(path.with_name(f"{path.name}.lock")))
+    try:
+        lock.acquire(timeout=1)
+    except Timeout:
+        log.info("%s: another process is building this cache; waiting for it", path)
+        lock.acquire()
+    try:
+        yield
+    finally:
+        lock.release()
 
 
-def run_jobs(fn, jobs: list, workers: int, desc: str, total: int) -> list:
-    results = [None] * len(jobs)
-    with tqdm(total=total, desc=desc, unit="scan", dynamic_ncols=True) as bar:
-        if workers <= 1:
-            for i, job in enumerate(jobs):
-                results[i] = fn(*job)
-                bar.update(len(results[i][0]))
-        else:
-            with _pool(workers) as pool:
-                futures = {pool.submit(fn, *job): i for i, job in enumerate(jobs)}
-                for fut in as_completed(futures):
-                    results[futures[fut]] = fut.result()
-                    bar.update(len(results[futures[fut]][0]))
-    return results
+def _scan_bytes(sensor: Sensor) -> int:
+    return 2 * sensor.height * sensor.width * np.dtype(np.float16).itemsize
 
 
 # ---------------------------------------------------------------- synthetic MPO
@@ -185,7 +193,7 @@ def _simulate_set(category: str, set_index: int, n: int, seed: int, sensor: Sens
     for i in range(n):
         out[i] = to_panorama(simulate_scan(category, set_index, i, seed, sensor), sensor)
     return out, [(category, set_index, i, f"synthetic:{category}/{set_index}/{i}", 1)
-                 for i in range(n)]
+                 for i in range(n)], {}
 
 
 def synthetic_fingerprint(preset: str, seed: int = 0, sensor: Sensor = HDL32E) -> str:
@@ -206,16 +214,19 @@ def build_synthetic(path: Path, preset: str = "small", seed: int = 0, sensor: Se
     path = Path(path)
     if _is_current(path, fingerprint):
         return path
-    jobs = [(c, s, int(counts[ci, s]), seed, sensor)
-            for ci, c in enumerate(CATEGORIES) for s in range(counts.shape[1])]
-    workers = workers or min(os.cpu_count() or 1, 8)
-    log.info("simulating the synthetic MPO (%s, %d scans) into %s", preset, counts.sum(), path)
-    results = run_jobs(_simulate_set, jobs, workers, f"synthetic MPO ({preset})", int(counts.sum()))
-    panoramas = np.concatenate([r[0] for r in results])
-    rows = [row for r in results for row in r[1]]
-    meta = {"fingerprint": fingerprint, "kind": "synthetic", "preset": preset, "seed": seed,
-            "sensor": asdict(sensor), "n": len(rows)}
-    return _write_cache(path, panoramas, rows, meta)
+    with _building(path):
+        if _is_current(path, fingerprint):  # built by the process we waited for
+            return path
+        jobs = [(c, s, int(counts[ci, s]), seed, sensor)
+                for ci, c in enumerate(CATEGORIES) for s in range(counts.shape[1])]
+        log.info("simulating the synthetic MPO (%s, %d scans) into %s", preset, counts.sum(), path)
+        results = run_resumable(path, fingerprint, _simulate_set, jobs, [j[2] for j in jobs],
+                                _scan_bytes(sensor), workers or min(os.cpu_count() or 1, 8),
+                                f"synthetic MPO ({preset})")
+        rows = [row for r in results for row in r[1]]
+        meta = {"fingerprint": fingerprint, "kind": "synthetic", "preset": preset, "seed": seed,
+                "sensor": asdict(sensor), "n": len(rows)}
+        return _write_cache(path, [r[0] for r in results], rows, meta)
 
 
 # ---------------------------------------------------------------- real scan folders
@@ -313,7 +324,7 @@ def _ingest_chunk(entries: list[tuple], sensor: Sensor, on_bad_scan: str, readin
         dropped += n_nan
         notes[note] += 1
         k += 1
-    return out[:k], rows, bad, dropped, notes
+    return out[:k], rows, {"bad": bad, "dropped": dropped, "notes": notes}
 
 
 def _ingest_recording(category: str, s: int, path: Path, sensor: Sensor, on_bad_scan: str,
@@ -331,12 +342,13 @@ def _ingest_recording(category: str, s: int, path: Path, sensor: Sensor, on_bad_
     except ScanError as exc:
         if on_bad_scan != "skip":
             raise
-        return np.empty((0, 2, sensor.height, sensor.width), np.float16), [], [str(exc)], 0, notes
+        return (np.empty((0, 2, sensor.height, sensor.width), np.float16), [],
+                {"bad": [str(exc)], "dropped": 0, "notes": notes})
     bad = [f"{path}: {recording.n_skipped} unreadable messages skipped (first: {recording.first_error})"
            ] if recording.n_skipped else []
     if not rows:
         raise DatasetError(f"{path}: no rotations read (set {s} of {category} would be empty)")
-    return np.stack(panoramas), rows, bad, dropped, notes
+    return np.stack(panoramas), rows, {"bad": bad, "dropped": dropped, "notes": notes}
 
 
 def _ingest_job(kind: str, *args):
@@ -363,41 +375,85 @@ def _reading(reading: dict | None) -> dict:
     return {"intensity_scale": "auto", "every_n": 1, "topic": None, **(reading or {})}
 
 
+CHUNK_SCANS = 64  # scans per job of an ingest: what an interrupted one keeps (~3 MB)
+
+
 def ingest(root: Path, path: Path, sensor: Sensor = HDL32E, workers: int = 0,
            on_bad_scan: str = "raise", category_dirs: dict | None = None,
-           entries: list[tuple] | None = None, reading: dict | None = None) -> Path:
+           entries: list[tuple] | None = None, reading: dict | None = None,
+           chunk_scans: int = CHUNK_SCANS) -> Path:
     """Project every scan under ``root`` into a cache at ``path`` (reused when current);
     ``entries``: its :func:`list_dataset`, when the caller has already listed it; ``reading``:
-    ``intensity_scale``, ``every_n`` and ``topic`` (data.* keys)."""
+    ``intensity_scale``, ``every_n`` and ``topic`` (data.* keys). Resumable: an interrupted
+    ingest keeps its finished chunks (a recording is one chunk) and continues from them."""
     entries = entries if entries is not None else list_dataset(root, category_dirs)
     reading = _reading(reading)
     fingerprint = scans_fingerprint(root, entries, sensor, on_bad_scan, reading)
     path = Path(path)
     if _is_current(path, fingerprint):
         return path
-    workers = workers or min(os.cpu_count() or 1, 8)
+    with _building(path):
+        if _is_current(path, fingerprint):  # built by the process we waited for
+            return path
+        return _ingest_locked(root, path, fingerprint, entries, sensor, workers, on_bad_scan,
+                              reading, chunk_scans)
+
+
+def _ingest_locked(root, path, fingerprint, entries, sensor, workers, on_bad_scan, reading,
+                   chunk_scans) -> Path:
+    # the jobs depend on the listing only (not on the machine), so a resume finds them again
     files = [e for e in entries if e[2] is not None]
-    chunk = max(16, len(files) // (workers * 8) or 1)
-    jobs = [("files", files[i:i + chunk], sensor, on_bad_scan, reading)
-            for i in range(0, len(files), chunk)]
-    jobs += [("recording", c, s, p, sensor, on_bad_scan, reading) for c, s, n, p in entries if n is None]
-    total = len(files) + sum(_rotations_estimate(e[3], reading["every_n"]) for e in entries if e[2] is None)
-    results = run_jobs(_ingest_job, jobs, workers if len(jobs) > 1 else 1, f"ingesting {root}", total)
-    bad = [b for r in results for b in r[2]]
+    jobs = [("files", files[i:i + chunk_scans], sensor, on_bad_scan, reading)
+            for i in range(0, len(files), chunk_scans)]
+    sizes = [len(j[1]) for j in jobs]
+    recordings = [e for e in entries if e[2] is None]
+    jobs += [("recording", c, s, p, sensor, on_bad_scan, reading) for c, s, n, p in recordings]
+    sizes += [_rotations_estimate(p, reading["every_n"]) for *_, p in recordings]
+    results = run_resumable(path, fingerprint, _ingest_job, jobs, sizes, _scan_bytes(sensor),
+                            workers or min(os.cpu_count() or 1, 8), f"ingesting {root}")
+    bad = [b for r in results for b in r[2]["bad"]]
     for b in bad:
         log.warning("skipped bad scan: %s", b)
-    n_nan = sum(r[3] for r in results)
+    n_nan = sum(r[2]["dropped"] for r in results)
     if n_nan:
         log.info("dropped %d NaN / inf points (no-return markers of organised clouds)", n_nan)
-    notes = sum((r[4] for r in results), Counter())
+    notes = sum((Counter(r[2]["notes"]) for r in results), Counter())
     for note, n in notes.most_common():  # what was assumed, said once per dataset
         log.info("%s: %d scans read as: %s", root, n, note)
-    panoramas = np.concatenate([r[0] for r in results])
     rows = [row for r in results for row in r[1]]
     meta = {"fingerprint": fingerprint, "kind": "scans", "root": str(root), "n": len(rows),
             "sensor": asdict(sensor), "reading": reading, "read_as": dict(notes), "skipped": bad,
             "nan_points_dropped": n_nan}
-    return _write_cache(path, panoramas, rows, meta)
+    return _write_cache(path, [r[0] for r in results], rows, meta)
+
+
+def cache_without_source(path: Path, root: Path, sensor: Sensor = HDL32E,
+                         reading: dict | None = None) -> dict:
+    """The meta.json of the cache built from ``root``, when ``root`` is gone (a cache copied to
+    a cluster without the scans): an intact cache is used as it is, a damaged or missing one
+    is one line naming it and the command that rebuilds it."""
+    try:
+        meta = json.loads((path / "meta.json").read_text())
+    except (OSError, ValueError):
+        raise DatasetError(f"data.root={root}: no such directory (and no cache of it at {path})"
+                           ) from None
+    file = path / "panoramas.npy"
+    problem = content_problem(path, meta) if file.is_file() else "panoramas.npy is missing"
+    if problem is not None:
+        raise DatasetError(
+            f"{path}: {problem}, and its source data.root={root} is gone: put the scans back "
+            f"there and run `python -m mpo_lightning.train data=mpo_sparse data.root={root}` "
+            "to rebuild it")
+    built = {"sensor": meta.get("sensor"), "reading": meta.get("reading")}
+    wanted = json.loads(json.dumps({"sensor": asdict(sensor), "reading": _reading(reading)}))
+    if built != wanted:
+        differ = [k for k in built if built[k] != wanted[k]]
+        raise DatasetError(f"{path}: built from data.root={root} (now gone) with another "
+                           f"{' and '.join(differ)}: put the scans back there to rebuild it, or "
+                           f"use the {' and '.join(differ)} it was built with")
+    log.warning("data.root=%s is gone: using the cache built from it, %s (%s scans)", root, path,
+                meta.get("n"))
+    return meta
 
 
 def _rotations_estimate(path: Path, every_n: int) -> int:

@@ -23,6 +23,7 @@ from ..core.errors import ConfigError, ScanError
 from .augment import random_flip_shift
 from .cache import (
     build_synthetic,
+    cache_without_source,
     ingest,
     list_dataset,
     load_cache,
@@ -116,9 +117,21 @@ class MPODataModule(L.LightningDataModule):
         if h.source == "synthetic":
             self.cache_path = build_synthetic(self._cache_path(), h.preset, h.sim_seed, self.sensor,
                                               h.workers)
+        elif self._source_gone():
+            self.cache_path = self._cache_path()
         else:
             self.cache_path = ingest(Path(h.root), self._cache_path(), self.sensor, h.workers,
                                      h.on_bad_scan, self.category_dirs, self._listing(), self.reading)
+
+    def _source_gone(self) -> bool:
+        """data.root is gone but its cache may be here: True when that cache is intact."""
+        root = Path(self.hparams.root)
+        if root.is_dir():
+            return False
+        if getattr(self, "_orphan_meta", None) is None:
+            self._orphan_meta = cache_without_source(self._cache_path(), root, self.sensor,
+                                                     self.reading)
+        return True
 
     def _listing(self) -> list[tuple]:
         """The scan folder's files, listed once (a real dataset has tens of thousands)."""
@@ -131,6 +144,8 @@ class MPODataModule(L.LightningDataModule):
         h = self.hparams
         if h.source == "synthetic":
             return synthetic_fingerprint(h.preset, h.sim_seed, self.sensor)
+        if self._source_gone():
+            return self._orphan_meta["fingerprint"]
         return scans_fingerprint(Path(h.root), self._listing(), self.sensor, h.on_bad_scan,
                                  self.reading)
 

@@ -15,9 +15,15 @@ from omegaconf import DictConfig, OmegaConf
 log = logging.getLogger(__name__)
 
 
-def config_key(cfg: DictConfig) -> str:
-    """What decides a run's result: the resolved config without paths and worker counts."""
+def config_key(cfg: DictConfig, resumable: bool = False) -> str:
+    """What decides a run's result: the resolved config without paths and worker counts.
+    ``resumable``: what a checkpoint must share to be trained on: the same, less how long and
+    with what callbacks (raising ``trainer.max_epochs`` continues a run)."""
     c = OmegaConf.to_container(cfg, resolve=True)
+    if resumable:
+        c.pop("callbacks", None)
+        for k in ("max_epochs", "min_epochs"):
+            c.get("trainer", {}).pop(k, None)
     for k in ("paths", "run_dir", "perf", "trust_checkpoint"):  # where and how, not what comes out
         c.pop(k, None)
     for k in ("cache_dir", "workers", "on_device"):
@@ -38,32 +44,49 @@ def finished_metrics(run_dir: Path, key: str) -> dict | None:
 def damaged_aside(path: Path, trust: bool = False) -> bool:
     """Whether ``path`` is damaged; a damaged one is moved aside (``<name>.corrupt-<time>``)
     with a warning. A checkpoint refused as unsafe raises: it is not ours to move."""
+    return _good(path, trust) is None
+
+
+def _good(path: Path, trust: bool) -> dict | None:
+    """The checkpoint at ``path``, or None when damaged (then moved aside)."""
     from ..core.errors import CheckpointError
     from ..models.checkpoints import read_checkpoint
 
     try:
-        read_checkpoint(path, trust)
-        return False
+        return read_checkpoint(path, trust)
     except CheckpointError as exc:
         if "damaged" not in str(exc):
             raise
         aside = path.with_name(f"{path.name}.corrupt-{time.strftime('%Y%m%d-%H%M%S')}")
         os.replace(path, aside)
         log.warning("%s; moved aside to %s", exc, aside.name)
-        return True
+        return None
 
 
-def resume_checkpoint(run_dir: Path, trust: bool = False) -> Path | None:
+def resume_checkpoint(run_dir: Path, trust: bool = False, key: str | None = None) -> Path | None:
     """The newest good checkpoint of a run that was stopped before it finished:
     ``last.ckpt``, else the previous epoch's, else ``best.ckpt``; damaged ones are moved
-    aside. None good: the fold starts over."""
+    aside. None good: the fold starts over. Checkpoints of another ``key`` (``config_key(cfg,
+    resumable=True)``: other settings run in this folder) are moved aside, whole, as
+    ``checkpoints.other-<time>``."""
     from ..callbacks.previous import PREVIOUS
 
     folder = Path(run_dir) / "checkpoints"
     for name in ("last.ckpt", PREVIOUS, "best.ckpt"):
         path = folder / name
-        if path.is_file() and not damaged_aside(path, trust):
-            return path
+        if not path.is_file():
+            continue
+        ckpt = _good(path, trust)
+        if ckpt is None:
+            continue
+        if key is not None and ckpt.get("config_key", key) != key:
+            aside = folder.with_name(f"checkpoints.other-{time.strftime('%Y%m%d-%H%M%S')}")
+            os.replace(folder, aside)
+            log.warning("%s is of other settings (config key %s, this run's %s): moved the "
+                        "checkpoints aside to %s; the fold starts over", path,
+                        ckpt.get("config_key"), key, aside.name)
+            return None
+        return path
     if folder.is_dir() and any(folder.glob("*.corrupt-*")):
         log.warning("%s: no good checkpoint left: the fold starts over", folder)
     return None

@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 
 from ... import CATEGORIES
-from ..cache import build_synthetic, run_jobs
+from ..building import run_jobs
+from ..cache import build_synthetic
 from .simulator import scans_per_set
 
 
