@@ -249,6 +249,28 @@ def bench_cache() -> dict:
     return {"cache_bytes_per_scan": size / n, "cache_load_scans_per_s": n / t, "cache_scans": n}
 
 
+FULL_MPO_SCANS = 34_200  # the Sparse MPO
+
+
+def bench_checksum() -> dict:
+    """What checking a cache's BLAKE2b costs, on the ``small`` cache, beside loading it, and
+    projected on a full-size cache (34,200 scans) at the same rates."""
+    from .data.cache import _checksum, load_cache
+    from .runs.config import compose_train, datamodule
+
+    dm = datamodule(compose_train(["data.preset=small"]))
+    dm.prepare_data()
+    file = dm.cache_path / "panoramas.npy"
+    size, n = file.stat().st_size, len(load_cache(dm.cache_path).source)
+    _checksum(file)  # warm the page cache: the figure is the hash's, not the disk's
+    check = _best_of(lambda: _checksum(file), 3, 1)
+    load = _best_of(lambda: np.ascontiguousarray(np.load(file)), 3, 1)
+    full = FULL_MPO_SCANS * size / n
+    return {"checksum_small_s": check, "checksum_gb_per_s": size / check / 1e9,
+            "checksum_over_load": check / load, "checksum_full_projected_s": check * full / size,
+            "load_full_projected_s": load * full / size}
+
+
 def bench_readers(shared: str | None = None) -> dict:
     """Real LiDAR in, one thread: ms per nuScenes ``.pcd.bin`` read, rotations per second
     from the Velodyne pcap, and scans per second from a ROS 1 bag written from its rotations
@@ -342,7 +364,7 @@ GOALS = {
 BENCHES = {"projection": bench_projection, "simulator": bench_simulator, "cache": bench_cache,
            "predict": bench_predict, "training": bench_training, "callbacks": bench_callbacks,
            "channels_last": bench_channels_last, "gist": bench_gist, "precision": bench_precision,
-           "readers": bench_readers}
+           "readers": bench_readers, "checksum": bench_checksum}
 
 
 def _machine() -> dict:
