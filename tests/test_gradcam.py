@@ -110,3 +110,57 @@ def test_resnet20_maps_come_from_its_last_stage():
     (stream, layer), = gradcam_layers(net).items()
     assert stream == "" and layer is net.layers
     assert gradcam(net, torch.rand(2, 1, 32, 384), torch.tensor([1, 2]))[""].shape == (2, 32, 384)
+
+
+class BiasChosen(torch.nn.Module):
+    """Class 0 is what the biases choose: every feature argues against it (weights -1, bias
+    +10), class 1 is the features' sum. On dim inputs class 0 wins with no positive evidence."""
+
+    def __init__(self):
+        super().__init__()
+        self.conv = torch.nn.Conv2d(1, 4, 3, padding=1)
+        torch.nn.init.constant_(self.conv.weight, 0.1)
+        torch.nn.init.zeros_(self.conv.bias)
+        self.pool5 = torch.nn.ReLU()
+        self.fc = torch.nn.Linear(4, 2)
+        with torch.no_grad():
+            self.fc.weight.copy_(torch.tensor([[-1.0] * 4, [1.0] * 4]))
+            self.fc.bias.copy_(torch.tensor([10.0, 0.0]))
+
+    def gradcam_layers(self, layer="pool5"):
+        return {"": self.pool5}
+
+    def forward(self, x):
+        return self.fc(self.pool5(self.conv(x)).mean((2, 3)))
+
+
+def test_a_class_chosen_by_the_biases_has_a_zero_gradcam_and_is_explained():
+    from mpo_lightning.callbacks.gradcam import _caption, _summary
+    from mpo_lightning.viz.gradcam import gradcam_pair, zero_feature_logits
+
+    net = BiasChosen().eval()
+    x = torch.rand(3, 1, 32, 384) * 0.5
+    assert (net(x).argmax(1) == 0).all()  # correctly classified as class 0
+    (relu, signed), = gradcam_pair(net, x, torch.zeros(3, dtype=torch.long)).values()
+    assert relu.abs().max() == 0 and signed.max() < 0  # the paper's map vanishes, the signed one not
+    assert torch.allclose(gradcam(net, x, torch.zeros(3, dtype=torch.long))[""], relu)
+    zero = zero_feature_logits(net, x)
+    assert torch.allclose(zero, torch.tensor([[10.0, 0.0]]).expand(3, 2))
+    summary = _summary(["bias", "sum"], torch.tensor([3.0, 0.0]),
+                       {"": relu.mean(0, keepdim=True).expand(2, -1, -1).numpy()},
+                       {"": (signed / signed.abs().max()).mean(0, keepdim=True).expand(2, -1, -1).numpy()},
+                       zero.mean(0, keepdim=True).expand(2, 2))
+    assert summary["bias"]["zero_evidence_top"] and summary["bias"]["signed_positive_share"][""] == 0
+    assert "the biases choose it" in _caption(summary["bias"], "")
+    assert _caption(summary["sum"], "") == "no correct image"
+    # class 1, where the features do argue for it, keeps a positive map
+    (relu1, _), = gradcam_pair(net, x, torch.ones(3, dtype=torch.long)).values()
+    assert relu1.min() > 0
+
+
+def test_examples_are_spread_over_the_split_not_neighbouring_frames():
+    from mpo_lightning.callbacks.gradcam import spread_examples
+
+    labels = torch.tensor([0] * 10 + [1] * 5 + [2])
+    assert spread_examples(labels, 4, 2) == [(0, 0), (0, 9), (1, 10), (1, 14), (2, 15)]
+    assert spread_examples(labels, 4, 3)[:3] == [(0, 0), (0, 4), (0, 9)]  # 4.5 rounds to even

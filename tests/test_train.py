@@ -47,6 +47,12 @@ def test_single_run_writes_metrics_checkpoints_and_events(cache_dir, tmp_path):
             "test_gradcam_examples.png", "test_gradcam_rotation.png", "rotation.png"} <= figures
     avg = np.load(run / "figures" / "gradcam_average.npy")
     assert avg.shape == (6, 32, 384) and 0 <= avg.min() and avg.max() <= 1
+    signed = np.load(run / "figures" / "gradcam_average_signed.npy")
+    summary = json.loads((run / "figures" / "test_gradcam_average.json").read_text())
+    for c, entry in enumerate(summary.values()):  # a vanished average is explained, not drawn blank
+        assert np.allclose(avg[c], 0, atol=1e-6) == (not entry["correct"] or entry["relu_max"][""] <= 1e-3)
+        if entry["correct"] and entry["relu_max"][""] <= 1e-3:
+            assert entry["signed_positive_share"][""] == 0 and signed[c].max() <= 1e-6
     rotation = (run / "rotation.csv").read_text().splitlines()
     assert rotation[0] == "angle_deg,accuracy" and len(rotation) == 1 + 13  # 0..360 by 30
     assert m["confusion"] and len(m["rotation"]["angle"]) == 13

@@ -42,7 +42,8 @@ def train(cfg: DictConfig) -> dict:
     from hydra.utils import instantiate
 
     from . import CATEGORIES
-    from .callbacks import ConfusionMatrix, FitStart, GateWeights, PreviousCheckpoint, collect_reports
+    from .callbacks import (BatchNormWarmStart, ConfusionMatrix, FitStart, GateWeights,
+                            PreviousCheckpoint, collect_reports)
     from .data.inputs import CHANNELS
     from .models import create
     from .models.checkpoints import safe_loading
@@ -81,6 +82,7 @@ def train(cfg: DictConfig) -> dict:
                              input_intensity_scale=datamodule.reading["intensity_scale"])
     # what metrics.json needs always runs; Grad-CAM, rotation and the rest come from the config
     callbacks = [ConfusionMatrix(), GateWeights(), FitStart(), PreviousCheckpoint(resumable),
+                 BatchNormWarmStart(),
                  *(instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c)]
     loggers = [instantiate(c) for c in (cfg.get("logger") or {}).values() if c]
     trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)

@@ -2,6 +2,7 @@
 gate weights, Grad-CAM maps and rotation robustness. Those that report into ``metrics.json``
 subclass :class:`Reports`."""
 
+from .batchnorm import BatchNormWarmStart
 from .confusion import ConfusionMatrix
 from .gate import GateWeights
 from .gradcam import GradCAM
@@ -9,5 +10,5 @@ from .previous import PreviousCheckpoint
 from .report import FitStart, Reports, collect_reports
 from .rotation import RotationRobustness
 
-__all__ = ["ConfusionMatrix", "FitStart", "GateWeights", "GradCAM", "PreviousCheckpoint", "Reports",
-           "RotationRobustness", "collect_reports"]
+__all__ = ["BatchNormWarmStart", "ConfusionMatrix", "FitStart", "GateWeights", "GradCAM",
+           "PreviousCheckpoint", "Reports", "RotationRobustness", "collect_reports"]

@@ -3,14 +3,16 @@ map averaged over correctly classified images per category, and a rotation figur
 
 from __future__ import annotations
 
+from itertools import islice
 from pathlib import Path
 
 import lightning as L
 import numpy as np
 import torch
 
+from ..core.io import atomic_write_json
 from ..viz.figures import grid, log_figure, save
-from ..viz.gradcam import gradcam, gradcam_layers
+from ..viz.gradcam import gradcam, gradcam_layers, gradcam_pair, zero_feature_logits
 
 EPS = 1e-8
 
@@ -35,61 +37,75 @@ class GradCAM(L.Callback):
         names = pl_module.class_names
         k, device = len(names), pl_module.device
         streams = list(gradcam_layers(net, self.layer))
-        sums = counts = None
+        batches = list(islice(loader, max_batches))
+        if not batches:
+            return {}
+        wanted = spread_examples(torch.cat([y for _, y in batches]), k, self.examples)
+        relu = {s: torch.zeros(k, *batches[0][0].shape[-2:], device=device) for s in streams}
+        signed = {s: torch.zeros_like(relu[s]) for s in streams}
+        zero_scores = torch.zeros(k, k, device=device)  # per true class, summed over correct
+        counts = torch.zeros(k, device=device)
         examples: dict[int, list] = {c: [] for c in range(k)}
-        for i, (x, y) in enumerate(loader):
-            if max_batches is not None and i >= max_batches:
-                break
+        offset = 0
+        for x, y in batches:
             x, y = x.to(device), y.to(device)
-            maps = gradcam(net, x, y, self.layer)  # w.r.t. the true class
+            pairs = gradcam_pair(net, x, y, self.layer)  # w.r.t. the true class
             with torch.inference_mode():
                 pred = net(x.float()).argmax(1)
-            if sums is None:
-                sums = {s: torch.zeros(k, *x.shape[-2:], device=device) for s in streams}
-                counts = torch.zeros(k, device=device)
             ok = pred == y
             for s in streams:
-                sums[s].index_add_(0, y[ok], maps[s][ok])
+                relu[s].index_add_(0, y[ok], pairs[s][0][ok])
+                signed[s].index_add_(0, y[ok], pairs[s][1][ok])
+            if ok.any():
+                zero_scores.index_add_(0, y[ok], zero_feature_logits(net, x[ok], self.layer))
             counts += torch.bincount(y[ok], minlength=k).float()
-            for c in range(k):  # a few examples per category: a loop over classes, not samples
-                need = self.examples - len(examples[c])
-                if need > 0:
-                    idx = torch.nonzero(y == c).flatten()[:need]
-                    examples[c] += [(x[j].cpu(), int(pred[j]), {s: maps[s][j].cpu() for s in streams})
-                                    for j in idx.tolist()]
-        if sums is None:
-            return {}
+            for c, g in wanted:  # a few examples, far apart in the split
+                if offset <= g < offset + len(y):
+                    j = g - offset
+                    examples[c].append((x[j].cpu(), int(pred[j]),
+                                        {s: pairs[s][0][j].cpu() for s in streams}))
+            offset += len(y)
         for s in streams:  # every rank adds its share; rank zero draws
-            sums[s] = trainer.strategy.reduce(sums[s], reduce_op="sum")
+            relu[s] = trainer.strategy.reduce(relu[s], reduce_op="sum")
+            signed[s] = trainer.strategy.reduce(signed[s], reduce_op="sum")
         counts = trainer.strategy.reduce(counts, reduce_op="sum")
+        zero_scores = trainer.strategy.reduce(zero_scores, reduce_op="sum")
         if not trainer.is_global_zero:
             return {}
-        averages = {s: (sums[s] / counts.clamp_min(1)[:, None, None]).cpu().numpy() for s in streams}
+        n = counts.clamp_min(1)
+        averages = {s: (relu[s] / n[:, None, None]).cpu().numpy() for s in streams}
         scale = max(float(a.max()) for a in averages.values()) + EPS  # one scale for all maps
         averages = {s: a / scale for s, a in averages.items()}
+        signed_avg = {s: (signed[s] / n[:, None, None]).cpu().numpy() for s in streams}
+        scale = max(float(np.abs(a).max()) for a in signed_avg.values()) + EPS
+        signed_avg = {s: a / scale for s, a in signed_avg.items()}
+        summary = _summary(names, counts, averages, signed_avg, (zero_scores / n[:, None]).cpu())
         out_dir = Path(trainer.default_root_dir) / "figures"
         out_dir.mkdir(parents=True, exist_ok=True)
-        for s, a in averages.items():
-            np.save(out_dir / f"gradcam_average{'_' + s if s else ''}.npy", a.astype(np.float32))
-        self._draw(trainer, net, names, streams, averages, examples, counts, stage, out_dir)
+        for s in streams:
+            suffix = "_" + s if s else ""
+            np.save(out_dir / f"gradcam_average{suffix}.npy", averages[s].astype(np.float32))
+            np.save(out_dir / f"gradcam_average_signed{suffix}.npy", signed_avg[s].astype(np.float32))
+        atomic_write_json(out_dir / f"{stage}_gradcam_average.json", summary)
+        self._draw(trainer, net, names, streams, averages, signed_avg, summary, examples, stage,
+                   out_dir)
         return averages
 
-    def _draw(self, trainer, net, names, streams, averages, examples, counts, stage, out_dir):
+    def _draw(self, trainer, net, names, streams, averages, signed, summary, examples, stage,
+              out_dir):
         channel = {"": 0, "depth": 0, "reflectance": 1}
         tag = f"{stage}/gradcam"
-        mean_input = {}
-        for c, ex in examples.items():
-            if ex:
-                mean_input[c] = ex[0][0]
         rows = []
         for c, name in enumerate(names):
             for s in streams:
-                ref = mean_input.get(c)
+                ref = examples[c][0][0] if examples[c] else None
                 pano = (ref[min(channel[s], ref.shape[0] - 1)].numpy() if ref is not None
                         else np.zeros_like(averages[s][c]))
-                rows.append([(pano, averages[s][c],
-                              f"{name}{' ' + s if s else ''}: mean of {int(counts[c])} correct")])
-        fig = grid(rows, suptitle="Grad-CAM averaged over correctly classified test images")
+                label = f"{name}{' ' + s if s else ''}"
+                rows.append([(pano, averages[s][c], f"{label}: {_caption(summary[name], s)}"),
+                             (pano, signed[s][c], f"{label}: signed (red for, blue against)", True)])
+        fig = grid(rows, col_titles=["Grad-CAM (ReLU, as the paper)", "signed: sum_k alpha_k A_k"],
+                   suptitle="Grad-CAM averaged over correctly classified test images")
         log_figure(trainer, f"{tag}/average", fig)
         save(fig, out_dir / f"{stage}_gradcam_average.png")
 
@@ -103,7 +119,8 @@ class GradCAM(L.Callback):
                                 f"{name}{' ' + s if s else ''} -> {names[pred]}"))
                 if row:
                     rows.append(row)
-        fig = grid(rows, suptitle="Grad-CAM examples (true category -> predicted)")
+        fig = grid(rows, suptitle="Grad-CAM examples (true category -> predicted), far apart in "
+                                  "the test split")
         log_figure(trainer, f"{tag}/examples", fig)
         save(fig, out_dir / f"{stage}_gradcam_examples.png")
 
@@ -135,3 +152,40 @@ class GradCAM(L.Callback):
                 rows.append(row)
         return grid(rows, col_titles=["0 deg", "90 deg", "180 deg", "270 deg"],
                     suptitle="Grad-CAM of rotated inputs")
+
+
+def spread_examples(labels: torch.Tensor, k: int, per_class: int) -> list[tuple[int, int]]:
+    """(class, index) of ``per_class`` images of each class, evenly spread over the class's
+    images in ``labels`` (a set's scans come in time order: far apart, not neighbouring frames)."""
+    out = []
+    for c in range(k):
+        idx = torch.nonzero(labels == c).flatten().cpu().numpy()
+        if len(idx):
+            picks = np.unique(np.linspace(0, len(idx) - 1, min(per_class, len(idx))).round().astype(int))
+            out += [(c, int(idx[p])) for p in picks]
+    return out
+
+
+def _summary(names, counts, averages, signed, zero_scores) -> dict:
+    """Per category: the correct images averaged, the ReLU'd and signed maps' extent, and the
+    score the class gets with zero evidence at the layer (its rank among the classes)."""
+    out = {}
+    for c, name in enumerate(names):
+        out[name] = {"correct": int(counts[c]),
+                     "relu_max": {s: float(a[c].max()) for s, a in averages.items()},
+                     "signed_mean": {s: float(a[c].mean()) for s, a in signed.items()},
+                     "signed_positive_share": {s: float((a[c] > 0).mean()) for s, a in signed.items()},
+                     "zero_evidence_score": float(zero_scores[c, c]),
+                     "zero_evidence_top": bool(int(counts[c]) and int(zero_scores[c].argmax()) == c)}
+    return out
+
+
+def _caption(entry: dict, stream: str) -> str:
+    """What the panel shows; for a map that is zero everywhere, why."""
+    if not entry["correct"]:
+        return "no correct image"
+    if entry["relu_max"][stream] > 1e-3:
+        return f"mean of {entry['correct']} correct"
+    why = (f"; with zero features its score is {entry['zero_evidence_score']:+.1f}, the highest: "
+           "the biases choose it" if entry["zero_evidence_top"] else "")
+    return f"zero: the evidence is negative everywhere{why} ({entry['correct']} correct)"

@@ -11,10 +11,14 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 
-def overlay(ax, panorama: np.ndarray, cam: np.ndarray | None = None, title: str = "") -> None:
+def overlay(ax, panorama: np.ndarray, cam: np.ndarray | None = None, title: str = "",
+            signed: bool = False) -> None:
+    """A map over its panorama: on [0, 1] (jet), or ``signed`` on [-1, 1] (red for, blue
+    against)."""
     ax.imshow(panorama, cmap="gray", aspect="auto", vmin=0, vmax=max(float(panorama.max()), 1e-6))
     if cam is not None:
-        ax.imshow(cam, cmap="jet", alpha=0.45, vmin=0, vmax=1, aspect="auto")
+        ax.imshow(cam, cmap="RdBu_r" if signed else "jet", alpha=0.55 if signed else 0.45,
+                  vmin=-1 if signed else 0, vmax=1, aspect="auto")
     ax.set_xticks([])
     ax.set_yticks([])
     if title:
@@ -22,7 +26,8 @@ def overlay(ax, panorama: np.ndarray, cam: np.ndarray | None = None, title: str 
 
 
 def grid(panels: list[list[tuple]], col_titles: list[str] | None = None, suptitle: str = ""):
-    """``panels[row][col] = (panorama, cam or None, title)``; panoramas are 12:1 strips."""
+    """``panels[row][col] = (panorama, cam or None, title[, signed])``; panoramas are 12:1
+    strips."""
     rows, cols = len(panels), max(len(r) for r in panels)
     fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 0.75 * rows + 0.6), squeeze=False)
     for r, row in enumerate(panels):

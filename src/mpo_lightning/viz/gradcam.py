@@ -47,14 +47,40 @@ def attribution_mode(net: nn.Module):
         net.train(was_training)
 
 
-def gradcam(net: nn.Module, x: torch.Tensor, target: torch.Tensor, layer: str = "pool5"
-            ) -> dict[str, torch.Tensor]:
-    """Raw (non-negative, unnormalised) maps (N, H, W) per stream, for class ``target``."""
+def gradcam_pair(net: nn.Module, x: torch.Tensor, target: torch.Tensor, layer: str = "pool5"
+                 ) -> dict[str, tuple[torch.Tensor, torch.Tensor]]:
+    """Per stream, (ReLU'd, signed) maps (N, H, W) for class ``target``, unnormalised: the
+    paper's Grad-CAM, ReLU(sum_k alpha_k A_k), and the sum itself, from one backward pass."""
     out = {}
     with attribution_mode(net):
         x = x.detach().clone().float()  # normal tensors, not inference tensors
         target = target.detach().clone() if torch.is_tensor(target) else target
         for stream, module in gradcam_layers(net, layer).items():
-            cam = LayerGradCam(net, module).attribute(x, target=target, relu_attributions=True)
-            out[stream] = upsample_circular(cam.detach(), x.shape[-2:])[:, 0]
+            cam = LayerGradCam(net, module).attribute(x, target=target, relu_attributions=False)
+            cam = cam.detach()
+            out[stream] = (upsample_circular(cam.clamp_min(0), x.shape[-2:])[:, 0],
+                           upsample_circular(cam, x.shape[-2:])[:, 0])
     return out
+
+
+def gradcam(net: nn.Module, x: torch.Tensor, target: torch.Tensor, layer: str = "pool5",
+            signed: bool = False) -> dict[str, torch.Tensor]:
+    """Raw (unnormalised) maps (N, H, W) per stream for class ``target``: non-negative as in
+    the paper, or ``signed`` (negative where the features argue against the class)."""
+    return {s: pair[1 if signed else 0] for s, pair in gradcam_pair(net, x, target, layer).items()}
+
+
+@torch.no_grad()
+def zero_feature_logits(net: nn.Module, x: torch.Tensor, layer: str = "pool5") -> torch.Tensor:
+    """The scores (N, K) with the Grad-CAM layer's output of every stream set to zero: what
+    the layers after it give without any evidence from the image (their biases). A class whose
+    score is highest here is told apart by the absence of the others' evidence, and its
+    ReLU'd Grad-CAM can be zero everywhere."""
+    hooks = [m.register_forward_hook(lambda mod, inp, out: torch.zeros_like(out))
+             for m in gradcam_layers(net, layer).values()]
+    try:
+        with attribution_mode(net), torch.no_grad():
+            return net(x.float())
+    finally:
+        for h in hooks:
+            h.remove()
