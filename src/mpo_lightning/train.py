@@ -42,8 +42,14 @@ def train(cfg: DictConfig) -> dict:
     from hydra.utils import instantiate
 
     from . import CATEGORIES
-    from .callbacks import (BatchNormWarmStart, ConfusionMatrix, FitStart, GateWeights,
-                            PreviousCheckpoint, collect_reports)
+    from .callbacks import (
+        BatchNormWarmStart,
+        ConfusionMatrix,
+        FitStart,
+        GateWeights,
+        PreviousCheckpoint,
+        collect_reports,
+    )
     from .data.inputs import CHANNELS
     from .models import create
     from .models.checkpoints import safe_loading
