@@ -12,7 +12,7 @@ REPRO      = $(PY) -m mpo_lightning.reproduce --outputs $(OUTPUTS) --data $(DATA
              $(if $(DATA_ROOT),--data-root $(DATA_ROOT)) $(if $(QUICK),--quick)
 
 .DEFAULT_GOAL := help
-.PHONY: help install test train tensorboard lint clean bench reproduce-table3 reproduce-unimodal real-pictures
+.PHONY: help install test train tensorboard lint clean bench reproduce-table3 reproduce-unimodal reproduce-figures real-pictures
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z0-9_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-16s %s\n", $$1, $$2}'
@@ -43,6 +43,9 @@ reproduce-table3:  ## the paper's multi-modal table, paper profile (QUICK=1: 30-
 
 reproduce-unimodal:  ## the paper's uni-modal table: 4 VGG variants + ResNet-20, depth and reflectance
 	$(REPRO) unimodal
+
+reproduce-figures:  ## the paper's result figures (OUTPUTS/figures/), from the uni-modal table's runs (run what is missing)
+	$(REPRO) figures
 
 SHARED ?= ../shared
 real-pictures:  ## docs/real/*.png: inspect's pictures of the real scans in $(SHARED)/real, beside simulated ones

@@ -135,8 +135,9 @@ class BiasChosen(torch.nn.Module):
 
 
 def test_a_class_chosen_by_the_biases_has_a_zero_gradcam_and_is_explained():
-    from mpo_lightning.callbacks.gradcam import _caption, _summary
+    from mpo_lightning.callbacks.gradcam import _caption
     from mpo_lightning.viz.gradcam import gradcam_pair, zero_feature_logits
+    from mpo_lightning.viz.gradcam import summary as _summary
 
     net = BiasChosen().eval()
     x = torch.rand(3, 1, 32, 384) * 0.5
@@ -159,7 +160,7 @@ def test_a_class_chosen_by_the_biases_has_a_zero_gradcam_and_is_explained():
 
 
 def test_examples_are_spread_over_the_split_not_neighbouring_frames():
-    from mpo_lightning.callbacks.gradcam import spread_examples
+    from mpo_lightning.viz.gradcam import spread_examples
 
     labels = torch.tensor([0] * 10 + [1] * 5 + [2])
     assert spread_examples(labels, 4, 2) == [(0, 0), (0, 9), (1, 10), (1, 14), (2, 15)]

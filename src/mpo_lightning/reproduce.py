@@ -1,6 +1,7 @@
-"""``python -m mpo_lightning.reproduce table3|unimodal [--quick] [--outputs DIR] [--data NAME]
-[--data-root DIR] [--folds 0..9] [--plan] [-- OVERRIDES]``: every run a paper table needs, in
-dependency order, then the table. The runs and rows come from ``conf/table/<table>.yaml``, the
+"""``python -m mpo_lightning.reproduce table3|unimodal|figures [--quick] [--outputs DIR]
+[--data NAME] [--data-root DIR] [--folds 0..9] [--plan] [-- OVERRIDES]``: every run a paper table
+needs, in dependency order, then the table; ``figures``: the uni-modal table's runs (what is
+missing of them), then the paper's result figures in ``<outputs>/figures/``. The runs and rows come from ``conf/table/<table>.yaml``, the
 training profile from ``conf/experiment/`` (``paper``, or ``quick`` with ``--quick``). Before it
 starts it prints its plan: runs, folds, what is already done, and an estimate of the wall time
 from a short timing on this machine (``--plan``: only that). Finished runs are skipped and
@@ -84,8 +85,13 @@ def _hms(seconds: float) -> str:
     return f"{h} h {rem // 60} min" if h else f"{rem // 60} min {rem % 60} s"
 
 
+FIGURES_TABLE = "unimodal"  # the runs the figures are drawn from
+
+
 def run(table: str, outputs: Path, quick: bool, data: str, data_root: str | None, folds: str,
         extra: list[str], plan_only: bool = False) -> int:
+    figures = table == "figures"
+    table = FIGURES_TABLE if figures else table
     spec = load_table(table)
     experiment_name = f"{table}_quick" if quick else table
     profile = "quick" if quick else "paper"
@@ -115,6 +121,12 @@ def run(table: str, outputs: Path, quick: bool, data: str, data_root: str | None
         if rc:
             print(f"sweep failed (exit {rc}): its failed folds show as missing", flush=True)
             failed += 1
+    if figures:
+        from .paper.figures import make
+
+        make(outputs / experiment_name, outputs / "figures")
+        print(f"figures: {outputs / 'figures'} (README.md lists them)", flush=True)
+        return 1 if failed else 0
     cfg = runs[0]["cfg"]  # what the profile trains with, as the runs composed it
     if spec.get("baselines"):
         from .paper import baselines
@@ -138,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     extra = argv[argv.index("--") + 1:] if "--" in argv else []
     argv = argv[: argv.index("--")] if "--" in argv else argv
     ap = argparse.ArgumentParser(prog="python -m mpo_lightning.reproduce", description=__doc__)
-    ap.add_argument("table", choices=table_names())
+    ap.add_argument("table", choices=[*table_names(), "figures"])
     ap.add_argument("--quick", action="store_true", help="the quick profile (conf/experiment/quick.yaml)")
     ap.add_argument("--outputs", type=Path, default=Path("outputs"))
     ap.add_argument("--data", default="synthetic")

@@ -12,9 +12,7 @@ import torch
 
 from ..core.io import atomic_write_json
 from ..viz.figures import grid, log_figure, save
-from ..viz.gradcam import gradcam, gradcam_layers, gradcam_pair, zero_feature_logits
-
-EPS = 1e-8
+from ..viz.gradcam import EPS, class_averages, class_maps, gradcam, gradcam_layers, spread_examples
 
 
 class GradCAM(L.Callback):
@@ -41,45 +39,15 @@ class GradCAM(L.Callback):
         if not batches:
             return {}
         wanted = spread_examples(torch.cat([y for _, y in batches]), k, self.examples)
-        relu = {s: torch.zeros(k, *batches[0][0].shape[-2:], device=device) for s in streams}
-        signed = {s: torch.zeros_like(relu[s]) for s in streams}
-        zero_scores = torch.zeros(k, k, device=device)  # per true class, summed over correct
-        counts = torch.zeros(k, device=device)
-        examples: dict[int, list] = {c: [] for c in range(k)}
-        offset = 0
-        for x, y in batches:
-            x, y = x.to(device), y.to(device)
-            pairs = gradcam_pair(net, x, y, self.layer)  # w.r.t. the true class
-            with torch.inference_mode():
-                pred = net(x.float()).argmax(1)
-            ok = pred == y
-            for s in streams:
-                relu[s].index_add_(0, y[ok], pairs[s][0][ok])
-                signed[s].index_add_(0, y[ok], pairs[s][1][ok])
-            if ok.any():
-                zero_scores.index_add_(0, y[ok], zero_feature_logits(net, x[ok], self.layer))
-            counts += torch.bincount(y[ok], minlength=k).float()
-            for c, g in wanted:  # a few examples, far apart in the split
-                if offset <= g < offset + len(y):
-                    j = g - offset
-                    examples[c].append((x[j].cpu(), int(pred[j]),
-                                        {s: pairs[s][0][j].cpu() for s in streams}))
-            offset += len(y)
-        for s in streams:  # every rank adds its share; rank zero draws
-            relu[s] = trainer.strategy.reduce(relu[s], reduce_op="sum")
-            signed[s] = trainer.strategy.reduce(signed[s], reduce_op="sum")
-        counts = trainer.strategy.reduce(counts, reduce_op="sum")
-        zero_scores = trainer.strategy.reduce(zero_scores, reduce_op="sum")
+        maps = class_maps(net, batches, k, self.layer, wanted, device)
+        for key in ("relu", "signed"):  # every rank adds its share; rank zero draws
+            maps[key] = {s: trainer.strategy.reduce(m, reduce_op="sum") for s, m in maps[key].items()}
+        for key in ("counts", "zero_scores"):
+            maps[key] = trainer.strategy.reduce(maps[key], reduce_op="sum")
         if not trainer.is_global_zero:
             return {}
-        n = counts.clamp_min(1)
-        averages = {s: (relu[s] / n[:, None, None]).cpu().numpy() for s in streams}
-        scale = max(float(a.max()) for a in averages.values()) + EPS  # one scale for all maps
-        averages = {s: a / scale for s, a in averages.items()}
-        signed_avg = {s: (signed[s] / n[:, None, None]).cpu().numpy() for s in streams}
-        scale = max(float(np.abs(a).max()) for a in signed_avg.values()) + EPS
-        signed_avg = {s: a / scale for s, a in signed_avg.items()}
-        summary = _summary(names, counts, averages, signed_avg, (zero_scores / n[:, None]).cpu())
+        averages, signed_avg, summary = class_averages(maps, names)
+        examples = maps["examples"]
         out_dir = Path(trainer.default_root_dir) / "figures"
         out_dir.mkdir(parents=True, exist_ok=True)
         for s in streams:
@@ -152,32 +120,6 @@ class GradCAM(L.Callback):
                 rows.append(row)
         return grid(rows, col_titles=["0 deg", "90 deg", "180 deg", "270 deg"],
                     suptitle="Grad-CAM of rotated inputs")
-
-
-def spread_examples(labels: torch.Tensor, k: int, per_class: int) -> list[tuple[int, int]]:
-    """(class, index) of ``per_class`` images of each class, evenly spread over the class's
-    images in ``labels`` (a set's scans come in time order: far apart, not neighbouring frames)."""
-    out = []
-    for c in range(k):
-        idx = torch.nonzero(labels == c).flatten().cpu().numpy()
-        if len(idx):
-            picks = np.unique(np.linspace(0, len(idx) - 1, min(per_class, len(idx))).round().astype(int))
-            out += [(c, int(idx[p])) for p in picks]
-    return out
-
-
-def _summary(names, counts, averages, signed, zero_scores) -> dict:
-    """Per category: the correct images averaged, the ReLU'd and signed maps' extent, and the
-    score the class gets with zero evidence at the layer (its rank among the classes)."""
-    out = {}
-    for c, name in enumerate(names):
-        out[name] = {"correct": int(counts[c]),
-                     "relu_max": {s: float(a[c].max()) for s, a in averages.items()},
-                     "signed_mean": {s: float(a[c].mean()) for s, a in signed.items()},
-                     "signed_positive_share": {s: float((a[c] > 0).mean()) for s, a in signed.items()},
-                     "zero_evidence_score": float(zero_scores[c, c]),
-                     "zero_evidence_top": bool(int(counts[c]) and int(zero_scores[c].argmax()) == c)}
-    return out
 
 
 def _caption(entry: dict, stream: str) -> str:

@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import contextlib
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from captum.attr import LayerAttribution, LayerGradCam
 from torch import nn
 
 from ..core.errors import ConfigError
+
+EPS = 1e-8
 
 
 def gradcam_layers(net: nn.Module, layer: str = "pool5") -> dict[str, nn.Module]:
@@ -84,3 +87,79 @@ def zero_feature_logits(net: nn.Module, x: torch.Tensor, layer: str = "pool5") -
     finally:
         for h in hooks:
             h.remove()
+
+
+def spread_examples(labels: torch.Tensor, k: int, per_class: int) -> list[tuple[int, int]]:
+    """(class, index) of ``per_class`` images of each class, evenly spread over the class's
+    images in ``labels`` (a set's scans come in time order: far apart, not neighbouring frames)."""
+    out = []
+    for c in range(k):
+        idx = torch.nonzero(labels == c).flatten().cpu().numpy()
+        if len(idx):
+            picks = np.unique(np.linspace(0, len(idx) - 1, min(per_class, len(idx))).round().astype(int))
+            out += [(c, int(idx[p])) for p in picks]
+    return out
+
+
+def class_maps(net: nn.Module, batches, k: int, layer: str = "pool5",
+               wanted: list[tuple[int, int]] = (), device=None) -> dict:
+    """Sums over the correctly classified images of each class of the ReLU'd and signed maps
+    and of the zero-evidence scores, their counts, and the ``wanted`` (class, index) examples
+    as (image, predicted class, ReLU'd map per stream)."""
+    device = device or next(net.parameters()).device
+    streams = list(gradcam_layers(net, layer))
+    size = batches[0][0].shape[-2:]
+    out = {"relu": {s: torch.zeros(k, *size, device=device) for s in streams},
+           "signed": {s: torch.zeros(k, *size, device=device) for s in streams},
+           "zero_scores": torch.zeros(k, k, device=device), "counts": torch.zeros(k, device=device),
+           "examples": {c: [] for c in range(k)}}
+    offset = 0
+    for x, y in batches:
+        x, y = x.to(device), y.to(device)
+        pairs = gradcam_pair(net, x, y, layer)  # w.r.t. the true class
+        with torch.inference_mode():
+            pred = net(x.float()).argmax(1)
+        ok = pred == y
+        for s in streams:
+            out["relu"][s].index_add_(0, y[ok], pairs[s][0][ok])
+            out["signed"][s].index_add_(0, y[ok], pairs[s][1][ok])
+        if ok.any():
+            out["zero_scores"].index_add_(0, y[ok], zero_feature_logits(net, x[ok], layer))
+        out["counts"] += torch.bincount(y[ok], minlength=k).float()
+        for c, g in wanted:  # a few examples: a loop over them, not over the samples
+            if offset <= g < offset + len(y):
+                j = g - offset
+                out["examples"][c].append((x[j].cpu(), int(pred[j]),
+                                           {s: pairs[s][0][j].cpu() for s in streams}))
+        offset += len(y)
+    return out
+
+
+def class_averages(maps: dict, names: list[str]) -> tuple[dict, dict, dict]:
+    """From :func:`class_maps`' sums: the ReLU'd averages on one scale for all maps ([0, 1]),
+    the signed ones on [-1, 1], and the per-category summary (see :func:`summary`)."""
+    n = maps["counts"].clamp_min(1)
+    relu = {s: (m / n[:, None, None]).cpu().numpy() for s, m in maps["relu"].items()}
+    scale = max(float(a.max()) for a in relu.values()) + EPS
+    relu = {s: a / scale for s, a in relu.items()}
+    signed = {s: (m / n[:, None, None]).cpu().numpy() for s, m in maps["signed"].items()}
+    scale = max(float(np.abs(a).max()) for a in signed.values()) + EPS
+    signed = {s: a / scale for s, a in signed.items()}
+    return relu, signed, summary(names, maps["counts"], relu, signed,
+                                 (maps["zero_scores"] / n[:, None]).cpu())
+
+
+def summary(names, counts, averages, signed, zero_scores) -> dict:
+    """Per category: the correct images averaged, the ReLU'd and signed maps' extent, and the
+    score the class gets with zero evidence at the layer (its rank among the classes)."""
+    out = {}
+    for c, name in enumerate(names):
+        out[name] = {"correct": int(counts[c]),
+                     "relu_max": {s: float(a[c].max()) for s, a in averages.items()},
+                     "signed_mean": {s: float(a[c].mean()) for s, a in signed.items()},
+                     "signed_positive_share": {s: float((a[c] > 0).mean()) for s, a in signed.items()},
+                     "zero_evidence_score": float(zero_scores[c, c]),
+                     "zero_evidence_top": bool(int(counts[c]) and int(zero_scores[c].argmax()) == c)}
+    return out
+
+
