@@ -4,9 +4,9 @@ needs, in dependency order, then the table; ``figures``: the uni-modal table's r
 missing of them), then the paper's result figures in ``<outputs>/figures/``. The runs and rows
 come from ``conf/table/<table>.yaml``, the training profile from ``conf/experiment/`` (``paper``,
 or ``quick`` with ``--quick``). Before it starts it prints its plan: runs, folds, what is
-already done, and an estimate of the wall time from a short timing on this machine (``--plan``: only that). Finished runs are skipped and
-killed ones resume (see ``train``); a failed sweep does not stop the others, and its folds show
-in the table as missing."""
+already done, and an estimate of the wall time from a short timing on this machine (``--plan``:
+only that). Finished runs are skipped and killed ones resume (see ``train``); a failed sweep
+does not stop the others, and its folds show in the table as missing."""
 
 from __future__ import annotations
 
