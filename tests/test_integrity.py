@@ -29,15 +29,19 @@ class _Payload:
         return os.system, (f"touch {self.marker}",)
 
 
-def test_a_checkpoint_whose_pickle_runs_code_is_refused_before_it_runs(tmp_path):
+@pytest.mark.parametrize("command", ["predict", "explain", "export"])
+def test_a_checkpoint_whose_pickle_runs_code_is_refused_before_it_runs(tmp_path, command, real_panorama):
     marker = tmp_path / "it_ran"
     ckpt = torch.load(FIXTURE, map_location="cpu", weights_only=False)
     ckpt["callbacks"] = {"x": _Payload(marker)}
     bad = tmp_path / "shared.ckpt"
     torch.save(ckpt, bad)
-    r = subprocess.run([sys.executable, "-m", "mpo_lightning.predict", f"ckpt={bad}",
-                        f"input={FIXTURE}", f"out={tmp_path / 'p.csv'}"], capture_output=True, text=True)
-    assert r.returncode == 2 and not marker.exists()
+    out = {"predict": "p.csv", "explain": "e.png", "export": "m.onnx"}[command]
+    args = [f"ckpt={bad}", f"out={tmp_path / out}"]
+    args += [] if command == "export" else [f"input={real_panorama}"]
+    r = subprocess.run([sys.executable, "-m", f"mpo_lightning.{command}", *args],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and not marker.exists() and not (tmp_path / out).exists()
     err = r.stderr.strip().splitlines()[-1]
     assert "shared.ckpt: refused: loading it needs" in err and "system" in err
     assert "trust_checkpoint=true" in err and "Traceback" not in r.stderr

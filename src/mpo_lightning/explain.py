@@ -19,6 +19,12 @@ USAGE = __doc__.strip() + "\n  optional: layer=pool5 target=<category> (default:
 def explain(argv: list[str]) -> dict:
     args = parse_key_values(argv, ("ckpt", "input", "out"), {"layer": "pool5", "target": "",
                                                              "trust_checkpoint": "false"}, USAGE)
+    if str(args["ckpt"]).endswith(".onnx"):
+        from .core.errors import ConfigError
+
+        raise ConfigError(f"ckpt={args['ckpt']}: explain needs the checkpoint (.ckpt) the model "
+                          "was exported from: Grad-CAM takes gradients, which an ONNX model "
+                          "does not give")
     net, hp = load_model(args["ckpt"], truthy(args["trust_checkpoint"], "trust_checkpoint"))
     names = list(hp["class_names"])
     x = read_input(args["input"], hp)[None]

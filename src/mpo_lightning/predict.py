@@ -1,5 +1,6 @@
 """``python -m mpo_lightning.predict ckpt=<file> input=<file, dir or glob> out=<csv>``: the
-category and class probabilities of every scan, batched, with a progress bar."""
+category and class probabilities of every scan, batched, with a progress bar. ``ckpt`` is a
+checkpoint or a model exported to ONNX (``python -m mpo_lightning.export``)."""
 
 from __future__ import annotations
 
@@ -14,13 +15,7 @@ from .core.cli import parse_key_values, run_tool, truthy
 from .core.io import atomic_write_text
 from .data.inputs import expand_inputs, read_input, recording_inputs
 from .data.recordings import is_recording
-from .models.inference import (
-    forward,
-    inference_dtype,
-    load_model,
-    prepare_for_inference,
-    probabilities,
-)
+from .models.inference import load_predictor
 
 USAGE = __doc__.strip() + """
   optional: batch_size=64 precision=auto (bf16 where the processor does bf16 fast; bf16, 32)
@@ -34,16 +29,15 @@ def predict(argv: list[str]) -> list[dict]:
                             {"batch_size": "64", "precision": "auto", "every_n": "1", "topic": None,
                              "trust_checkpoint": "false"},
                             USAGE)
-    dtype = inference_dtype(args["precision"])
-    net, hp = load_model(args["ckpt"], truthy(args["trust_checkpoint"], "trust_checkpoint"))
-    net = prepare_for_inference(net, dtype)
+    predictor, hp = load_predictor(args["ckpt"], args["precision"],
+                                   truthy(args["trust_checkpoint"], "trust_checkpoint"))
     names = list(hp["class_names"])
     files = expand_inputs(args["input"])
     bs = int(args["batch_size"])
     rows = []
 
     def classify(names_in: list[str], x: torch.Tensor) -> None:
-        probs = probabilities(forward(net, x), hp["model_name"])
+        probs = predictor(x)
         for f, p in zip(names_in, probs.tolist()):
             rows.append({"file": f, "category": names[max(range(len(p)), key=p.__getitem__)],
                          **{f"p_{n}": round(v, 6) for n, v in zip(names, p)}})

@@ -66,3 +66,41 @@ def probabilities(out: torch.Tensor, model_name: str) -> torch.Tensor:
     from .registry import model_spec
 
     return out.float().exp() if model_spec(model_name).log_probs else out.float().softmax(-1)
+
+
+def load_predictor(model: str | Path, precision: str = "auto", trust: bool = False):
+    """``(x -> class probabilities, hyper-parameters)`` of a checkpoint, made ready for
+    inference, or of an exported ``.onnx`` model run by ONNX Runtime (fp32)."""
+    if str(model).endswith(".onnx"):
+        return onnx_predictor(Path(model))
+    dtype = inference_dtype(precision)
+    net, hp = load_model(model, trust)
+    net = prepare_for_inference(net, dtype)
+    return (lambda x: probabilities(forward(net, x), hp["model_name"])), hp
+
+
+def onnx_predictor(path: Path):
+    """An exported model (``python -m mpo_lightning.export``) and what its metadata says."""
+    import json
+
+    import onnxruntime as ort
+
+    if not path.is_file():
+        raise ConfigError(f"ckpt={path}: no such file")
+    try:
+        session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+        meta = session.get_modelmeta().custom_metadata_map
+        hp = {"class_names": json.loads(meta["class_names"]), "model_name": meta["model_name"],
+              "modality": meta["modality"], "input_sensor": json.loads(meta["sensor"]),
+              "input_intensity_scale": json.loads(meta["intensity_scale"])}
+    except KeyError as exc:
+        raise ConfigError(f"{path}: not exported by mpo_lightning.export (no {exc} in its "
+                          "metadata)") from None
+    except Exception as exc:  # ONNX Runtime's own errors have no common base class
+        raise ConfigError(f"{path}: not a readable ONNX model ({str(exc).splitlines()[0][:200]})"
+                          ) from None
+
+    def run(x: torch.Tensor) -> torch.Tensor:
+        return torch.from_numpy(session.run(None, {"panorama": x.float().numpy()})[0])
+
+    return run, hp

@@ -4,7 +4,6 @@ max pooling (RWMP)."""
 from __future__ import annotations
 
 import torch
-import torch.nn.functional as F
 from torch import nn
 
 
@@ -18,8 +17,10 @@ class HCConv2d(nn.Conv2d):
         self.circular_pad = pad
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        x = F.pad(x, (self.circular_pad, self.circular_pad, 0, 0), mode="circular")
-        return super().forward(x)
+        # the wrap as slices and a concat (not F.pad's "circular"): ONNX Slice + Concat, which
+        # every runtime has, where a circular pad exports to Pad(mode="wrap") of opset 19
+        p = self.circular_pad
+        return super().forward(torch.cat([x[..., -p:], x, x[..., :p]], dim=-1))
 
 
 class RowWiseMaxPool(nn.Module):

@@ -1,0 +1,175 @@
+"""``python -m mpo_lightning.export ckpt=<best.ckpt> out=<model.onnx>``: a trained model of the
+zoo, fusions included, as an ONNX model that outputs the six class probabilities.
+
+The input is ``panorama``: float32, N x C x 32 x 384 (dynamic N), the channels and their
+scaling written into the model's metadata with the class names, the sensor and the intensity
+scale it was trained with. On export the model is run in ONNX Runtime against PyTorch on the
+real Sparse MPO panorama (where ``../shared/real`` or $MPO_SHARED_DIR/real has it) and on a
+simulated scan of every category: the probabilities must agree within 1e-4, or nothing is
+written.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from .core.cli import parse_key_values, run_tool, truthy
+from .core.errors import ConfigError, MPOError
+
+log = logging.getLogger(__name__)
+
+USAGE = __doc__.strip() + """
+  optional: opset=18 check=true trust_checkpoint=false (true: unpickle a checkpoint that wants
+  more than our own types, which runs its code)"""
+TOLERANCE = 1e-4
+REAL_PANORAMA = "sparse_mpo_depth_sample.npy"
+
+
+class ExportError(MPOError):
+    """The exported model does not give what PyTorch gives."""
+
+
+class Probabilities(nn.Module):
+    """The network with its output turned into class probabilities (softmax of logits, or exp
+    of the fusions' log-probabilities)."""
+
+    def __init__(self, net: nn.Module, log_probs: bool):
+        super().__init__()
+        self.net, self.log_probs = net, log_probs
+
+    def forward(self, panorama: torch.Tensor) -> torch.Tensor:
+        out = self.net(panorama)
+        return out.exp() if self.log_probs else out.softmax(-1)
+
+
+def metadata(hp: dict) -> dict[str, str]:
+    """What a runtime needs to feed the model and read its output, as ONNX metadata."""
+    from .data.inputs import CHANNELS
+    from .data.sensors import make_sensor
+
+    sensor = make_sensor(hp.get("input_sensor"))
+    names = ["depth", "reflectance"]
+    scale = {"depth": f"range / {sensor.max_range:g} m", "reflectance":
+             f"intensity (0-255) / {sensor.max_intensity:g}"}
+    channels = [names[c] for c in CHANNELS[hp.get("modality") or "depth"]]
+    return {"class_names": json.dumps(list(hp["class_names"])),
+            "input_layout": json.dumps({"name": "panorama", "dtype": "float32",
+                                        "shape": ["N", len(channels), sensor.height, sensor.width],
+                                        "channels": channels,
+                                        "scaling": {c: scale[c] for c in channels},
+                                        "no_return": 0.0}),
+            "output": "probabilities: N x 6, in class_names' order",
+            "model_name": str(hp["model_name"]), "modality": str(hp.get("modality") or "depth"),
+            "sensor": json.dumps(hp.get("input_sensor")),
+            "intensity_scale": json.dumps(hp.get("input_intensity_scale", "auto"))}
+
+
+def check_inputs(hp: dict, real_dir: Path | None = None) -> tuple[torch.Tensor, list[str]]:
+    """The panoramas the export is checked on: the real one where it is found, and one
+    simulated scan of every category."""
+    from . import CATEGORIES
+    from .data.inputs import CHANNELS, model_input, read_as_panorama
+    from .data.projection import to_panorama
+    from .data.sensors import make_sensor
+    from .data.synthetic.simulator import simulate_scan
+
+    sensor = make_sensor(hp.get("input_sensor"))
+    xs, names = [], []
+    if real_dir is None:
+        beside = Path(__file__).resolve().parents[3] / "shared"
+        real_dir = Path(os.environ.get("MPO_SHARED_DIR", beside)) / "real"
+    real = Path(real_dir) / REAL_PANORAMA
+    if real.is_file():
+        pano, has_refl, _, _ = read_as_panorama(real, sensor, hp.get("input_intensity_scale", "auto"))
+        if has_refl or 1 not in CHANNELS[hp.get("modality") or "depth"]:
+            xs.append(model_input(pano, has_refl, hp, real))
+            names.append(str(real))
+        else:
+            log.info("%s has no reflectance: the export is checked on simulated scans", real)
+    for i, c in enumerate(CATEGORIES):
+        xs.append(model_input(to_panorama(simulate_scan(c, i, 0, 7, sensor), sensor), True, hp, c))
+        names.append(f"synthetic:{c}")
+    return torch.stack(xs).float(), names
+
+
+def export(net: nn.Module, hp: dict, out: Path, opset: int = 18, check: bool = True,
+           real_dir: Path | None = None) -> dict:
+    """Write ``net`` (a checkpoint's network, :func:`load_checkpoint_model`) to ``out``;
+    returns what the check measured."""
+    import onnx
+
+    from .models.registry import model_spec
+
+    model = Probabilities(net.eval().float(), model_spec(hp["model_name"]).log_probs).eval()
+    x, names = check_inputs(hp, real_dir)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
+    try:
+        torch.onnx.export(model, (x[:2],), tmp, input_names=["panorama"],
+                          output_names=["probabilities"], opset_version=opset, dynamo=True,
+                          dynamic_shapes=({0: torch.export.Dim("batch")},), verbose=False,
+                          external_data=False)  # one file to copy onto the robot
+        proto = onnx.load(str(tmp))
+        for key, value in metadata(hp).items():
+            entry = proto.metadata_props.add()
+            entry.key, entry.value = key, value
+        onnx.save(proto, str(tmp))
+        report = {"checked_on": names, "max_abs_diff": None}
+        if check:
+            report["max_abs_diff"] = diff = compare(model, tmp, x)
+            if not diff <= TOLERANCE:
+                raise ExportError(f"{out}: ONNX Runtime's probabilities differ from PyTorch's by "
+                                  f"{diff:.2e} (> {TOLERANCE:g}) on {len(names)} scans; not written")
+        os.replace(tmp, out)
+    finally:
+        tmp.unlink(missing_ok=True)
+    report["ops"] = sorted({n.op_type for n in proto.graph.node})
+    return report
+
+
+def compare(model: nn.Module, path: Path, x: torch.Tensor) -> float:
+    """Largest difference of the probabilities, ONNX Runtime against PyTorch (fp32), at batch
+    sizes 1 and all of ``x``."""
+    import onnxruntime as ort
+
+    session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    with torch.inference_mode():
+        want = model(x).numpy()
+    got = np.concatenate([session.run(None, {"panorama": x[:1].numpy()})[0],
+                          session.run(None, {"panorama": x[1:].numpy()})[0]])
+    return float(np.abs(got - want).max())
+
+
+def main(argv: list[str] | None = None) -> int:
+    import sys
+
+    from .models.inference import load_model
+
+    args = parse_key_values(sys.argv[1:] if argv is None else argv, ("ckpt", "out"),
+                            {"opset": "18", "check": "true", "trust_checkpoint": "false"}, USAGE)
+    if not str(args["out"]).endswith(".onnx"):
+        raise ConfigError(f"out={args['out']}: an .onnx file")
+    net, hp = load_model(args["ckpt"], truthy(args["trust_checkpoint"], "trust_checkpoint"))
+    report = export(net, hp, Path(args["out"]), int(args["opset"]), truthy(args["check"], "check"))
+    checked = (f"checked in ONNX Runtime on {len(report['checked_on'])} scans: probabilities "
+               f"within {report['max_abs_diff']:.1e} of PyTorch's" if report["max_abs_diff"] is not None
+               else "not checked (check=false)")
+    print(f"{args['out']}: {hp['model_name']} on {hp.get('modality')}, {checked}")
+    return 0
+
+
+def cli() -> None:
+    """The console script."""
+    run_tool(main)
+
+
+if __name__ == "__main__":
+    cli()
