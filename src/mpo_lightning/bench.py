@@ -322,6 +322,36 @@ def bench_predict() -> dict:
             "predict_forward_ms": fwd * 1e3, "predict_dtype": str(next(net.parameters()).dtype)}
 
 
+def bench_onnx() -> dict:
+    """Full-width ``vgg`` at batch 1 in ONNX Runtime (fp32, the exported file) beside PyTorch
+    (fp32, and the weights predict uses here), same untrained weights, one scan's panorama."""
+    import tempfile
+
+    import onnxruntime as ort
+
+    from . import CATEGORIES
+    from .export import export
+    from .models import create
+    from .models.inference import forward, inference_dtype, prepare_for_inference
+
+    torch_net = create("vgg").eval()
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "vgg.onnx"
+        export(torch_net, {"model_name": "vgg", "class_names": list(CATEGORIES), "modality": "depth"},
+               path, check=False)
+        session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+        x = np.random.default_rng(0).random((1, 1, 32, 384), np.float32)
+        onnx_s = _best_of(lambda: session.run(None, {"panorama": x}), 5, 20)
+    import torch
+
+    xt = torch.from_numpy(x)
+    fp32_net, fast = prepare_for_inference(torch_net), prepare_for_inference(torch_net, inference_dtype("auto"))
+    fp32_s = _best_of(lambda: forward(fp32_net, xt), 5, 20)
+    fast_s = _best_of(lambda: forward(fast, xt), 5, 20)
+    return {"onnx_latency_ms": onnx_s * 1e3, "torch_fp32_latency_ms": fp32_s * 1e3,
+            "torch_predict_latency_ms": fast_s * 1e3, "onnx_over_torch_fp32": onnx_s / fp32_s}
+
+
 def bench_precision(ckpt: str | None = None, per_category: int = 15) -> dict:
     """``predict``'s bf16 weights against fp32 on a trained checkpoint (``--ckpt``): the same
     category, and how far the probabilities move, on ``per_category`` simulated scans of each
@@ -364,7 +394,7 @@ GOALS = {
 BENCHES = {"projection": bench_projection, "simulator": bench_simulator, "cache": bench_cache,
            "predict": bench_predict, "training": bench_training, "callbacks": bench_callbacks,
            "channels_last": bench_channels_last, "gist": bench_gist, "precision": bench_precision,
-           "readers": bench_readers, "checksum": bench_checksum}
+           "readers": bench_readers, "checksum": bench_checksum, "onnx": bench_onnx}
 
 
 def _machine() -> dict:
