@@ -345,7 +345,8 @@ def bench_onnx() -> dict:
     import torch
 
     xt = torch.from_numpy(x)
-    fp32_net, fast = prepare_for_inference(torch_net), prepare_for_inference(torch_net, inference_dtype("auto"))
+    fp32_net = prepare_for_inference(torch_net)
+    fast = prepare_for_inference(torch_net, inference_dtype("auto"))
     fp32_s = _best_of(lambda: forward(fp32_net, xt), 5, 20)
     fast_s = _best_of(lambda: forward(fast, xt), 5, 20)
     return {"onnx_latency_ms": onnx_s * 1e3, "torch_fp32_latency_ms": fp32_s * 1e3,
