@@ -278,6 +278,7 @@ def test_predict_reads_recordings_one_row_per_rotation(tmp_path, rotations):
     import csv
     from pathlib import Path
 
+    from mpo_lightning import CATEGORIES
     from mpo_lightning.predict import predict
 
     ckpt = Path(__file__).parent / "fixtures" / "vgg_w0.0625_e9bf703.ckpt"
@@ -294,6 +295,14 @@ def test_predict_reads_recordings_one_row_per_rotation(tmp_path, rotations):
         table = list(csv.DictReader(f))
     assert [r["file"] for r in table] == names
     assert all(abs(sum(float(v) for k, v in r.items() if k.startswith("p_")) - 1) < 1e-3 for r in table)
+    # along the drive: each rotation's time, the smoothed category, one timeline per recording
+    rows = predict([f"ckpt={ckpt}", f"input={drives}", f"out={out}", "smooth=hmm", "every_n=2"])
+    pcap = [r for r in rows if "b.pcap" in r["file"]]
+    times = [float(r["time"]) for r in pcap]
+    assert times == sorted(times) and 0.15 < times[1] - times[0] < 0.25  # every 2nd of 10 Hz
+    assert all(r["category_smoothed"] in CATEGORIES for r in rows)
+    for name in ("a_bag", "b_pcap"):
+        assert (tmp_path / f"p_{name}_timeline.png").stat().st_size > 5000
 
 
 def test_intensity_scale_key_is_checked_where_it_is_set():

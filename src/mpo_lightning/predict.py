@@ -7,7 +7,9 @@ from __future__ import annotations
 import csv
 import io
 from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 
+import numpy as np
 import torch
 from tqdm.auto import tqdm
 
@@ -16,33 +18,44 @@ from .core.io import atomic_write_text
 from .data.inputs import expand_inputs, read_input, recording_inputs
 from .data.recordings import is_recording
 from .models.inference import load_predictor
+from .timeline import smooth, timeline_figure
 
 USAGE = __doc__.strip() + """
   optional: batch_size=64 precision=auto (bf16 where the processor does bf16 fast; bf16, 32)
   input may be or hold recordings (.pcap, .bag, ROS 2 bags): one row per rotation, <file>#<k>,
   of every every_n=1-th rotation, from a bag's topic= (its only PointCloud2 topic by default)
+  a recording's rows carry their time, and its timeline figure is written beside out
+  (<out>_<recording>_timeline.png); smooth=none|ema|hmm filters the probabilities along it
+  (hmm: sticky forward filter, stickiness=0.95; ema: alpha=0.3) into category_smoothed
   trust_checkpoint=true: unpickle a checkpoint that wants more than our own types (runs its code)"""
 
 
 def predict(argv: list[str]) -> list[dict]:
     args = parse_key_values(argv, ("ckpt", "input", "out"),
                             {"batch_size": "64", "precision": "auto", "every_n": "1", "topic": None,
-                             "trust_checkpoint": "false"},
+                             "trust_checkpoint": "false", "smooth": "none", "stickiness": "0.95",
+                             "alpha": "0.3"},
                             USAGE)
     predictor, hp = load_predictor(args["ckpt"], args["precision"],
                                    truthy(args["trust_checkpoint"], "trust_checkpoint"))
     names = list(hp["class_names"])
     files = expand_inputs(args["input"])
     bs = int(args["batch_size"])
-    rows = []
+    method = args["smooth"]
+    smooth(np.zeros((0, len(names))), method)  # a bad smooth= fails before any work
+    rows, probs_of = [], []
 
-    def classify(names_in: list[str], x: torch.Tensor) -> None:
+    def classify(names_in: list[str], x: torch.Tensor, times=None) -> None:
         probs = predictor(x)
-        for f, p in zip(names_in, probs.tolist()):
-            rows.append({"file": f, "category": names[max(range(len(p)), key=p.__getitem__)],
+        probs_of.extend(probs.numpy())
+        for f, t, p in zip(names_in, times or [None] * len(names_in), probs.tolist()):
+            rows.append({"file": f, "time": "" if t is None else round(float(t), 6),
+                         "category": names[max(range(len(p)), key=p.__getitem__)],
+                         **({"category_smoothed": ""} if method != "none" else {}),
                          **{f"p_{n}": round(v, 6) for n, v in zip(names, p)}})
 
     scans = [f for f in files if not is_recording(f)]
+    figures = []
     # Reading and projecting overlaps with the forward passes (I/O and NumPy release the GIL).
     with ThreadPoolExecutor(max_workers=2) as pool, tqdm(desc="predict", unit="scan") as bar:
         for start in range(0, len(scans), bs):
@@ -50,7 +63,7 @@ def predict(argv: list[str]) -> list[dict]:
             classify([str(f) for f in chunk], torch.stack(list(pool.map(lambda f: read_input(f, hp), chunk))))
             bar.update(len(chunk))
         for recording in (f for f in files if is_recording(f)):  # one row per rotation: <file>#<k>
-            batch = []
+            first, batch = len(rows), []
             for item in recording_inputs(recording, hp, int(args["every_n"]), args["topic"]):
                 batch.append(item)
                 if len(batch) == bs:
@@ -60,17 +73,45 @@ def predict(argv: list[str]) -> list[dict]:
             if batch:
                 classify(*_stacked(batch))
                 bar.update(len(batch))
+            figures.append(_along_the_drive(recording, rows[first:], np.array(probs_of[first:]),
+                                            names, args))
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=list(rows[0]))
     w.writeheader()
     w.writerows(rows)
     atomic_write_text(args["out"], buf.getvalue())
-    print(f"wrote {len(rows)} predictions to {args['out']}")
+    print(f"wrote {len(rows)} predictions to {args['out']}"
+          + (f"; timelines: {', '.join(str(f) for f in figures)}" if figures else ""))
     return rows
 
 
-def _stacked(batch: list[tuple[str, torch.Tensor]]) -> tuple[list[str], torch.Tensor]:
-    return [name for name, _ in batch], torch.stack([x for _, x in batch])
+def _along_the_drive(recording: Path, rows: list[dict], probs: np.ndarray, names: list[str],
+                     args: dict) -> Path:
+    """The smoothed category of each rotation (into ``rows``) and the drive's timeline figure,
+    ``<out>_<recording>_timeline.png`` (time from the recording's start; rotation index where
+    it has no times)."""
+    from .viz.figures import plt, save
+
+    method = args["smooth"]
+    smoothed = smooth(probs, method, float(args["stickiness"]), float(args["alpha"]))
+    for row, p in zip(rows, smoothed):
+        if method != "none":
+            row["category_smoothed"] = names[int(p.argmax())]
+    times = np.array([r["time"] if r["time"] != "" else np.nan for r in rows], float)
+    timed = len(times) and np.isfinite(times).all()
+    times = times - times[0] if timed else np.arange(len(rows), dtype=float)
+    title = f"{Path(recording).name}: {len(rows)} rotations"
+    title += f", smoothed ({method})" if method != "none" else ""
+    fig = timeline_figure(times, smoothed, names, smoothed.argmax(1), title,
+                          "time [s]" if timed else "rotation")
+    out = Path(args["out"])
+    path = save(fig, out.with_name(f"{out.stem}_{Path(recording).name.replace('.', '_')}_timeline.png"))
+    plt.close(fig)
+    return path
+
+
+def _stacked(batch: list[tuple]) -> tuple[list[str], torch.Tensor, list]:
+    return [b[0] for b in batch], torch.stack([b[1] for b in batch]), [b[2] for b in batch]
 
 
 def main() -> None:

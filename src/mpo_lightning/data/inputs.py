@@ -108,13 +108,15 @@ def read_input(path: str | Path, hp: dict, sensor: Sensor | None = None) -> torc
 
 
 def recording_inputs(path: Path, hp: dict, every_n: int = 1, topic: str | None = None):
-    """(name, model input) of every ``every_n``-th rotation of a recording: ``<path>#<k>``."""
+    """(name, model input, time in seconds) of every ``every_n``-th rotation of a recording:
+    ``<path>#<k>``."""
     sensor = make_sensor(hp.get("input_sensor"))
     recording = read_sequence(path, topic, every_n, hp.get("input_intensity_scale", "auto"),
                               sensor.n_rings)
     for scan in recording:
         pano = scan_panorama(scan, sensor, path)
-        yield f"{path}#{recording.n_rotations - 1}", model_input(pano, scan.has_intensity, hp, path)
+        yield (f"{path}#{recording.n_rotations - 1}", model_input(pano, scan.has_intensity, hp, path),
+               scan.timestamp)
 
 
 def model_input(pano: np.ndarray, has_reflectance: bool, hp: dict, path) -> torch.Tensor:
