@@ -12,7 +12,7 @@ REPRO      = $(PY) -m mpo_lightning.reproduce --outputs $(OUTPUTS) --data $(DATA
              $(if $(DATA_ROOT),--data-root $(DATA_ROOT)) $(if $(QUICK),--quick)
 
 .DEFAULT_GOAL := help
-.PHONY: help install test train tensorboard lint clean bench reproduce-table3 reproduce-unimodal reproduce-figures real-pictures
+.PHONY: help install test train tensorboard lint clean bench reproduce-table3 reproduce-unimodal reproduce-figures real-pictures drive-timeline
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z0-9_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-16s %s\n", $$1, $$2}'
@@ -56,6 +56,12 @@ real-pictures:  ## docs/real/*.png: inspect's pictures of the real scans in $(SH
 	done
 	$(PY) -m mpo_lightning.data.inspect $(SHARED)/real/kitti_seq00_000000.bin --sensor hdl64e \
 	  --out docs/real/kitti_seq00_000000_hdl64e.png --compare residential
+
+CKPT ?= outputs/unimodal_quick/vgg/depth/fold=0/checkpoints/best.ckpt
+drive-timeline:  ## docs/figures/drive_timeline.png: a simulated drive (outdoor parking, residential, urban) through predict smooth=hmm (CKPT=model)
+	$(PY) -m mpo_lightning.data.synthetic.drive --out data/drive --places parking_out,residential,urban --scans 20 --set 0
+	$(PY) -m mpo_lightning.predict ckpt=$(CKPT) input=data/drive out=docs/figures/drive.csv smooth=hmm
+	mv docs/figures/drive_drive_timeline.png docs/figures/drive_timeline.png
 
 bench:  ## measured figures against their goals (BENCH_JSON=file to keep them)
 	$(PY) -m mpo_lightning.bench $(if $(BENCH_JSON),--json $(BENCH_JSON))

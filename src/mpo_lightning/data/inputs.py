@@ -129,9 +129,10 @@ def model_input(pano: np.ndarray, has_reflectance: bool, hp: dict, path) -> torc
 
 def expand_inputs(spec: str) -> list[Path]:
     """A file, a directory (searched recursively) or a glob pattern: scan files and
-    recordings (a ROS 2 bag folder counts once, by its storage file)."""
+    recordings (a ROS 2 bag folder counts once, by its storage file; a KITTI sequence folder,
+    ``velodyne/`` with ``times.txt``, is one drive)."""
     p = Path(spec)
-    if p.is_dir() and is_recording(p) and (p / "metadata.yaml").is_file():
+    if p.is_dir() and is_recording(p):
         return [p]
     suffixes = set(SCAN_SUFFIXES) | set(PANORAMA_SUFFIXES) | set(RECORDING_SUFFIXES)
     if p.is_dir():
