@@ -85,3 +85,50 @@ def test_panorama_layouts_and_range_check(tmp_path):
     np.save(tmp_path / "raw.npy", chw * 100)
     with pytest.raises(ScanError, match=r"raw.npy.*\[0, 1\]"):
         read_panorama(tmp_path / "raw.npy")
+
+
+def _pcd(path, header_fields, table: np.ndarray, data="binary"):
+    names = " ".join(header_fields[0])
+    head = (f"VERSION 0.7\nFIELDS {names}\nSIZE {' '.join(header_fields[1])}\n"
+            f"TYPE {' '.join(header_fields[2])}\nCOUNT {' '.join(['1'] * len(header_fields[0]))}\n"
+            f"WIDTH {len(table)}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {len(table)}\nDATA {data}\n")
+    if data == "binary":
+        path.write_bytes(head.encode() + table.tobytes())
+    else:
+        path.write_text(head + "\n".join(" ".join(str(v) for v in row) for row in table.tolist()) + "\n")
+    return path
+
+
+def test_binary_pcd_read_with_numpy_gives_what_open3d_reads(tmp_path, monkeypatch):
+    from pathlib import Path
+
+    from mpo_lightning.data import io
+    from tests.conftest import real_file
+
+    rng = np.random.default_rng(0)
+    table = np.zeros(500, [("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("intensity", "u1"),
+                           ("ring", "<u2"), ("_", "u1")])
+    for k in ("x", "y", "z"):
+        table[k] = rng.normal(0, 10, 500)
+    table["intensity"], table["ring"] = rng.integers(0, 255, 500), rng.integers(0, 32, 500)
+    fields = (["x", "y", "z", "intensity", "ring", "_"], ["4", "4", "4", "1", "2", "1"],
+              ["F", "F", "F", "U", "U", "U"])
+    ours = _pcd(tmp_path / "ring.pcd", fields, table)
+    simulated = tmp_path / "sim.pcd"
+    write_pcd(simulated, np.column_stack([table["x"], table["y"], table["z"],
+                                          table["intensity"].astype(np.float32)]))
+    for path in (ours, simulated, real_file("hdl32e_indoor.pcd")):
+        fast = io._read_pcd_binary(Path(path))
+        with monkeypatch.context() as m:
+            m.setattr(io, "_read_pcd_binary", lambda p: None)  # Open3D's own reader
+            slow = io._read_open3d(Path(path))
+        np.testing.assert_array_equal(fast.points, slow.points)
+        assert fast.ring == slow.ring and fast.has_intensity == slow.has_intensity
+        assert (fast.ring_ids is None) == (slow.ring_ids is None)
+    assert np.array_equal(io._read_pcd_binary(ours).ring_ids, table["ring"])
+    # ASCII goes to Open3D; a binary one cut short is one line
+    assert io._read_pcd_binary(_pcd(tmp_path / "a.pcd", fields, table, data="ascii")) is None
+    cut = tmp_path / "cut.pcd"
+    cut.write_bytes(ours.read_bytes()[:-100])
+    with pytest.raises(ScanError, match=r"cut.pcd: truncated: header says 500 points, read 493"):
+        read_scan(cut)

@@ -319,7 +319,41 @@ def bench_predict() -> dict:
         x = read_input(path, hp)[None]
         fwd = _best_of(lambda: forward(net, x), 5, 10)
     return {"predict_latency_ms": latency * 1e3, "predict_read_ms": read * 1e3,
-            "predict_forward_ms": fwd * 1e3, "predict_dtype": str(next(net.parameters()).dtype)}
+            "predict_forward_ms": fwd * 1e3, "predict_latency_over_forward": latency / fwd,
+            "predict_dtype": str(next(net.parameters()).dtype)}
+
+
+def bench_stream(copies: int = 40, shared: str | None = None) -> dict:
+    """``predict`` over a recording, end to end: one drive made of the Velodyne pcap of
+    ``../shared/real/`` played ``copies`` times (its packets repeated after one pcap header)
+    -> decode -> project -> batched forward of full-width ``vgg`` (an untrained checkpoint)
+    -> CSV and the timeline figure, rotations per second of wall time on this machine."""
+    import os
+    import tempfile
+
+    import torch
+
+    from . import CATEGORIES
+    from .models import create
+    from .predict import predict
+
+    beside = Path(__file__).resolve().parents[3] / "shared"
+    pcap = Path(shared or os.environ.get("MPO_SHARED_DIR", beside)) / "real" / "hdl32e_road.pcap"
+    if not pcap.is_file():
+        raise FileNotFoundError(f"{pcap}: the real scans are not there (set MPO_SHARED_DIR)")
+    with tempfile.TemporaryDirectory() as tmp:
+        ckpt = Path(tmp) / "vgg.ckpt"
+        net = create("vgg")
+        torch.save({"hyper_parameters": {"model_name": "vgg", "class_names": list(CATEGORIES),
+                                         "modality": "depth", "in_channels": 1, "model_kwargs": {}},
+                    "state_dict": {f"net.{k}": v for k, v in net.state_dict().items()}}, ckpt)
+        drive = Path(tmp) / "drive.pcap"
+        data = pcap.read_bytes()
+        drive.write_bytes(data[:24] + data[24:] * copies)  # pcap: a 24-byte header, then packets
+        start = time.perf_counter()
+        rows = predict([f"ckpt={ckpt}", f"input={drive}", f"out={Path(tmp) / 'p.csv'}"])
+        wall = time.perf_counter() - start
+    return {"stream_scans_per_s": len(rows) / wall, "stream_rotations": len(rows)}
 
 
 def bench_onnx() -> dict:
@@ -386,6 +420,8 @@ GOALS = {
     "cache_bytes_per_scan": ("<=", 52000.0),
     "cache_load_scans_per_s": (">=", 10000.0),
     "predict_latency_ms": ("<=", 25.0),
+    "predict_latency_over_forward": ("<=", 1.5),
+    "stream_scans_per_s": (">=", 100.0),
     "bf16_speedup": (">=", 2.5),
     "gist_peak_growth_ratio": ("<=", 1.5),
     "nuscenes_read_ms": ("<=", 1.0),
@@ -395,7 +431,8 @@ GOALS = {
 BENCHES = {"projection": bench_projection, "simulator": bench_simulator, "cache": bench_cache,
            "predict": bench_predict, "training": bench_training, "callbacks": bench_callbacks,
            "channels_last": bench_channels_last, "gist": bench_gist, "precision": bench_precision,
-           "readers": bench_readers, "checksum": bench_checksum, "onnx": bench_onnx}
+           "readers": bench_readers, "checksum": bench_checksum, "onnx": bench_onnx,
+           "stream": bench_stream}
 
 
 def _machine() -> dict:

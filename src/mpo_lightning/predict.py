@@ -64,7 +64,8 @@ def predict(argv: list[str]) -> list[dict]:
             bar.update(len(chunk))
         for recording in (f for f in files if is_recording(f)):  # one row per rotation: <file>#<k>
             first, batch = len(rows), []
-            for item in recording_inputs(recording, hp, int(args["every_n"]), args["topic"]):
+            for item in _prefetched(recording_inputs(recording, hp, int(args["every_n"]), args["topic"]),
+                                    2 * bs):
                 batch.append(item)
                 if len(batch) == bs:
                     classify(*_stacked(batch))
@@ -108,6 +109,31 @@ def _along_the_drive(recording: Path, rows: list[dict], probs: np.ndarray, names
     path = save(fig, out.with_name(f"{out.stem}_{Path(recording).name.replace('.', '_')}_timeline.png"))
     plt.close(fig)
     return path
+
+
+def _prefetched(items, depth: int):
+    """``items`` produced by a background thread, up to ``depth`` ahead: a recording's decoding
+    and projection run while the forward pass (which releases the GIL) classifies the batch
+    before; an error in the producer is raised here."""
+    import queue
+    import threading
+
+    q: queue.Queue = queue.Queue(maxsize=depth)
+    done = object()
+
+    def produce():
+        try:
+            for item in items:
+                q.put(item)
+            q.put(done)
+        except BaseException as exc:  # handed to the consumer, which raises it
+            q.put(exc)
+
+    threading.Thread(target=produce, daemon=True).start()
+    while (item := q.get()) is not done:
+        if isinstance(item, BaseException):
+            raise item
+        yield item
 
 
 def _stacked(batch: list[tuple]) -> tuple[list[str], torch.Tensor, list]:

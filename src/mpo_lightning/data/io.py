@@ -215,10 +215,65 @@ def _pcd_header_points(path: Path) -> int | None:
     return None
 
 
+_PCD_TYPES = {("F", 4): "<f4", ("F", 8): "<f8", ("U", 1): "u1", ("U", 2): "<u2", ("U", 4): "<u4",
+              ("U", 8): "<u8", ("I", 1): "i1", ("I", 2): "<i2", ("I", 4): "<i4", ("I", 8): "<i8"}
+
+
+def _read_pcd_binary(path: Path) -> Scan | None:
+    """A ``DATA binary`` PCD read with NumPy (one structured view of the file, ~10x faster
+    than Open3D's reader); None for ASCII and compressed PCDs, which Open3D reads."""
+    header: dict[str, list[str]] = {}
+    with open(path, "rb") as f:
+        for _ in range(32):
+            line = f.readline()
+            if not line:
+                return None
+            words = line.decode("ascii", "replace").split()
+            if not words or words[0].startswith("#"):
+                continue
+            header[words[0].upper()] = words[1:]
+            if words[0].upper() == "DATA":
+                break
+        offset = f.tell()
+    if header.get("DATA") != ["binary"] or "POINTS" not in header:
+        return None
+    names = header.get("FIELDS", [])
+    sizes, types = header.get("SIZE", []), header.get("TYPE", [])
+    counts = header.get("COUNT", ["1"] * len(names))
+    if not (len(names) == len(sizes) == len(types) == len(counts)) or not {"x", "y", "z"} <= set(names):
+        return None  # an odd header: Open3D decides
+    try:
+        formats = [(_PCD_TYPES[(t, int(n))], int(c)) for t, n, c in zip(types, sizes, counts)]
+    except (KeyError, ValueError):
+        return None
+    dtype = np.dtype([(f"{name}{i}" if name == "_" else name, fmt, (c,) if c > 1 else ())
+                      for i, (name, (fmt, c)) in enumerate(zip(names, formats))])
+    n = int(header["POINTS"][0])
+    data = np.fromfile(path, dtype=np.uint8, offset=offset)
+    if len(data) < n * dtype.itemsize:
+        raise ScanError(f"{path}: truncated: header says {n} points, read {len(data) // dtype.itemsize}")
+    table = data[: n * dtype.itemsize].view(dtype)
+    if n == 0:
+        raise ScanError(f"{path}: no points could be read (no x/y/z, truncated or garbled file?)")
+    xyz = np.stack([table["x"], table["y"], table["z"]], 1).astype(np.float32, copy=False)
+    fields = tuple((k, np.dtype(dtype[k].base).name) for k in dtype.names if not k.startswith("_"))
+    field = next((k for k in _INTENSITY_FIELDS if k in dtype.names), None)
+    intensity = (table[field].reshape(n, -1)[:, 0].astype(np.float32) if field is not None
+                 else np.zeros(n, np.float32))
+    ring_field = next((k for k in _RING_FIELDS if k in dtype.names), None)
+    ring = None if ring_field is None else table[ring_field].reshape(-1).copy()
+    return Scan(np.column_stack([xyz, intensity]).astype(np.float32, copy=False),
+                has_intensity=field is not None, fields=fields, ring=ring_field or "none",
+                ring_ids=ring, format=f"PCD (intensity: {field or 'none'}, ring: {ring_field or 'none'})")
+
+
 def _read_open3d(path: Path) -> Scan:
     import open3d as o3d
 
     if path.suffix.lower() == ".pcd":
+        fast = _read_pcd_binary(path)
+        if fast is not None:
+            return fast
         expected = _pcd_header_points(path)
         if expected is None:
             raise ScanError(f"{path}: not a PCD file (no POINTS line in its header)")
