@@ -21,7 +21,9 @@ def test_sensor_model_limits():
     assert r.max() < 100.0
     # Returns off the vehicle itself come only from the lowest beam; projection drops them.
     elevation = np.degrees(np.arcsin(pts[:, 2] / r))
-    assert np.allclose(elevation[r < 0.5], -30.67, atol=0.01) and (r < 0.5).any()
+    # ... at one elevation: the nominal -30.67 deg plus this unit's offset of that laser
+    roof = elevation[r < 0.5]
+    assert (r < 0.5).any() and np.ptp(roof) < 0.02 and abs(roof.mean() + 30.67) < 0.3
     assert 0 <= pts[:, 3].min() and pts[:, 3].max() <= 255
 
 

@@ -240,9 +240,11 @@ def resize_bilinear(image: np.ndarray, height: int, width: int) -> np.ndarray:
     return np.ascontiguousarray(image, dtype=np.float32)
 
 
-def beam_directions(sensor: Sensor = HDL32E) -> np.ndarray:
-    """Unit ray directions (n_rings * n_columns, 3) of the full beam grid, row-major."""
-    el = np.radians(sensor.elevations)[:, None]
+def beam_directions(sensor: Sensor = HDL32E, elevation_offsets: np.ndarray | None = None) -> np.ndarray:
+    """Unit ray directions (n_rings * n_columns, 3) of the full beam grid, row-major;
+    ``elevation_offsets``: degrees added to each ring's elevation (a unit's calibration)."""
+    offsets = 0.0 if elevation_offsets is None else np.asarray(elevation_offsets, np.float64)
+    el = np.radians(np.asarray(sensor.elevations) + offsets)[:, None]
     az = np.radians(sensor.azimuths)[None, :]
     d = np.stack(np.broadcast_arrays(np.cos(el) * np.sin(az), np.cos(el) * np.cos(az),
                                      np.sin(el)), axis=-1)

@@ -17,7 +17,7 @@ from .meshes import MeshParts, instances, quad
 # Material table: (name, reflectivity in [0, 1], chance that a ray hitting it gives no return).
 MATERIALS = (
     ("asphalt", 0.10, 0.02), ("concrete", 0.30, 0.02), ("grass", 0.38, 0.03),
-    ("bark", 0.30, 0.03), ("leaves", 0.50, 0.30), ("car", 0.22, 0.06),
+    ("bark", 0.30, 0.03), ("leaves", 0.50, 0.22), ("car", 0.22, 0.06),
     ("glass", 0.08, 0.85), ("metal", 0.45, 0.05), ("wall", 0.21, 0.02),
     ("roof", 0.18, 0.03), ("retro", 0.97, 0.00), ("fence", 0.40, 0.55),
     ("sand", 0.45, 0.02), ("person", 0.30, 0.05), ("lane", 0.75, 0.01),

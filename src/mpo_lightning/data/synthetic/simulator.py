@@ -23,6 +23,14 @@ SENSOR_HEIGHT = 1.9  # metres above the road: roof mount on a car
 RANGE_SIGMA = 0.015  # metres
 LASER_BIAS_SIGMA = 0.01  # metres, fixed per laser
 BASE_DROP = 0.01
+# Holes and tilt (v4): a mount that is not level (per set), pitch and roll from the road (per
+# scan), per-laser elevation offsets of this unit (as in an HDL-32E's calibration file), and
+# returns lost the more the weaker and the farther they are.
+MOUNT_TILT_SIGMA = 0.3  # degrees, per set
+ROAD_TILT_SIGMA = 0.4  # degrees, per scan
+BEAM_OFFSET_SIGMA = 0.1  # degrees, per laser
+WEAK_DROP, WEAK_COUNTS = 0.5, 2.0  # drop chance of a 0-count return, its fall with counts
+FAR_DROP = 0.05  # drop chance at the maximum range, quadratic in range
 STEP = 5.0  # metres between scans: 36 km/h at the 2 Hz the paper recorded at
 
 # Scans per set (rows: categories, columns: sets 1-10): the Sparse MPO distribution table.
@@ -34,7 +42,7 @@ PAPER_COUNTS = np.array([
     [674, 787, 667, 724, 563, 973, 717, 720, 977, 662],
     [490, 572, 587, 487, 410, 566, 712, 565, 606, 739],
 ])
-SIM_VERSION = 3  # bump when the scenes or the sensor model change: caches rebuild
+SIM_VERSION = 4  # bump when the scenes or the sensor model change: caches rebuild
 # The intensity model (return_intensity), fitted by a grid search to the real HDL-32E scans of
 # ../shared/real/ (intensity / 255 over a panorama's returns: median, 90th and 99th
 # percentiles of the nuScenes and pcap streets for urban, residential and parking_out, of the
@@ -76,9 +84,10 @@ def _scene(category: str, set_index: int, seed: int) -> _Scene:
 
 @lru_cache(maxsize=4)
 def _rays(sensor: Sensor, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Beam directions (sensor frame), the range at which the vehicle blocks each, and the
-    per-laser range bias of this simulated unit."""
-    d = beam_directions(sensor)
+    """Beam directions (sensor frame, with this unit's per-laser elevation offsets), the range
+    at which the vehicle blocks each, and the per-laser range bias of this simulated unit."""
+    offsets = np.random.default_rng([seed, 98]).normal(0, BEAM_OFFSET_SIGMA, sensor.n_rings)
+    d = beam_directions(sensor, elevation_offsets=offsets)
     # The mount hides the lowest beam: it meets the vehicle closer than the minimum range.
     t_roof = np.full(len(d), np.inf, np.float32)
     t_roof[-sensor.n_columns:] = 0.8 * sensor.min_range
@@ -129,14 +138,18 @@ def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
     rng = np.random.default_rng([seed, CATEGORIES.index(category), set_index, 2, scan_index])
     x, y, yaw = _pose(scene, rng, scan_index)
     d, t_roof, bias = _rays(sensor, int(seed))
+    # the rays leave a tilted sensor; the points are measured in its own frame (d * t)
+    mount = np.random.default_rng([seed, CATEGORIES.index(category), set_index, 3]).normal(
+        0, MOUNT_TILT_SIGMA, 2)
+    tilted = d @ _tilt(*(mount + rng.normal(0, ROAD_TILT_SIGMA, 2))).T
 
     c, s = np.cos(yaw), np.sin(yaw)
     world = np.empty((len(d), 6), np.float32)
     world[:, 0], world[:, 1], world[:, 2] = x, y, SENSOR_HEIGHT
     # Sensor frame to world: +y ahead of the vehicle (yaw 0 drives along +x).
-    world[:, 3] = c * d[:, 1] + s * d[:, 0]
-    world[:, 4] = s * d[:, 1] - c * d[:, 0]
-    world[:, 5] = d[:, 2]
+    world[:, 3] = c * tilted[:, 1] + s * tilted[:, 0]
+    world[:, 4] = s * tilted[:, 1] - c * tilted[:, 0]
+    world[:, 5] = tilted[:, 2]
     hit = scene.raycaster.cast_rays(o3c.Tensor(world))
     t = hit["t_hit"].numpy()
     prim = hit["primitive_ids"].numpy()
@@ -146,17 +159,29 @@ def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
     material = np.where(hit_scene, scene.materials[np.where(hit_scene, prim, 0)], 0)
     cos_inc = np.abs(np.einsum("ij,ij->i", normal, world[:, 3:]))
     reflect = REFLECTIVITY[material]
-    drop = rng.random(len(t)) < (BASE_DROP + np.where(hit_scene, DROP[material], 0.0))
 
     roof = t_roof < t
     t = np.where(roof, t_roof, t)
     reflect = np.where(roof, 0.3, reflect)
     cos_inc = np.where(roof, np.abs(d[:, 2]), cos_inc)
-    keep = np.isfinite(t) & ~(drop & ~roof) & (t < sensor.max_range)
-
-    t = t[keep] + bias[keep] + rng.normal(0, RANGE_SIGMA, int(keep.sum())).astype(np.float32)
-    intensity = return_intensity(reflect[keep], cos_inc[keep], t, rng)
-    points = np.empty((len(t), 4), np.float32)
-    points[:, :3] = d[keep] * t[:, None]
-    points[:, 3] = intensity
+    hit = np.isfinite(t) & (t < sensor.max_range)
+    t = t[hit] + bias[hit] + rng.normal(0, RANGE_SIGMA, int(hit.sum())).astype(np.float32)
+    intensity = return_intensity(reflect[hit], cos_inc[hit], t, rng)
+    # lost returns: at random, by material (glass, foliage), and the weaker and farther the more
+    lost = (BASE_DROP + np.where(hit_scene[hit], DROP[material[hit]], 0.0)
+            + WEAK_DROP * np.exp(-intensity / WEAK_COUNTS)
+            + FAR_DROP * (t / sensor.max_range) ** 2)
+    keep = roof[hit] | (rng.random(len(t)) >= lost)
+    points = np.empty((int(keep.sum()), 4), np.float32)
+    points[:, :3] = d[hit][keep] * t[keep, None]
+    points[:, 3] = intensity[keep]
     return points
+
+
+def _tilt(pitch_deg: float, roll_deg: float) -> np.ndarray:
+    """Rotation of the sensor frame (x right, y ahead, z up) by a pitch about x and a roll
+    about y, in degrees."""
+    p, r = np.radians(pitch_deg), np.radians(roll_deg)
+    pitch = np.array([[1, 0, 0], [0, np.cos(p), -np.sin(p)], [0, np.sin(p), np.cos(p)]])
+    roll = np.array([[np.cos(r), 0, np.sin(r)], [0, 1, 0], [-np.sin(r), 0, np.cos(r)]])
+    return (roll @ pitch).astype(np.float32)
