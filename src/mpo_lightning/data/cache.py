@@ -167,7 +167,7 @@ def _write_cache(path: Path, parts: list[np.ndarray], rows: list[tuple], meta: d
 def _building(path: Path):
     """One process builds a cache at a time; the others wait, then find it current."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    lock = FileLock(str(path.with_name(f"{path.name}.lock")))
+    lock = FileLock(str(path.with_name(f".{path.name}.lock")))  # hidden: the folder lists caches
     try:
         lock.acquire(timeout=1)
     except Timeout:
