@@ -87,16 +87,15 @@ def test_explain_and_predict(cache_dir, tmp_path, real_panorama):
     assert r.returncode == 0, r.stderr
     rows = csv_path.read_text().splitlines()
     assert len(rows) == 7 and rows[0].startswith("file,category,p_coast")
-    # the same through the exported ONNX model (fp32 on both sides)
+    # the same through the exported ONNX model (fp32 on both sides), in this process
+    from mpo_lightning.export import main as export_main
+    from mpo_lightning.predict import predict
+
     onnx_path = tmp_path / "model.onnx"
-    r = subprocess.run([sys.executable, "-m", "mpo_lightning.export", f"ckpt={ckpt}", f"out={onnx_path}"],
-                       capture_output=True, text=True)
-    assert r.returncode == 0 and "probabilities within" in r.stdout, r.stderr[-2000:]
+    assert export_main([f"ckpt={ckpt}", f"out={onnx_path}"]) == 0 and onnx_path.is_file()
     fp32, via_onnx = tmp_path / "fp32.csv", tmp_path / "onnx.csv"
     for model, out_csv, extra in ((ckpt, fp32, ["precision=32"]), (onnx_path, via_onnx, [])):
-        r = subprocess.run([sys.executable, "-m", "mpo_lightning.predict", f"ckpt={model}",
-                            f"input={scans}", f"out={out_csv}", *extra], capture_output=True, text=True)
-        assert r.returncode == 0, r.stderr[-2000:]
+        predict([f"ckpt={model}", f"input={scans}", f"out={out_csv}", *extra])
     a, b = (list(csv.DictReader(open(f))) for f in (fp32, via_onnx))
     assert [x["category"] for x in a] == [x["category"] for x in b]
     assert max(abs(float(x[k]) - float(y[k])) for x, y in zip(a, b) for k in x if k.startswith("p_")) < 1e-4

@@ -51,7 +51,7 @@ def predict(argv: list[str]) -> list[dict]:
         for f, t, p in zip(names_in, times or [None] * len(names_in), probs.tolist()):
             rows.append({"file": f, "time": "" if t is None else round(float(t), 6),
                          "category": names[max(range(len(p)), key=p.__getitem__)],
-                         **({"category_smoothed": ""} if method != "none" else {}),
+                         "category_smoothed": "",
                          **{f"p_{n}": round(v, 6) for n, v in zip(names, p)}})
 
     scans = [f for f in files if not is_recording(f)]
@@ -76,6 +76,10 @@ def predict(argv: list[str]) -> list[dict]:
                 bar.update(len(batch))
             figures.append(_along_the_drive(recording, rows[first:], np.array(probs_of[first:]),
                                             names, args))
+    # a recording's rows have a time, and smoothing a smoothed category: columns only then
+    drop = {k for k, wanted in (("time", bool(figures)), ("category_smoothed", method != "none"))
+            if not wanted}
+    rows = [{k: v for k, v in r.items() if k not in drop} for r in rows]
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=list(rows[0]))
     w.writeheader()
