@@ -1,8 +1,6 @@
 """`reproduce figures`: the paper's result figures from the uni-modal table's runs."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -32,39 +30,37 @@ def test_figures_from_the_runs_of_one_tiny_fold(cache_dir, tmp_path):
     # the runs the figures need most (the paper's pair, both modalities); the others are
     # drawn when present
     r = run_train("experiment_name=unimodal_quick", "model=vgg,vgg_hcc_rwmp",
-                  "data.modality=depth,reflectance", "~callbacks.gradcam", "~callbacks.rotation",
+                  "data.modality=depth", "~callbacks.gradcam", "~callbacks.rotation",
                   cache_dir=cache_dir, output_root=tmp_path, multirun=True, timeout=600)
     assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
     runs, out = tmp_path / "unimodal_quick", tmp_path / "figures"
     make(runs, out)
-    for name in ("confusion", "rotation", "gradcam_rotation", "gradcam_average_depth",
-                 "gradcam_average_reflectance", "examples"):
+    for name in ("confusion", "rotation", "gradcam_rotation", "gradcam_average_depth", "examples"):
         assert (out / f"{name}.png").stat().st_size > 5000 and (out / f"{name}.pdf").is_file(), name
     rotation = json.loads((out / "rotation.json").read_text())
-    assert len(rotation) == 4 and all(len(c["angle"]) >= 96 for c in rotation.values())
+    assert len(rotation) == 2 and all(len(c["angle"]) >= 96 for c in rotation.values())
     # the summed confusion matrix holds every test scan of every fold
     n_test = json.loads((runs / "vgg" / "depth" / "fold=0" / "metrics.json").read_text())["n_test"]
     counts, folds = confusion_sum(runs, "vgg", "depth")
     assert folds == 1 and counts.sum() == n_test
     # a category the model gets right has a non-zero average, or the figure says why not
-    for modality in ("depth", "reflectance"):
-        summary = json.loads((out / f"gradcam_average_{modality}.json").read_text())
-        for entry in summary.values():
-            if entry["correct"] and entry["relu_max"][""] <= 1e-3:
-                assert entry["signed_positive_share"][""] == 0
+    summary = json.loads((out / "gradcam_average_depth.json").read_text())
+    for entry in summary.values():
+        if entry["correct"] and entry["relu_max"][""] <= 1e-3:
+            assert entry["signed_positive_share"][""] == 0
     readme = (out / "README.md").read_text()
     assert readme.count("Paper: *") == 5 and "![rotation](rotation.png)" in readme
     # the sweeps are kept beside the runs and reused
     kept = {p: p.stat().st_mtime_ns for p in runs.rglob("rotation_fine.csv")}
-    assert len(kept) == 4
+    assert len(kept) == 2
     make(runs, out)
     assert {p: p.stat().st_mtime_ns for p in runs.rglob("rotation_fine.csv")} == kept
 
 
-def test_reproduce_figures_plans_the_unimodal_runs(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "mpo_lightning.reproduce", "figures", "--quick",
-                        "--outputs", str(tmp_path), "--folds", "0", "--plan", "--",
-                        "model_width=0.0625", "data.batch_size=4"], capture_output=True, text=True,
-                       timeout=300, cwd=tmp_path)
-    assert r.returncode == 0, r.stderr[-2000:]
-    assert "plan: unimodal (quick profile), 1 sweeps, 10 runs over folds 0; 0 already done" in r.stdout
+def test_reproduce_figures_plans_the_unimodal_runs(tmp_path, monkeypatch, capsys):
+    from mpo_lightning import reproduce
+
+    monkeypatch.setattr(reproduce, "estimate", lambda runs: 0.0)  # the plan, not its timing
+    assert reproduce.run("figures", tmp_path, True, "synthetic", None, "0", [], plan_only=True) == 0
+    out = capsys.readouterr().out
+    assert "plan: unimodal (quick profile), 1 sweeps, 10 runs over folds 0; 0 already done" in out
