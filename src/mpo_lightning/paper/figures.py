@@ -57,15 +57,22 @@ class Runs:
     def __init__(self, root: Path):
         self.root = Path(root)
         self._splits: dict = {}
+        self._models: dict = {}  # each figure asks again: load a checkpoint once
 
     def metrics(self, run: Path) -> dict:
         return json.loads((run / "metrics.json").read_text())
 
-    def model(self, run: Path):
+    def model(self, run: Path, keep: bool = True):
+        """The run's best model; ``keep``: loaded once for the Grad-CAM figures, which come
+        back to the same few runs (the rotation sweep reads every run once and keeps none)."""
         from ..models.checkpoints import load_checkpoint_model
 
-        net, _ = load_checkpoint_model(run / "checkpoints" / "best.ckpt")
-        return net.eval()
+        if run in self._models:
+            return self._models[run]
+        net = load_checkpoint_model(run / "checkpoints" / "best.ckpt")[0].eval()
+        if keep:
+            self._models[run] = net
+        return net
 
     def test_split(self, run: Path) -> tuple[torch.Tensor, torch.Tensor]:
         from hydra.utils import instantiate
@@ -78,7 +85,7 @@ class Runs:
             dm.prepare_data()
             dm.setup("test")
             x, y = dm.tensors("test")
-            self._splits[key] = (x.float(), y)
+            self._splits[key] = (x, y)  # float16 as cached: batches are widened as used
         return self._splits[key]
 
 
@@ -90,7 +97,7 @@ def rotation_accuracy(net, x: torch.Tensor, y: torch.Tensor, angles: int = ANGLE
     correct = np.zeros(angles)
     with torch.inference_mode():
         for i in range(0, len(y), batch):
-            xb, yb = x[i:i + batch], y[i:i + batch]
+            xb, yb = x[i:i + batch].float(), y[i:i + batch]
             for a, s in enumerate(shifts.tolist()):
                 correct[a] += int((net(torch.roll(xb, s, -1)).argmax(1) == yb).sum())
     acc = 100.0 * correct / max(len(y), 1)
@@ -107,7 +114,7 @@ def fine_rotation(runs: Runs, run: Path) -> tuple[np.ndarray, np.ndarray]:
             return rows[:, 0], rows[:, 1]
     bf16 = str(runs.metrics(run).get("precision", "")).startswith("bf16")  # as the run tested
     with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-        angle, acc = rotation_accuracy(runs.model(run), *runs.test_split(run))
+        angle, acc = rotation_accuracy(runs.model(run, keep=False), *runs.test_split(run))
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(["angle_deg", "accuracy"])
@@ -218,7 +225,8 @@ def gradcam_rotation_figure(runs: Runs, out: Path, fold: int = 0) -> str:
                     continue
                 net = runs.model(run)
                 w = x.shape[-1]
-                rolled = torch.stack([torch.roll(x[i], s, -1) for s in (0, w // 4, w // 2, 3 * w // 4)])
+                scan = x[i].float()
+                rolled = torch.stack([torch.roll(scan, s, -1) for s in (0, w // 4, w // 2, 3 * w // 4)])
                 with torch.inference_mode():
                     pred = net(rolled).argmax(1)
                 maps = gradcam(net, rolled, pred)[""]
@@ -243,7 +251,7 @@ def gradcam_average_figure(runs: Runs, out: Path) -> str:
             total = None
             for run in fold_runs(runs.root, model, modality).values():
                 x, y = runs.test_split(run)
-                batches = [(x[i:i + 256], y[i:i + 256]) for i in range(0, len(y), 256)]
+                batches = [(x[i:i + 256].float(), y[i:i + 256]) for i in range(0, len(y), 256)]
                 maps = class_maps(runs.model(run), batches, len(CATEGORIES))
                 total = maps if total is None else _add(total, maps)
             if total is not None:
@@ -292,9 +300,9 @@ def examples_figure(runs: Runs, out: Path) -> str:
             i = _first_of(y, name)
             if i is None:
                 continue
-            row.append((x[i, 0].numpy(), None, f"{name}, depth (set {fold}, scan {i})"))
+            row.append((x[i, 0].float().numpy(), None, f"{name}, depth (set {fold}, scan {i})"))
             if xr is not None:
-                row.append((xr[i, 0].numpy(), None, f"{name}, reflectance (set {fold})"))
+                row.append((xr[i, 0].float().numpy(), None, f"{name}, reflectance (set {fold})"))
         rows.append(row)
     fig = grid(rows, suptitle="Examples from two different sets of each category")
     _save_both(fig, out, "examples")

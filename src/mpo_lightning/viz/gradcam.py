@@ -73,7 +73,6 @@ def gradcam(net: nn.Module, x: torch.Tensor, target: torch.Tensor, layer: str = 
     return {s: pair[1 if signed else 0] for s, pair in gradcam_pair(net, x, target, layer).items()}
 
 
-@torch.no_grad()
 def zero_feature_logits(net: nn.Module, x: torch.Tensor, layer: str = "pool5") -> torch.Tensor:
     """The scores (N, K) with the Grad-CAM layer's output of every stream set to zero: what
     the layers after it give without any evidence from the image (their biases). A class whose
