@@ -21,6 +21,19 @@ def run_train(*overrides: str, cache_dir: Path, output_root: Path, multirun: boo
                           env={**os.environ, **(env or {})})
 
 
+def tiny_config(*overrides: str, cache_dir: Path, output_root: Path):
+    """The entry point's config as Hydra composes it for ``run_train``'s command line, for
+    checks that need ``train(cfg)`` in this process (no interpreter start per call)."""
+    from hydra import compose, initialize_config_dir
+
+    from mpo_lightning.runs import config as _resolvers  # noqa: F401  (the config's resolvers)
+
+    conf = Path(__file__).resolve().parents[1] / "conf"
+    with initialize_config_dir(str(conf), version_base="1.3"):
+        return compose("train", overrides=[*TINY, f"paths.cache_dir={cache_dir}",
+                                           f"paths.output_root={output_root}", *overrides])
+
+
 def beam_grid_points(ranges=10.0, intensity=100.0) -> np.ndarray:
     from mpo_lightning.data.projection import beam_directions
 

@@ -5,7 +5,8 @@ import torch
 
 from mpo_lightning.core.errors import ConfigError
 from mpo_lightning.models import AdaptiveFusion, SoftmaxAverage, create
-from tests.helpers import run_train
+from mpo_lightning.train import train
+from tests.helpers import run_train, tiny_config
 
 
 def members():
@@ -77,30 +78,29 @@ def test_member_fusions_from_checkpoints(cache_dir, tmp_path):
     assert "python -m mpo_lightning.train model=vgg data.modality=depth fold=0" in out
 
     for model, modality in (("vgg", "depth"), ("vgg_hcc_rwmp", "reflectance")):
-        r = run_train(f"model={model}", f"data.modality={modality}", cache_dir=cache_dir,
-                      output_root=tmp_path)
-        assert r.returncode == 0, r.stderr[-3000:]
+        train(tiny_config(f"model={model}", f"data.modality={modality}", cache_dir=cache_dir,
+                          output_root=tmp_path))
     r = run_train("model=softmax_average,adaptive_fusion", cache_dir=cache_dir,
                   output_root=tmp_path, multirun=True)
     assert r.returncode == 0, r.stderr[-3000:]
     root = tmp_path / "default"
+    # the refusals below are the entry point's, in this process: the one-line exit 2 of a
+    # ConfigError is held by the first check above
     # a checkpoint of a different model where a member is expected: one clear line
     wrong = root / "vgg_hcc_rwmp" / "reflectance" / "fold=0" / "checkpoints" / "best.ckpt"
-    r = run_train("model=softmax_average", f"model.members.depth.ckpt='{wrong}'", "experiment_name=x",
-                  cache_dir=cache_dir, output_root=tmp_path)
-    assert r.returncode == 2 and "Traceback" not in r.stderr
-    assert "holds a vgg_hcc_rwmp model, but model.members.depth.model is vgg" in r.stdout + r.stderr
+    with pytest.raises(ConfigError, match="holds a vgg_hcc_rwmp model, but model.members.depth.model is vgg"):
+        train(tiny_config("model=softmax_average", f"model.members.depth.ckpt='{wrong}'",
+                          "experiment_name=x", cache_dir=cache_dir, output_root=tmp_path))
     # members of fold 0 in a fold-1 fusion: they were trained on fold 1's test set
     depth0 = root / "vgg" / "depth" / "fold=0" / "checkpoints" / "best.ckpt"
     members = [f"model.members.depth.ckpt='{depth0}'", f"model.members.reflectance.ckpt='{wrong}'"]
-    r = run_train("model=softmax_average", "fold=1", *members, cache_dir=cache_dir,
-                  output_root=tmp_path)
-    assert r.returncode == 2 and "Traceback" not in r.stderr
-    assert "was trained with fold=0, this run has fold=1" in r.stdout + r.stderr
+    with pytest.raises(ConfigError, match="was trained with fold=0, this run has fold=1"):
+        train(tiny_config("model=softmax_average", "fold=1", *members, cache_dir=cache_dir,
+                          output_root=tmp_path))
     # ... or on other data (another simulator seed): refused before anything is simulated
-    r = run_train("model=softmax_average", "data.sim_seed=7", cache_dir=cache_dir,
-                  output_root=tmp_path)
-    assert r.returncode == 2 and "data_fingerprint=" in r.stdout + r.stderr
+    with pytest.raises(ConfigError, match="data_fingerprint="):
+        train(tiny_config("model=softmax_average", "data.sim_seed=7", cache_dir=cache_dir,
+                          output_root=tmp_path))
     assert not list(cache_dir.glob("*seed7*"))
     avg = json.loads((root / "softmax_average" / "both" / "fold=0" / "metrics.json").read_text())
     ada = json.loads((root / "adaptive_fusion" / "both" / "fold=0" / "metrics.json").read_text())

@@ -126,23 +126,22 @@ def test_fold_range():
 
 
 @pytest.mark.e2e
-def test_reproduce_plans_runs_and_tabulates_one_fold(cache_dir, tmp_path):
-    """The driver end to end on one tiny fold: its plan, every sweep of the table in order,
-    the table from what they wrote; run again, everything is already done."""
-    import subprocess
-    import sys
+def test_reproduce_plans_runs_and_tabulates_one_fold(cache_dir, tmp_path, monkeypatch, capsys):
+    """The driver end to end on one tiny fold: its plan, every sweep of the table in order
+    (each a real ``train -m`` subprocess), the table from what they wrote; run again,
+    everything is already done. The driver itself runs in this process."""
+    from mpo_lightning import reproduce
 
-    cmd = [sys.executable, "-m", "mpo_lightning.reproduce", "table3", "--quick", "--folds", "0",
-           "--outputs", str(tmp_path), "--", "data.preset=tiny", "trainer.max_epochs=1",
-           "model_width=0.125", f"paths.cache_dir={cache_dir}", "~callbacks.gradcam",
-           "~callbacks.rotation"]
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp_path)
-    assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
-    assert "plan: table3 (quick profile), 4 sweeps, 6 runs over folds 0; 0 already done" in r.stdout
-    assert "estimate: at most" in r.stdout
+    monkeypatch.chdir(tmp_path)
+    args = ["table3", "--quick", "--folds", "0", "--outputs", str(tmp_path), "--",
+            "data.preset=tiny", "trainer.max_epochs=1", "model_width=0.125",
+            f"paths.cache_dir={cache_dir}", "~callbacks.gradcam", "~callbacks.rotation"]
+    assert reproduce.main(args) == 0
+    out = capsys.readouterr().out
+    assert "plan: table3 (quick profile), 4 sweeps, 6 runs over folds 0; 0 already done" in out
+    assert "estimate: at most" in out
     md = (tmp_path / "table3_quick" / "table3.md").read_text()
     assert md.count("| 1/1 |") == 6 and "QUICK profile" in md
-    split = cmd.index("--")
-    r = subprocess.run([*cmd[:split], "--plan", *cmd[split:]], capture_output=True, text=True,
-                       timeout=600, cwd=tmp_path)
-    assert r.returncode == 0 and "6 runs over folds 0; 6 already done" in r.stdout
+    split = args.index("--")
+    assert reproduce.main([*args[:split], "--plan", *args[split:]]) == 0
+    assert "6 runs over folds 0; 6 already done" in capsys.readouterr().out

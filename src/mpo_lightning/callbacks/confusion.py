@@ -7,7 +7,7 @@ from pathlib import Path
 
 from torchmetrics.classification import MulticlassConfusionMatrix
 
-from ..viz.figures import log_figure, save
+from ..viz.figures import publish
 from .report import Reports
 
 
@@ -36,8 +36,8 @@ class ConfusionMatrix(Reports):
             fig, _ = self.matrix.plot(val=counts, labels=names)
             fig.set_size_inches(6.5, 5.5)
             fig.tight_layout()
-            log_figure(trainer, "test/confusion", fig)
-            save(fig, Path(trainer.default_root_dir) / "figures" / "confusion.png")
+            publish(trainer, "test/confusion", fig,
+                    Path(trainer.default_root_dir) / "figures" / "confusion.png")
         self.matrix.reset()  # on every rank, whether or not it draws
 
     def report(self) -> dict:

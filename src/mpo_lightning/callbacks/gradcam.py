@@ -11,7 +11,7 @@ import numpy as np
 import torch
 
 from ..core.io import atomic_write_json
-from ..viz.figures import grid, log_figure, save
+from ..viz.figures import grid, publish
 from ..viz.gradcam import EPS, class_averages, class_maps, gradcam, gradcam_layers, spread_examples
 
 
@@ -74,8 +74,7 @@ class GradCAM(L.Callback):
                              (pano, signed[s][c], f"{label}: signed (red for, blue against)", True)])
         fig = grid(rows, col_titles=["Grad-CAM (ReLU, as the paper)", "signed: sum_k alpha_k A_k"],
                    suptitle="Grad-CAM averaged over correctly classified test images")
-        log_figure(trainer, f"{tag}/average", fig)
-        save(fig, out_dir / f"{stage}_gradcam_average.png")
+        publish(trainer, f"{tag}/average", fig, out_dir / f"{stage}_gradcam_average.png")
 
         rows = []
         for c, name in enumerate(names):
@@ -89,13 +88,11 @@ class GradCAM(L.Callback):
                     rows.append(row)
         fig = grid(rows, suptitle="Grad-CAM examples (true category -> predicted), far apart in "
                                   "the test split")
-        log_figure(trainer, f"{tag}/examples", fig)
-        save(fig, out_dir / f"{stage}_gradcam_examples.png")
+        publish(trainer, f"{tag}/examples", fig, out_dir / f"{stage}_gradcam_examples.png")
 
         if self.rotations:
             fig = self._rotation_figure(net, names, streams, examples, channel)
-            log_figure(trainer, f"{tag}/rotation", fig)
-            save(fig, out_dir / f"{stage}_gradcam_rotation.png")
+            publish(trainer, f"{tag}/rotation", fig, out_dir / f"{stage}_gradcam_rotation.png")
 
     def _rotation_figure(self, net, names, streams, examples, channel):
         device = next(net.parameters()).device

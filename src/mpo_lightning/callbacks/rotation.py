@@ -11,7 +11,7 @@ import numpy as np
 import torch
 
 from ..core.io import atomic_write_text
-from ..viz.figures import log_figure, rotation_curves, save
+from ..viz.figures import publish, rotation_curves
 from .report import Reports
 
 
@@ -53,5 +53,4 @@ class RotationRobustness(Reports):
         h = pl_module.hparams
         fig = rotation_curves({f"{h.model_name} ({h.modality})": (angles, acc)},
                               "accuracy vs. horizontal rotation")
-        log_figure(trainer, "test/rotation", fig)
-        save(fig, run_dir / "figures" / "rotation.png")
+        publish(trainer, "test/rotation", fig, run_dir / "figures" / "rotation.png")

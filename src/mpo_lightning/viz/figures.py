@@ -87,9 +87,23 @@ def rotation_curves(curves: dict[str, tuple[np.ndarray, np.ndarray]], title: str
     return fig
 
 
-def log_figure(trainer, tag: str, fig) -> None:
+def publish(trainer, tag: str, fig, path: Path, dpi: int = 110) -> Path:
+    """A run's figure as a PNG (written beside and renamed into place) and, where the run has
+    a TensorBoard logger, as that logger's image ``tag``: rendered once for both (drawing
+    dominates a tiny run's time), then closed."""
     from lightning.pytorch.loggers import TensorBoardLogger
+    from PIL import Image
 
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.set_dpi(dpi)
+    fig.canvas.draw()
+    rgb = np.asarray(fig.canvas.buffer_rgba())[..., :3]
+    plt.close(fig)
+    tmp = path.with_name(f".{path.stem}.tmp.png")
+    Image.fromarray(rgb).save(tmp, format="png")
+    tmp.replace(path)
     for lg in trainer.loggers:
         if isinstance(lg, TensorBoardLogger):
-            lg.experiment.add_figure(tag, fig, global_step=trainer.global_step, close=False)
+            lg.experiment.add_image(tag, rgb, global_step=trainer.global_step, dataformats="HWC")
+    return path
