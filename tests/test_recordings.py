@@ -39,6 +39,62 @@ def test_pcap_yields_whole_rotations_with_rings(rotations):
     assert [s.timestamp for s in kept] == stamps[::2]
 
 
+def _data_packets(data: bytearray):
+    """(record header offset, payload offset) of each Velodyne data packet of a classic pcap."""
+    import struct
+
+    off, found = 24, []
+    while off + 16 <= len(data):
+        incl = struct.unpack_from("<I", data, off + 8)[0]
+        if incl == 42 + 1206:
+            found.append((off, off + 16 + 42))
+        off += 16 + incl
+    return found
+
+
+def _same_turns(path):
+    import velodyne_decoder as vd
+
+    from mpo_lightning.data import hdl32e_pcap
+
+    ours, theirs = list(hdl32e_pcap.read_turns(path)), list(vd.read_pcap(str(path)))
+    assert len(ours) == len(theirs)
+    for (mine, a), (its, b) in zip(ours, theirs):
+        assert mine.host == pytest.approx(its.host, abs=1e-6) and a.shape == b.shape
+        np.testing.assert_allclose(a[:, :3], b[:, :3], atol=2e-4)  # float32 sin / cos tables
+        np.testing.assert_allclose(a[:, 4], b[:, 4], atol=1e-6)  # time in the turn
+        np.testing.assert_array_equal(a[:, [3, 5, 6, 7]], b[:, [3, 5, 6, 7]])
+    return ours
+
+
+def test_the_numpy_hdl32e_reader_gives_velodyne_decoders_points(tmp_path):
+    """The fast path decodes what velodyne-decoder decodes, turn for turn and point for point:
+    on the real pcap, on one with mangled firing blocks, and on one with a gap in time."""
+    from mpo_lightning.data import hdl32e_pcap
+
+    path = real_file("hdl32e_road.pcap")
+    assert hdl32e_pcap.probe(path) is None
+    assert len(_same_turns(path)) == 6
+    data = bytearray(path.read_bytes())
+    packets = _data_packets(data)
+    for _, payload in packets[100:110]:  # block 5's flag wrong: the rest of the packet is dropped
+        data[payload + 500:payload + 502] = b"\0\0"
+    for header, _ in packets[400:]:  # 1 s of nothing after packet 400: a turn ends early
+        sec = int.from_bytes(data[header:header + 4], "little")
+        data[header:header + 4] = (sec + 1).to_bytes(4, "little")
+    odd = tmp_path / "odd.pcap"
+    odd.write_bytes(bytes(data))
+    assert len(_same_turns(odd)) == 7
+    for _, payload in packets:  # dual returns: velodyne-decoder's, said as such
+        data[payload + 1204] = 0x39
+    dual = tmp_path / "dual.pcap"
+    dual.write_bytes(bytes(data))
+    assert "dual returns" in hdl32e_pcap.probe(dual)
+    scan = next(iter(read_sequence(dual)))
+    assert "velodyne-decoder decoder" in scan.format
+    assert "NumPy" in next(iter(read_sequence(path))).format
+
+
 def test_a_pcap_without_velodyne_packets_is_refused(tmp_path):
     import dpkt
 

@@ -323,11 +323,13 @@ def bench_predict() -> dict:
             "predict_dtype": str(next(net.parameters()).dtype)}
 
 
-def bench_stream(copies: int = 40, shared: str | None = None) -> dict:
+def bench_stream(copies: int = 200, shared: str | None = None) -> dict:
     """``predict`` over a recording, end to end: one drive made of the Velodyne pcap of
-    ``../shared/real/`` played ``copies`` times (its packets repeated after one pcap header)
-    -> decode -> project -> batched forward of full-width ``vgg`` (an untrained checkpoint)
-    -> CSV and the timeline figure, rotations per second of wall time on this machine."""
+    ``../shared/real/`` played ``copies`` times (its packets repeated after one pcap header;
+    200 copies: 1,000 rotations, 100 s of HDL-32E at 10 Hz) -> decode -> project -> batched
+    forward of full-width ``vgg`` (an untrained checkpoint) -> CSV and the timeline figure,
+    rotations per second of wall time on this machine, the start (imports, model, figure:
+    ~1.3 s here) included."""
     import os
     import tempfile
 

@@ -21,7 +21,7 @@ from .models.inference import load_predictor
 from .timeline import smooth, timeline_figure
 
 USAGE = __doc__.strip() + """
-  optional: batch_size=64 precision=auto (bf16 where the processor does bf16 fast; bf16, 32)
+  optional: batch_size=16 precision=auto (bf16 where the processor does bf16 fast; bf16, 32)
   input may be or hold recordings (.pcap, .bag, ROS 2 bags): one row per rotation, <file>#<k>,
   of every every_n=1-th rotation, from a bag's topic= (its only PointCloud2 topic by default)
   a recording's rows carry their time, and its timeline figure is written beside out
@@ -32,7 +32,7 @@ USAGE = __doc__.strip() + """
 
 def predict(argv: list[str]) -> list[dict]:
     args = parse_key_values(argv, ("ckpt", "input", "out"),
-                            {"batch_size": "64", "precision": "auto", "every_n": "1", "topic": None,
+                            {"batch_size": "16", "precision": "auto", "every_n": "1", "topic": None,
                              "trust_checkpoint": "false", "smooth": "none", "stickiness": "0.95",
                              "alpha": "0.3"},
                             USAGE)

@@ -181,7 +181,11 @@ def _firing_columns(azimuth_col: np.ndarray, rng: np.ndarray, firing: np.ndarray
     diff = (azimuth_col[sample] - 1 - firing[sample]) % n
     ref = diff[0]
     offset = ref + np.median((diff - ref + n / 2) % n - n / 2)
-    return ((firing + np.rint(offset)) % n + 1).astype(np.float32)
+    col = firing.astype(np.float32)  # small integers: exact in float32, and no int64 modulo
+    col += np.float32(np.rint(offset) % n)
+    col[col >= n] -= n
+    col += 1
+    return col
 
 
 @lru_cache(maxsize=16)

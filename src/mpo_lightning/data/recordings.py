@@ -89,8 +89,15 @@ class Recording:
     def _pcap(self) -> Iterator[Scan]:
         import velodyne_decoder as vd
 
+        from . import hdl32e_pcap
+
+        why = hdl32e_pcap.probe(self.path)
+        self.decoder = "velodyne-decoder" if why else "NumPy (HDL-32E; velodyne-decoder's geometry)"
+        if why:
+            log.info("%s: decoded by velodyne-decoder (%s)", self.path, why)
         try:
-            turns = _complete_turns(vd.read_pcap(str(self.path)), self)
+            packets = vd.read_pcap(str(self.path)) if why else hdl32e_pcap.read_turns(self.path)
+            turns = _complete_turns(packets, self)
             yield from (self._velodyne_scan(stamp, pts) for stamp, pts in turns)
         except ScanError:
             raise
@@ -108,7 +115,7 @@ class Recording:
                     ring="ring", firings=int(columns.max()) + 1 if len(pts) else None, columns=columns,
                     ring_order="lowest",
                     intensity_scale=255.0, intensity_rule="0-255 (Velodyne packets)",
-                    timestamp=float(stamp.host), format="Velodyne pcap rotation (velodyne-decoder)",
+                    timestamp=float(stamp.host), format=f"Velodyne pcap rotation ({self.decoder} decoder)",
                     fields=tuple((k, "float32 (decoded)") for k in ("x", "y", "z", "intensity", "ring",
                                                                     "column")))
         return finish_scan(scan, self.path, self.n_rings, self.intensity_scale)
