@@ -31,8 +31,6 @@ MAX_TURN_S = 0.3           # velodyne-decoder's longest turn (~4 Hz)
 _MAGIC = {b"\xd4\xc3\xb2\xa1": ("<", 1e-6), b"\xa1\xb2\xc3\xd4": (">", 1e-6),
           b"\x4d\x3c\xb2\xa1": ("<", 1e-9), b"\xa1\xb2\x3c\x4d": (">", 1e-9)}
 _ETHERNET = 1
-_YAW = np.radians(np.arange(36000) * 0.01)  # velodyne-decoder's 0.01 deg sin / cos tables
-_COS, _SIN = np.cos(_YAW), np.sin(_YAW)
 
 
 class Stamp(NamedTuple):
@@ -43,48 +41,50 @@ def probe(path: str | Path) -> str | None:
     """Why this file is not for the NumPy reader (velodyne-decoder then reads it), or None."""
     with open(path, "rb") as f:
         head = f.read(24)
-        if len(head) < 24 or head[:4] not in _MAGIC:
-            return "not a classic pcap (pcapng?)"
-        order, _ = _MAGIC[head[:4]]
-        if struct.unpack(order + "I", head[20:24])[0] != _ETHERNET:
-            return "link layer is not Ethernet"
-        for _, payload in _records(f, order, 1e-6, limit=200):
-            if payload is not None:
-                mode, product = payload[1204], payload[1205]
-                if product != HDL32E:
-                    return f"product id 0x{product:02x} is not an HDL-32E"
-                if mode not in SINGLE_RETURNS:
-                    return f"return mode 0x{mode:02x} (dual returns)"
-                return None
+    if len(head) < 24 or head[:4] not in _MAGIC:
+        return "not a classic pcap (pcapng?)"
+    order, _ = _MAGIC[head[:4]]
+    if struct.unpack(order + "I", head[20:24])[0] != _ETHERNET:
+        return "link layer is not Ethernet"
+    mm = np.memmap(path, np.uint8, mode="r").view(np.ndarray)  # no memmap subclass per result
+    for _, starts in _data_packets(mm, order, 1e-6, max_records=200):
+        if len(starts):
+            mode, product = int(mm[starts[0] + 1204]), int(mm[starts[0] + 1205])
+            if product != HDL32E:
+                return f"product id 0x{product:02x} is not an HDL-32E"
+            if mode not in SINGLE_RETURNS:
+                return f"return mode 0x{mode:02x} (dual returns)"
+            return None
     return "no Velodyne data packet in its first 200 records"
 
 
-def _records(f, order: str, tick: float, limit: int | None = None):
-    """(capture time, UDP payload or None) of each record: payloads of 1,206 bytes in IPv4 UDP
-    over Ethernet (an 802.1Q tag allowed), None for any other frame."""
+def _data_packets(mm: np.ndarray, order: str, tick: float, chunk: int = 4096,
+                  max_records: int | None = None) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """(capture times, payload offsets) of the data packets in a memory-mapped pcap, a chunk of
+    records at a time: UDP payloads of 1,206 bytes in IPv4 over Ethernet (an 802.1Q tag
+    allowed), the frames checked with NumPy; a record cut short ends the capture."""
     header = struct.Struct(order + "IIII")
-    n = 0
-    while limit is None or n < limit:
-        rec = f.read(16)
-        if len(rec) < 16:
-            return
-        sec, frac, incl, _ = header.unpack(rec)
-        frame = f.read(incl)
-        if len(frame) < incl:
-            return  # a capture cut short inside its last record
-        n += 1
-        yield sec + frac * tick, _udp_payload(frame)
-
-
-def _udp_payload(frame: bytes) -> bytes | None:
-    eth = 14
-    if frame[12:14] == b"\x81\x00":  # 802.1Q VLAN tag
-        eth = 18
-    if len(frame) < eth + 28 or frame[eth - 2:eth] != b"\x08\x00" or frame[eth + 9] != 17:
-        return None
-    udp = eth + (frame[eth] & 0x0F) * 4
-    payload = frame[udp + 8:]
-    return payload if len(payload) == PAYLOAD else None
+    off, size, seen = 24, len(mm), 0
+    while off + 16 <= size and (max_records is None or seen < max_records):
+        starts, lengths, times = [], [], []
+        while off + 16 <= size and len(starts) < chunk and (max_records is None or seen < max_records):
+            sec, frac, incl, _ = header.unpack_from(mm, off)
+            if off + 16 + incl > size:
+                off = size
+                break
+            seen += 1
+            if incl >= 42 + PAYLOAD:
+                starts.append(off + 16)
+                lengths.append(incl)
+                times.append(sec + frac * tick)
+            off += 16 + incl
+        s = np.asarray(starts, np.int64)
+        vlan = (mm[s + 12] == 0x81) & (mm[s + 13] == 0x00)
+        eth = s + np.where(vlan, 18, 14)
+        udp = eth + (mm[eth] & 0x0F).astype(np.int64) * 4 + 8
+        ok = (mm[eth - 2] == 0x08) & (mm[eth - 1] == 0x00) & (mm[eth + 9] == 17) \
+            & (s + np.asarray(lengths, np.int64) - udp == PAYLOAD)
+        yield np.asarray(times, np.float64)[ok], udp[ok]
 
 
 @lru_cache(maxsize=1)
@@ -108,8 +108,9 @@ def geometry() -> dict[str, np.ndarray]:
     p = pts.reshape(BLOCKS, LASERS, 8).astype(np.float64)
     rxy, z = np.hypot(p[..., 0], p[..., 1]), p[..., 2]
     sin, cos = (z[1] - z[0]) / 10.0, (rxy[1] - rxy[0]) / 10.0
-    return {"sin": sin, "cos": cos, "dz": z[0] - 10.0 * sin, "dxy": rxy[0] - 10.0 * cos,
-            "ring": p[0, :, 6].astype(np.int64)}
+    f32 = np.float32
+    return {"sin": sin.astype(f32), "cos": cos.astype(f32), "dz": (z[0] - 10.0 * sin).astype(f32),
+            "dxy": (rxy[0] - 10.0 * cos).astype(f32), "ring": p[0, :, 6].astype(np.int64)}
 
 
 def decode_turn(payloads: np.ndarray) -> np.ndarray:
@@ -120,31 +121,33 @@ def decode_turn(payloads: np.ndarray) -> np.ndarray:
     that is not flagged as such (a mangled packet)."""
     g = geometry()
     n = len(payloads)
+    f32 = np.float32
     blocks = payloads[:, :1200].reshape(n, BLOCKS, 100)
-    lasers = blocks[..., 4:].reshape(n, BLOCKS, LASERS, 3)
-    raw = lasers[..., 0].astype(np.int32) | lasers[..., 1].astype(np.int32) << 8  # 2 mm units
-    intact = np.cumprod((blocks[..., 0] == 0xFF) & (blocks[..., 1] == 0xEE), axis=1, dtype=bool)
-    keep = (raw >= int(np.ceil(MIN_RANGE / 0.002))) & (raw <= int(MAX_RANGE / 0.002)) & intact[..., None]
-    idx = np.flatnonzero(keep)  # the kept returns, in packet, firing, laser order
-    firing, laser = idx // LASERS, idx % LASERS
-    packet = firing // BLOCKS
-    azimuth = (blocks[..., 2].astype(np.int32) | blocks[..., 3].astype(np.int32) << 8).ravel()
-    per_packet = azimuth.reshape(n, BLOCKS)
-    rate = ((per_packet[:, -1] - per_packet[:, 0]) % 36000).astype(np.float32) \
-        / np.float32((BLOCKS - 1) * FIRING_S)
-    slot = np.float32(LASER_S) * laser.astype(np.float32)
-    yaw = np.floor(azimuth[firing].astype(np.float32) + rate[packet] * slot + np.float32(0.5))
-    yaw = yaw.astype(np.int64) % 36000
-    distance = raw.ravel()[idx] * 0.002
-    rxy = distance * g["cos"][laser] + g["dxy"][laser]
+    lasers = blocks[..., 4:].reshape(n * BLOCKS, LASERS, 3)
+    raw = lasers[..., 0] | lasers[..., 1].astype(np.uint16) << 8  # 2 mm units
+    intact = np.cumprod((blocks[..., 0] == 0xFF) & (blocks[..., 1] == 0xEE), axis=1, dtype=bool).ravel()
+    keep = (raw >= int(np.ceil(MIN_RANGE / 0.002))) & (raw <= int(MAX_RANGE / 0.002)) & intact[:, None]
+    # every firing x laser at once (float32, as velodyne-decoder), then the kept returns
+    azimuth = blocks[..., 2] | blocks[..., 3].astype(np.uint16) << 8  # (n, 12), 0.01 deg
+    rate = ((azimuth[:, -1].astype(np.int32) - azimuth[:, 0]) % 36000).astype(f32) \
+        * f32(LASER_S / ((BLOCKS - 1) * FIRING_S))  # per laser slot
+    yaw = azimuth.astype(f32)[..., None] + rate[:, None, None] * np.arange(LASERS, dtype=f32)
+    yaw = np.floor(yaw + f32(0.5)).reshape(n * BLOCKS, LASERS)
+    yaw[yaw >= 36000] -= 36000
+    yaw *= f32(np.pi / 18000)
+    distance = raw.astype(f32) * f32(0.002)
+    rxy = distance * g["cos"] + g["dxy"]
     device = payloads[:, 1200:1204].copy().view("<u4")[:, 0].astype(np.float64) * 1e-6
-    out = np.empty((len(idx), 8), np.float32)
-    out[:, 0] = rxy * _COS[yaw]
-    out[:, 1] = -rxy * _SIN[yaw]
-    out[:, 2] = distance * g["sin"][laser] + g["dz"][laser]
-    out[:, 3] = lasers.reshape(-1, 3)[idx, 2]
-    out[:, 4] = (device - device[-1])[packet] + (firing % BLOCKS) * FIRING_S + slot
-    out[:, 5] = (np.cumsum(intact.ravel()) - 1)[firing]  # counts the firings decoded
+    firing_time = ((device - device[-1])[:, None] + np.arange(BLOCKS) * FIRING_S).astype(f32).ravel()
+    idx = np.flatnonzero(keep)  # in firing, laser order
+    firing, laser = idx >> 5, idx & 31
+    out = np.empty((len(idx), 8), f32, order="F")  # columns written whole
+    out[:, 0] = (rxy * np.cos(yaw)).ravel()[idx]
+    out[:, 1] = (-rxy * np.sin(yaw)).ravel()[idx]
+    out[:, 2] = (distance * g["sin"] + g["dz"]).ravel()[idx]
+    out[:, 3] = lasers[..., 2].ravel()[idx]
+    out[:, 4] = (firing_time[:, None] + np.arange(LASERS, dtype=f32) * f32(LASER_S)).ravel()[idx]
+    out[:, 5] = (np.cumsum(intact) - 1)[firing]  # counts the firings decoded
     out[:, 6] = g["ring"][laser]
     out[:, 7] = 1.0
     return out
@@ -158,32 +161,31 @@ def read_turns(path: str | Path) -> Iterator[tuple[Stamp, np.ndarray]]:
     which starts the next turn, its coverage counted from the closed turn's last azimuth."""
     with open(path, "rb") as f:
         order, tick = _MAGIC[f.read(24)[:4]]
-        turn: list[bytes] = []
-        start = None
-        first_time = last_time = 0.0
-        last_azimuth = 0
-        coverage = 0
-        for stamp, payload in _records(f, order, tick):
-            if payload is None:
-                continue
-            azimuth = payload[1102] + 256 * payload[1103]  # the last block's, 0.01 deg
+    mm = np.memmap(path, np.uint8, mode="r").view(np.ndarray)  # no memmap subclass per result
+    turn: list[int] = []
+    start = None
+    first_time = last_time = 0.0
+    last_azimuth = coverage = 0
+    for times, starts in _data_packets(mm, order, tick):
+        azimuths = (mm[starts + 1102].astype(np.int64) | mm[starts + 1103].astype(np.int64) << 8)
+        for stamp, at, azimuth in zip(times.tolist(), starts.tolist(), azimuths.tolist()):
             if turn and stamp - first_time > MAX_TURN_S:  # the late packet starts the next
-                yield Stamp(last_time), _decoded(turn)
+                yield Stamp(last_time), _decoded(mm, turn)
                 turn, start, coverage = [], last_azimuth, 0
             if start is None:
                 start = azimuth
             if not turn:
                 first_time = stamp
-            turn.append(payload)
+            turn.append(at)
             last_time, last_azimuth = stamp, azimuth
             now = (azimuth - start) % 36000
             done, coverage = coverage > 18000 and coverage > now, now
             if done:
-                yield Stamp(stamp), _decoded(turn)
+                yield Stamp(stamp), _decoded(mm, turn)
                 turn, start, coverage = [], azimuth, 0
-        if turn:
-            yield Stamp(last_time), _decoded(turn)
+    if turn:
+        yield Stamp(last_time), _decoded(mm, turn)
 
 
-def _decoded(payloads: list[bytes]) -> np.ndarray:
-    return decode_turn(np.frombuffer(b"".join(payloads), np.uint8).reshape(-1, PAYLOAD))
+def _decoded(mm: np.ndarray, starts: list[int]) -> np.ndarray:
+    return decode_turn(mm[np.asarray(starts, np.int64)[:, None] + np.arange(PAYLOAD)])
