@@ -35,7 +35,7 @@ class ConfusionMatrix(Reports):
         if trainer.is_global_zero:
             fig, _ = self.matrix.plot(val=counts, labels=names)
             fig.set_size_inches(6.5, 5.5)
-            fig.tight_layout()
+            fig.set_layout_engine("tight")  # the plot comes with its own engine: say it, no warning
             publish(trainer, "test/confusion", fig,
                     Path(trainer.default_root_dir) / "figures" / "confusion.png")
         self.matrix.reset()  # on every rank, whether or not it draws

@@ -112,9 +112,16 @@ def fine_rotation(runs: Runs, run: Path) -> tuple[np.ndarray, np.ndarray]:
         rows = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
         if len(rows) == ANGLES + 1:
             return rows[:, 0], rows[:, 1]
+    from ..models.inference import prepare_for_inference
+
     bf16 = str(runs.metrics(run).get("precision", "")).startswith("bf16")  # as the run tested
+    # batch norm folded, channels_last, ReLUs behind the pools: the same function, ~3.5 x faster;
+    # folded before the bf16 cast, a borderline scan can flip (fold 0 of the v4 quick vgg on
+    # depth: 90.8 % at 0 deg against its test's 90.0)
+    net = prepare_for_inference(runs.model(run, keep=False))
+    x, y = runs.test_split(run)
     with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-        angle, acc = rotation_accuracy(runs.model(run, keep=False), *runs.test_split(run))
+        angle, acc = rotation_accuracy(net, x.contiguous(memory_format=torch.channels_last), y)
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(["angle_deg", "accuracy"])
@@ -190,7 +197,8 @@ def rotation_figure(runs: Runs, out: Path) -> str:
         ax.set_xlabel("rotation [deg]")
         ax.set_xticks(np.arange(0, 361, 30))
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
+        if ax.lines:  # a modality with no runs yet has an empty panel
+            ax.legend(fontsize=7)
     axes[0].set_ylabel("test accuracy [%], folds' mean and spread")
     fig.tight_layout()
     _save_both(fig, out, "rotation")
@@ -201,6 +209,8 @@ def rotation_figure(runs: Runs, out: Path) -> str:
         if drops:
             notes.append(f"{modality}: the largest drop below 0 deg is "
                          + ", ".join(f"{m} {v:.1f} pp" for m, v in drops.items()))
+    notes.append("at 0 deg a curve can differ from the table by a scan or so: the sweep runs "
+                 "with batch norm folded into the weights before the bf16 cast")
     return "; ".join(notes) + "."
 
 
