@@ -85,6 +85,11 @@ def test_the_numpy_hdl32e_reader_gives_velodyne_decoders_points(tmp_path):
     odd = tmp_path / "odd.pcap"
     odd.write_bytes(bytes(data))
     assert len(_same_turns(odd)) == 7
+    for _, payload in packets:  # the last return instead of the strongest
+        data[payload + 1204] = 0x38
+    last = tmp_path / "last.pcap"
+    last.write_bytes(bytes(data))
+    assert (_same_turns(last)[0][1][:, 7] == 2).all()
     for _, payload in packets:  # dual returns: velodyne-decoder's, said as such
         data[payload + 1204] = 0x39
     dual = tmp_path / "dual.pcap"

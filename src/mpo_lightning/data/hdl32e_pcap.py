@@ -3,10 +3,10 @@
 ``velodyne-decoder`` decodes every Velodyne model, but from Python it takes one packet per
 call (a packet's 1,206 bytes converted to a C++ vector each time): ~5 ms a rotation here, half
 of the stream's budget. This reader walks the pcap's record headers, keeps the UDP payloads of
-HDL-32E single-return data packets and decodes a whole turn's packets at once. Its geometry is
-velodyne-decoder's own, read off one crafted packet decoded by it (elevations, vertical offsets,
-the in-block azimuth interpolation), and its turns are cut as velodyne-decoder cuts them, so
-both give the same points (held by the tests on the real pcap).
+HDL-32E single-return data packets and decodes a whole turn's packets at once. Its lasers are
+velodyne-decoder's own, read off one crafted packet decoded by it (elevations and vertical
+offsets); the azimuth of each laser, its rounding and the turns are computed as velodyne-decoder
+computes them, so both give the same points (held by the tests on the real pcap).
 Everything else, other models, dual returns, pcapng or other link layers, goes to
 velodyne-decoder: :func:`probe` says which.
 """
@@ -24,7 +24,8 @@ import numpy as np
 PAYLOAD = 1206             # a Velodyne data packet's UDP payload
 BLOCKS, LASERS = 12, 32    # an HDL-32E packet: 12 firings of 32 lasers
 HDL32E = 0x21              # the factory byte's product id
-SINGLE_RETURNS = (0x37, 0x38)  # strongest, last (0x39, dual, goes to velodyne-decoder)
+STRONGEST, LAST_RETURN = 0x37, 0x38
+SINGLE_RETURNS = (STRONGEST, LAST_RETURN)  # (0x39, dual returns, goes to velodyne-decoder)
 FIRING_S, LASER_S = 46.08e-6, 1.152e-6
 MIN_RANGE, MAX_RANGE = 0.1, 200.0  # velodyne-decoder's defaults (vd.Config)
 MAX_TURN_S = 0.3           # velodyne-decoder's longest turn (~4 Hz)
@@ -149,7 +150,7 @@ def decode_turn(payloads: np.ndarray) -> np.ndarray:
     out[:, 4] = (firing_time[:, None] + np.arange(LASERS, dtype=f32) * f32(LASER_S)).ravel()[idx]
     out[:, 5] = (np.cumsum(intact) - 1)[firing]  # counts the firings decoded
     out[:, 6] = g["ring"][laser]
-    out[:, 7] = 1.0
+    out[:, 7] = np.where(payloads[:, 1204] == LAST_RETURN, 2.0, 1.0)[firing // BLOCKS]  # as vd's
     return out
 
 
