@@ -86,9 +86,12 @@ def test_inference_model_folds_batch_norm_and_keeps_the_outputs(name):
     fast = prepare_for_inference(net)
     if name.startswith("vgg"):  # convs in Sequentials: every BN is folded
         assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in fast.modules())
-        moved = [m for m in fast.modules() if isinstance(m, torch.nn.Sequential) and len(m) == 2
-                 and type(m[0]) is torch.nn.MaxPool2d and type(m[1]) is torch.nn.ReLU]
+        from mpo_lightning.models.inference import MaxPool2x2ReLU
+
+        moved = [m for m in fast.modules() if isinstance(m, MaxPool2x2ReLU)]
         assert len(moved) == 5  # every pool's ReLU behind it, with the outputs held below
+        y = torch.randn(2, 3, 5, 7)  # odd sizes: max_pool2d's floor
+        torch.testing.assert_close(moved[0](y.clone()), torch.relu(torch.nn.functional.max_pool2d(y, 2)))
     torch.testing.assert_close(forward(fast, x), ref, rtol=1e-4, atol=1e-4)
     bf16 = forward(prepare_for_inference(net, torch.bfloat16), x)
     assert bf16.dtype == torch.float32 and (bf16 - ref).abs().max() < 0.05 * ref.abs().max() + 0.05

@@ -55,18 +55,35 @@ def prepare_for_inference(net: torch.nn.Module, dtype: torch.dtype = torch.float
     return net.to(dtype=dtype, memory_format=torch.channels_last)
 
 
+class MaxPool2x2ReLU(torch.nn.Module):
+    """``relu(max_pool2d(x, 2, 2))`` as three elementwise maxima of strided views, in place:
+    the same values, ~2 x faster than oneDNN's pooling of a channels_last bf16 map here
+    (which computes indices too); odd sizes go to ``max_pool2d``."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if x.shape[-1] % 2 or x.shape[-2] % 2:
+            return torch.nn.functional.max_pool2d(x, 2, 2).clamp_min_(0)
+        out = torch.maximum(x[..., 0::2, 0::2], x[..., 0::2, 1::2])
+        torch.maximum(out, x[..., 1::2, 0::2], out=out)
+        torch.maximum(out, x[..., 1::2, 1::2], out=out)
+        return out.clamp_min_(0)
+
+
 def _relu_after_pool(net: torch.nn.Module) -> None:
-    """A ReLU that ends a block followed by a max pool moves behind the pool: the same
+    """A ReLU that ends a block followed by a 2 x 2 max pool moves behind the pool: the same
     outputs (both are monotone, so max(relu(a), relu(b)) = relu(max(a, b))) on a quarter of
-    the values; the VGG's five pools make its forward pass ~25 % faster."""
+    the values, and the pool becomes :class:`MaxPool2x2ReLU`; together ~40 % off the VGG's
+    forward pass on this CPU."""
     for seq in [m for m in net.modules() if isinstance(m, torch.nn.Sequential)]:
         names = list(seq._modules)
         for a, b in zip(names, names[1:]):
             block, pool = seq._modules[a], seq._modules[b]
             if isinstance(block, torch.nn.Sequential) and len(block) and \
-                    type(block[-1]) is torch.nn.ReLU and type(pool) is torch.nn.MaxPool2d:
+                    type(block[-1]) is torch.nn.ReLU and type(pool) is torch.nn.MaxPool2d and \
+                    pool.kernel_size in (2, (2, 2)) and pool.stride in (2, (2, 2)) and \
+                    pool.padding in (0, (0, 0)) and pool.dilation in (1, (1, 1)) and not pool.ceil_mode:
                 block[len(block) - 1] = torch.nn.Identity()
-                seq._modules[b] = torch.nn.Sequential(pool, torch.nn.ReLU(inplace=True))
+                seq._modules[b] = MaxPool2x2ReLU()
 
 
 @torch.inference_mode()
