@@ -355,7 +355,19 @@ def bench_stream(copies: int = 200, shared: str | None = None) -> dict:
         start = time.perf_counter()
         rows = predict([f"ckpt={ckpt}", f"input={drive}", f"out={Path(tmp) / 'p.csv'}"])
         wall = time.perf_counter() - start
-    return {"stream_scans_per_s": len(rows) / wall, "stream_rotations": len(rows)}
+    # the same forward passes alone, at predict's batch size, in this run: how fast the
+    # machine was just now (these shared machines vary by tens of percent from hour to hour)
+    from .models.inference import forward, inference_dtype, prepare_for_inference
+
+    fast, x = prepare_for_inference(net.eval(), inference_dtype("auto")), torch.rand(16, 1, 32, 384)
+    forward(fast, x)
+    t = time.perf_counter()
+    for _ in range(20):
+        forward(fast, x)
+    forward_rate = 20 * len(x) / (time.perf_counter() - t)
+    return {"stream_scans_per_s": len(rows) / wall, "stream_rotations": len(rows),
+            "stream_forward_only_scans_per_s": forward_rate,
+            "stream_over_forward_only": len(rows) / wall / forward_rate}
 
 
 def bench_onnx() -> dict:
