@@ -84,8 +84,9 @@ def test_inference_model_folds_batch_norm_and_keeps_the_outputs(name):
     with torch.no_grad():
         ref = net(x)
     fast = prepare_for_inference(net)
-    if name.startswith("vgg"):  # convs in Sequentials: every BN is folded
+    if name.startswith(("vgg", "resnet")):  # in Sequentials or convK -> bnK: every BN is folded
         assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in fast.modules())
+    if name.startswith("vgg"):
         from mpo_lightning.models.inference import MaxPool2x2ReLU
 
         moved = [m for m in fast.modules() if isinstance(m, MaxPool2x2ReLU)]

@@ -35,7 +35,8 @@ def inference_dtype(precision: str = "auto") -> torch.dtype:
 
 
 def prepare_for_inference(net: torch.nn.Module, dtype: torch.dtype = torch.float32) -> torch.nn.Module:
-    """Batch norm folded into the conv / linear layer before it, ReLUs moved behind the max
+    """Batch norm folded into the conv / linear layer before it (in a Sequential, or a
+    module's ``convK`` / ``bnK`` pair as in ResNet's blocks), ReLUs moved behind the max
     pools, channels_last (oneDNN's fastest layout at batch 1) and weights in ``dtype``. bf16
     weights rather than autocast: no per-layer casts, so the VGG takes ~5 ms a scan on an AMX
     CPU instead of ~8."""
@@ -51,6 +52,13 @@ def prepare_for_inference(net: torch.nn.Module, dtype: torch.dtype = torch.float
             for layer, norm, fuse in pairs:
                 if type(second) is norm and isinstance(first, layer) and second.track_running_stats:
                     seq._modules[a], seq._modules[b] = fuse(first, second), torch.nn.Identity()
+    for module in list(net.modules()):  # ResNet's convK -> bnK pairs, called as bnK(convK(x))
+        for k in range(1, 4):
+            conv, norm = getattr(module, f"conv{k}", None), getattr(module, f"bn{k}", None)
+            if isinstance(conv, torch.nn.Conv2d) and type(norm) is torch.nn.BatchNorm2d and \
+                    norm.track_running_stats:
+                setattr(module, f"conv{k}", fuse_conv_bn_eval(conv, norm))
+                setattr(module, f"bn{k}", torch.nn.Identity())
     _relu_after_pool(net)
     return net.to(dtype=dtype, memory_format=torch.channels_last)
 
