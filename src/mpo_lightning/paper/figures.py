@@ -320,19 +320,30 @@ def examples_figure(runs: Runs, out: Path) -> str:
 
 
 def make(root: Path, out: Path) -> Path:
-    """Every figure from the runs under ``root`` (``<outputs>/<table folder>``) into ``out``."""
+    """Every figure from the runs under ``root`` (``<outputs>/<table folder>``) into ``out``:
+    the rotation sweep (most of the work: 96 angles of every run) last, and ``README.md``
+    rewritten after each figure, so that an interrupted run leaves the figures it drew."""
     out.mkdir(parents=True, exist_ok=True)
     runs = Runs(root)
-    notes = {"confusion": confusion_figure(root, out), "rotation": rotation_figure(runs, out),
-             "gradcam_rotation": gradcam_rotation_figure(runs, out),
-             "gradcam_average": gradcam_average_figure(runs, out), "examples": examples_figure(runs, out)}
+    steps = {"confusion": lambda: confusion_figure(root, out),
+             "gradcam_rotation": lambda: gradcam_rotation_figure(runs, out),
+             "gradcam_average": lambda: gradcam_average_figure(runs, out),
+             "examples": lambda: examples_figure(runs, out),
+             "rotation": lambda: rotation_figure(runs, out)}
     files = {"confusion": ["confusion"], "rotation": ["rotation"],
              "gradcam_rotation": ["gradcam_rotation"],
              "gradcam_average": [f"gradcam_average_{m}" for m in MODALITIES], "examples": ["examples"]}
-    lines = [f"# The paper's result figures, from the runs under `{root}`", ""]
-    for key, caption in CAPTIONS.items():
-        lines += [f"## {key}", "", f"Paper: *{caption}*", "", f"Ours: {notes[key]}", ""]
-        lines += [f"![{name}]({name}.png) ([PDF]({name}.pdf))" for name in files[key]] + [""]
-    atomic_write_text(out / "README.md", "\n".join(lines))
-    log.info("figures written to %s", out)
+    notes: dict[str, str] = {}
+    for key, draw in steps.items():
+        notes[key] = draw()
+        lines = [f"# The paper's result figures, from the runs under `{root}`", ""]
+        for name, caption in CAPTIONS.items():
+            lines += [f"## {name}", "", f"Paper: *{caption}*", ""]
+            if name not in notes:
+                lines += ["Ours: not drawn yet.", ""]
+                continue
+            lines += [f"Ours: {notes[name]}", ""]
+            lines += [f"![{f}]({f}.png) ([PDF]({f}.pdf))" for f in files[name]] + [""]
+        atomic_write_text(out / "README.md", "\n".join(lines))
+        log.info("figure %s written to %s", key, out)
     return out
