@@ -38,8 +38,8 @@ def grid(panels: list[list[tuple]], col_titles: list[str] | None = None, suptitl
             else:
                 ax.axis("off")
     if col_titles:
-        for c, t in enumerate(col_titles):
-            axes[0][c].set_title(t, fontsize=9)
+        for c, t in enumerate(col_titles):  # above the first row's own (left) titles
+            axes[0][c].set_title(t, fontsize=9, pad=16)
     if suptitle:
         fig.suptitle(suptitle, fontsize=10)
     fig.tight_layout()
