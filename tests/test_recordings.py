@@ -85,6 +85,12 @@ def test_the_numpy_hdl32e_reader_gives_velodyne_decoders_points(tmp_path):
     odd = tmp_path / "odd.pcap"
     odd.write_bytes(bytes(data))
     assert len(_same_turns(odd)) == 7
+    mixed = bytearray(data)  # another sensor's packets after the first turns: refused
+    for _, payload in packets[500:]:
+        mixed[payload + 1205] = 0x22  # VLP-16
+    (tmp_path / "mixed.pcap").write_bytes(bytes(mixed))
+    with pytest.raises(ScanError, match="mixed.pcap: cannot decode.*not HDL-32E single-return"):
+        list(read_sequence(tmp_path / "mixed.pcap"))
     for _, payload in packets:  # the last return instead of the strongest
         data[payload + 1204] = 0x38
     last = tmp_path / "last.pcap"

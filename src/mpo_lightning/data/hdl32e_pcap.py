@@ -189,4 +189,13 @@ def read_turns(path: str | Path) -> Iterator[tuple[Stamp, np.ndarray]]:
 
 
 def _decoded(mm: np.ndarray, starts: list[int]) -> np.ndarray:
-    return decode_turn(mm[np.asarray(starts, np.int64)[:, None] + np.arange(PAYLOAD)])
+    payloads = mm[np.asarray(starts, np.int64)[:, None] + np.arange(PAYLOAD)]
+    # probe() saw the first packet only: a capture of two sensors, or one that switches to dual
+    # returns, would otherwise be decoded as HDL-32E single returns without a word
+    odd = (payloads[:, 1205] != HDL32E) | ~np.isin(payloads[:, 1204], SINGLE_RETURNS)
+    if odd.any():
+        i = int(np.argmax(odd))
+        raise ValueError(f"a data packet at byte {starts[i]} is not HDL-32E single-return (product "
+                         f"0x{payloads[i, 1205]:02x}, mode 0x{payloads[i, 1204]:02x}) after ones that "
+                         "are: one sensor and return mode per pcap")
+    return decode_turn(payloads)

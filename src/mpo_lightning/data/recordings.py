@@ -92,7 +92,8 @@ class Recording:
         from . import hdl32e_pcap
 
         why = hdl32e_pcap.probe(self.path)
-        self.decoder = "velodyne-decoder" if why else "NumPy (HDL-32E; velodyne-decoder's geometry)"
+        self.decoder = ("velodyne-decoder decoder" if why
+                        else "NumPy HDL-32E decoder, velodyne-decoder's geometry")
         if why:
             log.info("%s: decoded by velodyne-decoder (%s)", self.path, why)
         try:
@@ -115,7 +116,7 @@ class Recording:
                     ring="ring", firings=int(columns.max()) + 1 if len(pts) else None, columns=columns,
                     ring_order="lowest",
                     intensity_scale=255.0, intensity_rule="0-255 (Velodyne packets)",
-                    timestamp=float(stamp.host), format=f"Velodyne pcap rotation ({self.decoder} decoder)",
+                    timestamp=float(stamp.host), format=f"Velodyne pcap rotation ({self.decoder})",
                     fields=tuple((k, "float32 (decoded)") for k in ("x", "y", "z", "intensity", "ring",
                                                                     "column")))
         return finish_scan(scan, self.path, self.n_rings, self.intensity_scale)

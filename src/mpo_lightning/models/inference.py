@@ -65,8 +65,9 @@ def prepare_for_inference(net: torch.nn.Module, dtype: torch.dtype = torch.float
 
 class MaxPool2x2ReLU(torch.nn.Module):
     """``relu(max_pool2d(x, 2, 2))`` as three elementwise maxima of strided views, in place:
-    the same values, ~2 x faster than oneDNN's pooling of a channels_last bf16 map here
-    (which computes indices too); odd sizes go to ``max_pool2d``."""
+    the same values, faster than oneDNN's pooling of a channels_last bf16 map, which computes
+    indices too (full-width VGG at batch 16 here: 5.1 -> 3.6 ms a scan); odd sizes go to
+    ``max_pool2d``."""
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if x.shape[-1] % 2 or x.shape[-2] % 2:
