@@ -372,6 +372,27 @@ def test_predict_reads_recordings_one_row_per_rotation(tmp_path, rotations):
         assert (tmp_path / f"p_{name}_timeline.png").stat().st_size > 5000
 
 
+def test_predict_over_a_broken_recording_raises_its_own_error_naming_the_file(tmp_path):
+    """The rotations are read in a worker process; what stops it there comes back as itself
+    (one line naming the file), not re-typed by the DataLoader, and no CSV is written."""
+    from pathlib import Path
+
+    from mpo_lightning.predict import predict
+
+    ckpt = Path(__file__).parent / "fixtures" / "vgg_w0.0625_e9bf703.ckpt"
+    data = real_file("hdl32e_road.pcap").read_bytes()
+    broken = tmp_path / "other_sensor.pcap"
+    # the third data packet claims another product id: refused after two good packets
+    packet = 24 + 16 + 42  # the first record's payload
+    step = 16 + 42 + 1206
+    body = bytearray(data)
+    body[packet + 2 * step + 1205] = 0x28
+    broken.write_bytes(bytes(body))
+    with pytest.raises(ScanError, match=rf"^{broken}: cannot decode as Velodyne packets .*not HDL-32E") as err:
+        predict([f"ckpt={ckpt}", f"input={broken}", f"out={tmp_path / 'p.csv'}"])
+    assert "\n" not in str(err.value) and not (tmp_path / "p.csv").exists()
+
+
 def test_intensity_scale_key_is_checked_where_it_is_set():
     from mpo_lightning.core.errors import ConfigError
     from mpo_lightning.data.datamodule import MPODataModule

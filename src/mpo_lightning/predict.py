@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 import io
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -63,17 +64,11 @@ def predict(argv: list[str]) -> list[dict]:
             classify([str(f) for f in chunk], torch.stack(list(pool.map(lambda f: read_input(f, hp), chunk))))
             bar.update(len(chunk))
         for recording in (f for f in files if is_recording(f)):  # one row per rotation: <file>#<k>
-            first, batch = len(rows), []
-            for item in _prefetched(recording_inputs(recording, hp, int(args["every_n"]), args["topic"]),
-                                    2 * bs):
-                batch.append(item)
-                if len(batch) == bs:
-                    classify(*_stacked(batch))
-                    bar.update(len(batch))
-                    batch = []
-            if batch:
-                classify(*_stacked(batch))
-                bar.update(len(batch))
+            first = len(rows)
+            with _core_for_the_reader():
+                for batch in _recording_batches(recording, hp, int(args["every_n"]), args["topic"], bs):
+                    classify(*batch)
+                    bar.update(len(batch[0]))
             figures.append(_along_the_drive(recording, rows[first:], np.array(probs_of[first:]),
                                             names, args))
     # a recording's rows have a time, and smoothing a smoothed category: columns only then
@@ -115,29 +110,59 @@ def _along_the_drive(recording: Path, rows: list[dict], probs: np.ndarray, names
     return path
 
 
-def _prefetched(items, depth: int):
-    """``items`` produced by a background thread, up to ``depth`` ahead: a recording's decoding
-    and projection run while the forward pass (which releases the GIL) classifies the batch
-    before; an error in the producer is raised here."""
-    import queue
-    import threading
+class _RecordingBatches(torch.utils.data.IterableDataset):
+    """A recording's rotations, decoded and projected, ``bs`` at a time: (names, inputs,
+    times), or the error that stopped it, handed over as an item so that the consumer raises
+    it as itself (a DataLoader worker's own errors come back re-typed, traceback in the
+    message)."""
 
-    q: queue.Queue = queue.Queue(maxsize=depth)
-    done = object()
+    def __init__(self, path: Path, hp: dict, every_n: int, topic: str | None, bs: int):
+        super().__init__()
+        self.path, self.hp, self.every_n, self.topic, self.bs = path, hp, every_n, topic, bs
 
-    def produce():
+    def __iter__(self):
+        batch = []
         try:
-            for item in items:
-                q.put(item)
-            q.put(done)
-        except BaseException as exc:  # handed to the consumer, which raises it
-            q.put(exc)
+            for item in recording_inputs(self.path, self.hp, self.every_n, self.topic):
+                batch.append(item)
+                if len(batch) == self.bs:
+                    yield _stacked(batch)
+                    batch = []
+            if batch:
+                yield _stacked(batch)
+        except Exception as exc:
+            yield exc
 
-    threading.Thread(target=produce, daemon=True).start()
-    while (item := q.get()) is not done:
+
+def _recording_batches(path: Path, hp: dict, every_n: int, topic: str | None, bs: int):
+    """Batches of a recording read in one worker process, a few batches ahead: decoding and
+    projection (Python and NumPy, GIL-bound) run beside the forward passes instead of taking
+    turns with them (the bench's stream here, in one session: 102-106 rotations/s with a
+    reader thread, 138 with this process)."""
+    loader = torch.utils.data.DataLoader(_RecordingBatches(path, hp, every_n, topic, bs),
+                                         batch_size=None, num_workers=1, prefetch_factor=4,
+                                         collate_fn=_as_is)
+    for item in loader:
         if isinstance(item, BaseException):
             raise item
         yield item
+
+
+def _as_is(item):
+    return item
+
+
+@contextmanager
+def _core_for_the_reader():
+    """One thread fewer for the forward passes while a reader process runs: the forward's
+    threads wait for their slowest, and a thread that shares its core with the reader is
+    slow (2 cores here, the reader a thread: 109 rotations/s with 2 threads, 132 with 1)."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(max(1, threads - 1))
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
 
 
 def _stacked(batch: list[tuple]) -> tuple[list[str], torch.Tensor, list]:
