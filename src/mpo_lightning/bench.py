@@ -26,6 +26,21 @@ def _best_of(fn, repeat: int = 5, number: int = 20) -> float:
     return best
 
 
+def _best_of_interleaved(fns, repeat: int = 5, number: int = 20) -> list[float]:
+    """:func:`_best_of` for several functions, their rounds taken in turn: a ratio of two
+    is not skewed by the machine's speed drifting between them (these are shared)."""
+    for fn in fns:
+        fn()
+    best = [math.inf] * len(fns)
+    for _ in range(repeat):
+        for i, fn in enumerate(fns):
+            t = time.perf_counter()
+            for _ in range(number):
+                fn()
+            best[i] = min(best[i], (time.perf_counter() - t) / number)
+    return best
+
+
 def project_loop(points: np.ndarray, sensor: Sensor = HDL32E, fast: bool = False) -> np.ndarray:
     """Reference: one point at a time in Python, as the textbook loop over the array's rows
     (``fast=True``: over ``tolist()`` with ``math``, the quickest pure-Python form)."""
@@ -314,10 +329,12 @@ def bench_predict() -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "scan.pcd"
         write_pcd(path, simulate_scan("urban", 0, 0))
-        latency = _best_of(lambda: int(forward(net, read_input(path, hp)[None]).argmax()), 5, 10)
         read = _best_of(lambda: read_scan(path), 5, 10)
         x = read_input(path, hp)[None]
-        fwd = _best_of(lambda: forward(net, x), 5, 10)
+        # the two timed in alternating rounds, so that both see the machine as it is just then
+        latency, fwd = _best_of_interleaved(
+            [lambda: int(forward(net, read_input(path, hp)[None]).argmax()), lambda: forward(net, x)],
+            repeat=7, number=10)
     return {"predict_latency_ms": latency * 1e3, "predict_read_ms": read * 1e3,
             "predict_forward_ms": fwd * 1e3, "predict_latency_over_forward": latency / fwd,
             "predict_dtype": str(next(net.parameters()).dtype)}

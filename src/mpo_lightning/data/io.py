@@ -255,15 +255,15 @@ def _read_pcd_binary(path: Path) -> Scan | None:
     table = data[: n * dtype.itemsize].view(dtype)
     if n == 0:
         raise ScanError(f"{path}: no points could be read (no x/y/z, truncated or garbled file?)")
-    xyz = np.stack([table["x"], table["y"], table["z"]], 1).astype(np.float32, copy=False)
+    points = np.empty((n, 4), np.float32)  # each field copied (and cast) once, in place
+    for i, k in enumerate("xyz"):
+        points[:, i] = table[k]
     fields = tuple((k, np.dtype(dtype[k].base).name) for k in dtype.names if not k.startswith("_"))
     field = next((k for k in _INTENSITY_FIELDS if k in dtype.names), None)
-    intensity = (table[field].reshape(n, -1)[:, 0].astype(np.float32) if field is not None
-                 else np.zeros(n, np.float32))
+    points[:, 3] = table[field].reshape(n, -1)[:, 0] if field is not None else 0.0
     ring_field = next((k for k in _RING_FIELDS if k in dtype.names), None)
     ring = None if ring_field is None else table[ring_field].reshape(-1).copy()
-    return Scan(np.column_stack([xyz, intensity]).astype(np.float32, copy=False),
-                has_intensity=field is not None, fields=fields, ring=ring_field or "none",
+    return Scan(points, has_intensity=field is not None, fields=fields, ring=ring_field or "none",
                 ring_ids=ring, format=f"PCD (intensity: {field or 'none'}, ring: {ring_field or 'none'})")
 
 
