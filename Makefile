@@ -8,8 +8,10 @@ OUTPUTS    ?= outputs
 DATA       ?= synthetic
 DATA_ROOT  ?=
 QUICK      ?=
+FOLDS      ?=
 REPRO      = $(PY) -m mpo_lightning.reproduce --outputs $(OUTPUTS) --data $(DATA) \
-             $(if $(DATA_ROOT),--data-root $(DATA_ROOT)) $(if $(QUICK),--quick)
+             $(if $(DATA_ROOT),--data-root $(DATA_ROOT)) $(if $(QUICK),--quick) \
+             $(if $(FOLDS),--folds $(FOLDS))
 
 .DEFAULT_GOAL := help
 .PHONY: help install test train tensorboard lint clean bench reproduce-table3 reproduce-unimodal reproduce-figures real-pictures drive-timeline
@@ -38,7 +40,7 @@ train:  ## one fold with the defaults (ARGS="model=vgg_hcc fold=3" to override)
 tensorboard:  ## TensorBoard over every run in outputs/
 	$(VENV)/bin/tensorboard --logdir outputs
 
-reproduce-table3:  ## the paper's multi-modal table, paper profile (QUICK=1: 30-min CPU profile; DATA=mpo_sparse DATA_ROOT=dir; OUTPUTS=dir)
+reproduce-table3:  ## the paper's multi-modal table, paper profile (QUICK=1: the CPU profile; FOLDS=0..2: some folds only; DATA=mpo_sparse DATA_ROOT=dir; OUTPUTS=dir)
 	$(REPRO) table3
 
 reproduce-unimodal:  ## the paper's uni-modal table: 4 VGG variants + ResNet-20, depth and reflectance
