@@ -388,7 +388,8 @@ def test_predict_over_a_broken_recording_raises_its_own_error_naming_the_file(tm
     body = bytearray(data)
     body[packet + 2 * step + 1205] = 0x28
     broken.write_bytes(bytes(body))
-    with pytest.raises(ScanError, match=rf"^{broken}: cannot decode as Velodyne packets .*not HDL-32E") as err:
+    refusal = rf"^{broken}: cannot decode as Velodyne packets .*not HDL-32E"
+    with pytest.raises(ScanError, match=refusal) as err:
         predict([f"ckpt={ckpt}", f"input={broken}", f"out={tmp_path / 'p.csv'}"])
     assert "\n" not in str(err.value) and not (tmp_path / "p.csv").exists()
 

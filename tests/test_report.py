@@ -1,4 +1,5 @@
 import json
+from pathlib import Path
 
 import pytest
 
@@ -145,3 +146,26 @@ def test_reproduce_plans_runs_and_tabulates_one_fold(cache_dir, tmp_path, monkey
     split = args.index("--")
     assert reproduce.main([*args[:split], "--plan", *args[split:]]) == 0
     assert "6 runs over folds 0; 6 already done" in capsys.readouterr().out
+    # the uni-modal table shares two of these runs (vgg on depth, vgg_hcc_rwmp on
+    # reflectance): planned as reused, not trained again, and once adopted they are its own
+    uni = ["unimodal", *args[1:]]
+    assert reproduce.main([*uni[:split], "--plan", *uni[split:]]) == 0
+    assert ("10 runs over folds 0; 0 already done, 2 finished in another table's folder "
+            "(reused, not trained again)") in capsys.readouterr().out
+    runs = reproduce.plan("unimodal", ["experiment=quick", "experiment_name=unimodal_quick",
+                                       f"paths.output_root={tmp_path}", "data=synthetic"],
+                          [0], args[split + 1:], ("table3_quick",))
+    twins = [r for r in runs if r["twin"] is not None]
+    assert sorted((r["cfg"].model.name, r["cfg"].data.modality) for r in twins) == [
+        ("vgg", "depth"), ("vgg_hcc_rwmp", "reflectance")]
+    reproduce.adopt_twin(twins[0])
+    target = Path(twins[0]["cfg"].run_dir)
+    again = reproduce.plan("unimodal", ["experiment=quick", "experiment_name=unimodal_quick",
+                                        f"paths.output_root={tmp_path}", "data=synthetic"],
+                           [0], args[split + 1:], ("table3_quick",))
+    assert sum(r["done"] for r in again) == 1 and sum(r["twin"] is not None for r in again) == 1
+    m = json.loads((target / "metrics.json").read_text())
+    assert m["reused_from"] == str(twins[0]["twin"]) and Path(m["best_checkpoint"]).is_relative_to(target)
+    assert Path(m["best_checkpoint"]).is_file()
+    twin_m = json.loads((twins[0]["twin"] / "metrics.json").read_text())
+    assert twin_m["config_key"] != m["config_key"] and "reused_from" not in twin_m  # not written through

@@ -20,20 +20,69 @@ from .core.errors import ConfigError
 from .paper.tables import load_table, table_names, write_tables
 
 
-def plan(table: str, common: list[str], folds: list[int], extra: list[str]) -> list[dict]:
-    """Every run of the table: its overrides, config, and whether it is already finished."""
+def plan(table: str, common: list[str], folds: list[int], extra: list[str],
+         siblings: tuple[str, ...] = ()) -> list[dict]:
+    """Every run of the table: its overrides, config, whether it is already finished, and
+    ``twin``: the run directory of the same run finished under a sibling experiment (another
+    table's folder of the same profile), whose config differs only by that name."""
     from .runs.config import compose_train
     from .runs.resume import config_key, finished_metrics
     from .runs.status import sweep_runs
+
+    def finished(overrides: list[str]):
+        cfg = compose_train(overrides)
+        return cfg, finished_metrics(Path(cfg.run_dir), config_key(cfg)) is not None
 
     runs = []
     for sweep in load_table(table)["sweeps"]:
         for run in sweep_runs(list(sweep)):
             for k in folds:
-                cfg = compose_train([*common, *run, f"fold={k}", *extra])
+                cfg, done = finished([*common, *run, f"fold={k}", *extra])
+                twin = None
+                for name in () if done or Path(cfg.run_dir).exists() else siblings:
+                    named = [o if not o.startswith("experiment_name=") else f"experiment_name={name}"
+                             for o in common]
+                    other, other_done = finished([*named, *run, f"fold={k}", *extra])
+                    if other_done:
+                        twin = Path(other.run_dir)
+                        break
                 runs.append({"sweep": sweep, "overrides": run, "fold": k, "cfg": cfg,
-                             "done": finished_metrics(Path(cfg.run_dir), config_key(cfg)) is not None})
+                             "done": done, "twin": twin})
     return runs
+
+
+def adopt_twin(run: dict) -> None:
+    """A finished twin run (see :func:`plan`) made this table's run: its directory hard-linked
+    (copied across file systems) into place, its ``metrics.json`` rewritten for this config
+    (key, checkpoint path, ``reused_from``); built beside and renamed, so a stop leaves
+    nothing half-written. Linked files are never written in place (every write here is
+    atomic), so neither run can change the other."""
+    import json
+    import os
+    import shutil
+
+    from .core.io import atomic_write_text
+    from .runs.resume import config_key
+
+    def link(src, dst):
+        try:
+            os.link(src, dst)
+        except OSError:
+            shutil.copy2(src, dst)
+
+    target, twin = Path(run["cfg"].run_dir), run["twin"]
+    partial = target.with_name(f".{target.name}.adopting")
+    shutil.rmtree(partial, ignore_errors=True)
+    shutil.copytree(twin, partial, copy_function=link)
+    metrics_path = partial / "metrics.json"
+    metrics = json.loads(metrics_path.read_text())
+    best = metrics.get("best_checkpoint")
+    if best and Path(best).is_relative_to(twin):
+        metrics["best_checkpoint"] = str(target / Path(best).relative_to(twin))
+    metrics.update(config_key=config_key(run["cfg"]), reused_from=str(twin))
+    metrics_path.unlink()  # a link to the twin's file: replaced, not written through
+    atomic_write_text(metrics_path, json.dumps(metrics, indent=2))
+    partial.rename(target)
 
 
 def _seconds_per_step(cfg) -> float:
@@ -99,20 +148,28 @@ def run(table: str, outputs: Path, quick: bool, data: str, data_root: str | None
               f"paths.output_root={outputs}", f"data={data}",
               *([f"data.root={data_root}"] if data_root else [])]
     fold_list = parse_range(folds)
-    runs = plan(table, common, fold_list, extra)
-    done = sum(r["done"] for r in runs)
+    siblings = tuple(f"{t}_quick" if quick else t for t in table_names() if t != table)
+    runs = plan(table, common, fold_list, extra, siblings)
+    done, reused = sum(r["done"] for r in runs), sum(r["twin"] is not None for r in runs)
     print(f"plan: {table} ({profile} profile), {len(spec['sweeps'])} sweeps, {len(runs)} runs "
-          f"over folds {folds}; {done} already done", flush=True)
+          f"over folds {folds}; {done} already done"
+          + (f", {reused} finished in another table's folder (reused, not trained again)"
+             if reused else ""), flush=True)
     for sweep in spec["sweeps"]:
         mine = [r for r in runs if r["sweep"] == sweep]
-        print(f"  {' '.join(sweep):60s} {len(mine):3d} runs, {sum(r['done'] for r in mine):3d} done")
-    seconds = estimate(runs)
+        print(f"  {' '.join(sweep):60s} {len(mine):3d} runs, {sum(r['done'] for r in mine):3d} done"
+              + (f", {n} reused" if (n := sum(r["twin"] is not None for r in mine)) else ""))
+    seconds = estimate([{**r, "done": r["done"] or r["twin"] is not None} for r in runs])
     print(f"estimate: at most {_hms(seconds)} of training on this machine for the "
-          f"{len(runs) - done} runs left (every epoch up to trainer.max_epochs; early stopping "
-          "cuts it)" if seconds is not None else
+          f"{len(runs) - done - reused} runs left (every epoch up to trainer.max_epochs; early "
+          "stopping cuts it)" if seconds is not None else
           f"estimate: none before data={data} is ingested (its size is not known yet)", flush=True)
     if plan_only:
         return 0
+    for r in runs:
+        if r["twin"] is not None:
+            adopt_twin(r)
+            print(f"reused {r['twin']} as {r['cfg'].run_dir}", flush=True)
     failed = 0
     for sweep in spec["sweeps"]:
         cmd = [sys.executable, "-m", "mpo_lightning.train", "-m", *common, *sweep, f"fold={folds}", *extra]
