@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from mpo_lightning.models import create
-from mpo_lightning.paper.figures import ANGLES, rotation_accuracy
+from mpo_lightning.paper.figures import ANGLES, periodicity, rotation_accuracy
 from tests.helpers import run_train
 
 
@@ -21,6 +21,18 @@ def test_rotation_sweep_has_96_angles_and_agrees_with_rolling_by_hand():
     with torch.inference_mode():  # 90 deg = 96 columns to the right
         by_hand = 100.0 * float((net(torch.roll(x, 96, -1)).argmax(1) == y).float().mean())
     assert acc[24] == pytest.approx(by_hand)
+
+
+def test_periodicity_tells_a_30_degree_ripple_from_a_drift():
+    angle = np.arange(0, 360.01, 3.75)
+    ripple = 90 + np.where((angle % 30) < 15, 1.0, -1.0)  # repeats every 30 deg, peak to peak 2
+    r = periodicity(angle, ripple)
+    assert r["share"] == pytest.approx(1.0) and r["ripple_pp"] == pytest.approx(2.0) and r["off_pp"] < 1e-9
+    drift = ripple + 2 * np.cos(np.radians(angle))  # a once-a-turn drift on top: not periodic
+    d = periodicity(angle, drift)
+    assert d["share"] < 0.5 and d["off_pp"] == pytest.approx(2.0, abs=0.05)
+    with pytest.raises(ValueError, match="do not divide"):
+        periodicity(np.arange(0, 360, 7.0), np.zeros(52))
 
 
 @pytest.mark.e2e
@@ -39,6 +51,9 @@ def test_figures_from_the_runs_of_one_tiny_fold(cache_dir, tmp_path):
         assert (out / f"{name}.png").stat().st_size > 5000 and (out / f"{name}.pdf").is_file(), name
     rotation = json.loads((out / "rotation.json").read_text())
     assert len(rotation) == 2 and all(len(c["angle"]) >= 96 for c in rotation.values())
+    assert all(set(c["periodic_30deg"]) == {"share", "ripple_pp", "off_pp"} for c in rotation.values())
+    # vgg_hcc_rwmp is invariant to shifts of one pool5 column: its curve repeats every 30 deg
+    assert rotation["vgg_hcc_rwmp/depth"]["periodic_30deg"]["off_pp"] < 1e-6
     # the summed confusion matrix holds every test scan of every fold
     n_test = json.loads((runs / "vgg" / "depth" / "fold=0" / "metrics.json").read_text())["n_test"]
     counts, folds = confusion_sum(runs, "vgg", "depth")

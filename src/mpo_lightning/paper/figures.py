@@ -173,6 +173,30 @@ def confusion_figure(root: Path, out: Path) -> str:
     return "; ".join(notes) + "."
 
 
+POOL5_PERIOD = 30.0  # deg: one column of pool5 (384 columns / 32)
+
+
+def periodicity(angle, accuracy, period: float = POOL5_PERIOD) -> dict[str, float]:
+    """How far the accuracy against rotation repeats every ``period`` (one turn, evenly
+    sampled, 360 deg not repeated): its mean over the turn's periods at each phase is the
+    periodic part. ``share``: the periodic part's share of the curve's variance (1: it only
+    ripples); ``ripple_pp``: the periodic part's peak to peak; ``off_pp``: the largest
+    departure from it. With HCC and RWMP a shift by one pool5 column (32 columns, 30 deg)
+    moves pool5 around the circle and leaves the row-wise maxima unchanged, so the curve must
+    repeat every 30 deg exactly; without HCC the seam moves with the scene, and without RWMP
+    fc1 sees where things are."""
+    angle, accuracy = np.asarray(angle, float), np.asarray(accuracy, float)
+    keep = angle < 360.0
+    acc = accuracy[keep]
+    turns = int(round(360.0 / period))
+    if len(acc) % turns:
+        raise ValueError(f"{len(acc)} angles do not divide into {turns} periods of {period:g} deg")
+    periodic = np.tile(acc.reshape(turns, -1).mean(0), turns)
+    var = float(acc.var())
+    return {"share": float(periodic.var()) / var if var > 0 else 1.0,
+            "ripple_pp": float(np.ptp(periodic)), "off_pp": float(np.abs(acc - periodic).max())}
+
+
 def rotation_figure(runs: Runs, out: Path) -> str:
     fig, axes = plt.subplots(1, 2, figsize=(12, 4), sharey=True)
     notes, data = [], {}
@@ -189,10 +213,11 @@ def rotation_figure(runs: Runs, out: Path) -> str:
             angle = folds[0][0]
             acc = np.stack([a for _, a in folds])
             mean, spread = acc.mean(0), acc.std(0)
-            ax.plot(angle, mean, lw=1.2, label=f"{model} ({len(folds)} folds)")
+            ax.plot(angle, mean, lw=1.2, label=f"{model} ({len(folds)} fold{'s' * (len(folds) > 1)})")
             ax.fill_between(angle, mean - spread, mean + spread, alpha=0.12)
             data[f"{model}/{modality}"] = {"angle": angle.tolist(), "mean": mean.tolist(),
-                                           "std": spread.tolist(), "folds": len(folds)}
+                                           "std": spread.tolist(), "folds": len(folds),
+                                           "periodic_30deg": periodicity(angle, mean)}
         ax.set_title(f"{modality} input", fontsize=9)
         ax.set_xlabel("rotation [deg]")
         ax.set_xticks(np.arange(0, 361, 30))
@@ -209,6 +234,12 @@ def rotation_figure(runs: Runs, out: Path) -> str:
         if drops:
             notes.append(f"{modality}: the largest drop below 0 deg is "
                          + ", ".join(f"{m} {v:.1f} pp" for m, v in drops.items()))
+    for modality in MODALITIES:
+        found = {m: d["periodic_30deg"] for m in VARIANTS if (d := data.get(f"{m}/{modality}"))}
+        if found:
+            notes.append(f"{modality}: the share of the curve that repeats every 30 deg is "
+                         + ", ".join(f"{m} {f['share']:.2f} (ripple {f['ripple_pp']:.1f} pp, "
+                                     f"off it by up to {f['off_pp']:.1f})" for m, f in found.items()))
     notes.append("at 0 deg a curve can differ from the table by a scan or so: the sweep runs "
                  "with batch norm folded into the weights before the bf16 cast")
     return "; ".join(notes) + "."
