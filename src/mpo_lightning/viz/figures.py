@@ -37,12 +37,16 @@ def grid(panels: list[list[tuple]], col_titles: list[str] | None = None, suptitl
                 overlay(ax, *row[c])
             else:
                 ax.axis("off")
-    if col_titles:
-        for c, t in enumerate(col_titles):  # above the first row's own (left) titles
-            axes[0][c].set_title(t, fontsize=9, pad=16)
     if suptitle:
         fig.suptitle(suptitle, fontsize=10)
-    fig.tight_layout()
+    height = fig.get_figheight()
+    # column titles go above the first row's own (left) titles: as figure text, since an
+    # axes' title pad moves all three of its titles together
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.25 / height) if col_titles else None)
+    for c, t in enumerate(col_titles or []):
+        box = axes[0][c].get_position()
+        fig.text((box.x0 + box.x1) / 2, box.y1 + 0.2 / height, t, ha="center", va="bottom",
+                 fontsize=9, weight="bold")
     return fig
 
 
