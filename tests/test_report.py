@@ -149,6 +149,7 @@ def test_reproduce_plans_runs_and_tabulates_one_fold(cache_dir, tmp_path, monkey
     # the uni-modal table shares two of these runs (vgg on depth, vgg_hcc_rwmp on
     # reflectance): planned as reused, not trained again, and once adopted they are its own
     uni = ["unimodal", *args[1:]]
+    monkeypatch.setattr(reproduce, "estimate", lambda runs: 0.0)  # the plan, not its timing
     assert reproduce.main([*uni[:split], "--plan", *uni[split:]]) == 0
     assert ("10 runs over folds 0; 0 already done, 2 finished in another table's folder "
             "(reused, not trained again)") in capsys.readouterr().out
