@@ -170,3 +170,7 @@ def test_reproduce_plans_runs_and_tabulates_one_fold(cache_dir, tmp_path, monkey
     assert Path(m["best_checkpoint"]).is_file()
     twin_m = json.loads((twins[0]["twin"] / "metrics.json").read_text())
     assert twin_m["config_key"] != m["config_key"] and "reused_from" not in twin_m  # not written through
+    # only the checkpoints are shared; a log is appended to, a lock locks its inode
+    linked = {f.relative_to(target) for f in target.rglob("*") if f.is_file() and f.stat().st_nlink > 1}
+    assert linked and all(f.suffix == ".ckpt" for f in linked)
+    assert not (target / ".run.lock").exists()

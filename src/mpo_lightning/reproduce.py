@@ -52,36 +52,39 @@ def plan(table: str, common: list[str], folds: list[int], extra: list[str],
 
 
 def adopt_twin(run: dict) -> None:
-    """A finished twin run (see :func:`plan`) made this table's run: its directory hard-linked
-    (copied across file systems) into place, its ``metrics.json`` rewritten for this config
-    (key, checkpoint path, ``reused_from``); built beside and renamed, so a stop leaves
-    nothing half-written. Linked files are never written in place (every write here is
-    atomic), so neither run can change the other."""
+    """A finished twin run (see :func:`plan`) made this table's run: its directory copied into
+    place, the checkpoints hard-linked (copied across file systems), its ``metrics.json``
+    rewritten for this config (key, checkpoint path, ``reused_from``); built beside and
+    renamed, so a stop leaves nothing half-written. Only checkpoints are linked: they are
+    only ever replaced by a rename, never written in place, while a log is appended to and a
+    lock file is locked by its inode, so neither run can change or block the other."""
     import json
     import os
     import shutil
 
     from .core.io import atomic_write_text
+    from .runs.lock import HOLDER, LOCK
     from .runs.resume import config_key
 
-    def link(src, dst):
-        try:
-            os.link(src, dst)
-        except OSError:
-            shutil.copy2(src, dst)
+    def link_checkpoints(src, dst):
+        if str(src).endswith(".ckpt"):
+            try:
+                return os.link(src, dst)
+            except OSError:
+                pass
+        shutil.copy2(src, dst)
 
     target, twin = Path(run["cfg"].run_dir), run["twin"]
     partial = target.with_name(f".{target.name}.adopting")
     shutil.rmtree(partial, ignore_errors=True)
-    shutil.copytree(twin, partial, copy_function=link)
-    metrics_path = partial / "metrics.json"
-    metrics = json.loads(metrics_path.read_text())
+    shutil.copytree(twin, partial, copy_function=link_checkpoints,
+                    ignore=shutil.ignore_patterns(LOCK, HOLDER))
+    metrics = json.loads((twin / "metrics.json").read_text())
     best = metrics.get("best_checkpoint")
     if best and Path(best).is_relative_to(twin):
         metrics["best_checkpoint"] = str(target / Path(best).relative_to(twin))
     metrics.update(config_key=config_key(run["cfg"]), reused_from=str(twin))
-    metrics_path.unlink()  # a link to the twin's file: replaced, not written through
-    atomic_write_text(metrics_path, json.dumps(metrics, indent=2))
+    atomic_write_text(partial / "metrics.json", json.dumps(metrics, indent=2))
     partial.rename(target)
 
 
