@@ -16,14 +16,7 @@ from .data.projection import HDL32E, Sensor, resize_bilinear, to_panorama
 
 def _best_of(fn, repeat: int = 5, number: int = 20) -> float:
     """Best mean seconds per call over ``repeat`` rounds of ``number`` calls."""
-    fn()
-    best = math.inf
-    for _ in range(repeat):
-        t = time.perf_counter()
-        for _ in range(number):
-            fn()
-        best = min(best, (time.perf_counter() - t) / number)
-    return best
+    return _best_of_interleaved([fn], repeat, number)[0]
 
 
 def _best_of_interleaved(fns, repeat: int = 5, number: int = 20) -> list[float]:

@@ -62,7 +62,7 @@ def adopt_twin(run: dict) -> None:
     import os
     import shutil
 
-    from .core.io import atomic_write_text
+    from .core.io import atomic_write_json
     from .runs.lock import HOLDER, LOCK
     from .runs.resume import config_key
 
@@ -84,7 +84,7 @@ def adopt_twin(run: dict) -> None:
     if best and Path(best).is_relative_to(twin):
         metrics["best_checkpoint"] = str(target / Path(best).relative_to(twin))
     metrics.update(config_key=config_key(run["cfg"]), reused_from=str(twin))
-    atomic_write_text(partial / "metrics.json", json.dumps(metrics, indent=2))
+    atomic_write_json(partial / "metrics.json", metrics)
     partial.rename(target)
 
 

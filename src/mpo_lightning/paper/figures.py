@@ -188,10 +188,10 @@ def periodicity(angle, accuracy, period: float = POOL5_PERIOD) -> dict[str, floa
     angle, accuracy = np.asarray(angle, float), np.asarray(accuracy, float)
     keep = angle < 360.0
     acc = accuracy[keep]
-    turns = int(round(360.0 / period))
-    if len(acc) % turns:
-        raise ValueError(f"{len(acc)} angles do not divide into {turns} periods of {period:g} deg")
-    periodic = np.tile(acc.reshape(turns, -1).mean(0), turns)
+    periods = int(round(360.0 / period))
+    if len(acc) % periods:
+        raise ValueError(f"{len(acc)} angles do not divide into {periods} periods of {period:g} deg")
+    periodic = np.tile(acc.reshape(periods, -1).mean(0), periods)
     var = float(acc.var())
     return {"share": float(periodic.var()) / var if var > 0 else 1.0,
             "ripple_pp": float(np.ptp(periodic)), "off_pp": float(np.abs(acc - periodic).max())}
