@@ -32,3 +32,4 @@ optim:
   lr: 1.0e-4
   momentum: 0.9
   weight_decay: 5.0e-4
+  schedule: constant     # constant (the paper's) | cosine (annealed to 0 over max_epochs)

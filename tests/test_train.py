@@ -7,7 +7,7 @@ import pytest
 
 from mpo_lightning import CATEGORIES
 from mpo_lightning.core.cli import expand_ranges
-from tests.helpers import run_train
+from tests.helpers import run_train, tiny_config
 
 pytestmark = pytest.mark.e2e
 
@@ -169,3 +169,36 @@ def test_channels_last_auto_follows_the_narrowest_conv():
     assert use_channels_last(create("vgg", width=0.125), True)
     with pytest.raises(ConfigError, match="perf.channels_last"):
         use_channels_last(create("vgg"), "sometimes")
+
+
+def test_cosine_schedule_anneals_per_step_and_keys_its_length(cache_dir, tmp_path):
+    import torch
+    from omegaconf import OmegaConf
+
+    from mpo_lightning.core.errors import ConfigError
+    from mpo_lightning.runs.resume import config_key
+    from mpo_lightning.train import train
+
+    cfg = tiny_config("optim.schedule=cosine", "optim.lr=0.05", "trainer.max_epochs=2",
+                      "~callbacks.gradcam", "~callbacks.rotation", "~callbacks.early_stopping",
+                      cache_dir=cache_dir, output_root=tmp_path)
+    train(cfg)
+    last = torch.load(next(tmp_path.rglob("last.ckpt")), map_location="cpu", weights_only=False)
+    step = last["global_step"]
+    assert step >= 2 and last["epoch"] == 1  # saved at the end of the second (0-based) epoch
+    lr = last["optimizer_states"][0]["param_groups"][0]["lr"]
+    assert lr == pytest.approx(0.0, abs=1e-9)  # cos(pi): annealed to 0 at the last step
+    assert last["lr_schedulers"][0]["last_epoch"] == step
+    # the default key is the key from before optim.schedule existed; a cosine is keyed by its length
+    constant = tiny_config(cache_dir=cache_dir, output_root=tmp_path)
+    bare = OmegaConf.create(OmegaConf.to_container(constant))
+    del bare.optim["schedule"]
+    assert config_key(constant) == config_key(bare) != config_key(cfg)
+    longer = tiny_config("optim.schedule=cosine", "optim.lr=0.05", "trainer.max_epochs=3",
+                         "~callbacks.gradcam", "~callbacks.rotation", "~callbacks.early_stopping",
+                         cache_dir=cache_dir, output_root=tmp_path)
+    assert config_key(cfg, resumable=True) != config_key(longer, resumable=True)
+    constant3 = tiny_config("trainer.max_epochs=3", cache_dir=cache_dir, output_root=tmp_path)
+    assert config_key(constant, resumable=True) == config_key(constant3, resumable=True)
+    with pytest.raises(ConfigError, match="optim.schedule='step'"):
+        train(tiny_config("optim.schedule=step", cache_dir=cache_dir, output_root=tmp_path))

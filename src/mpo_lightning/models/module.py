@@ -12,13 +12,17 @@ from torch import nn
 from torchmetrics.classification import MulticlassAccuracy
 
 from .. import CATEGORIES
+from ..core.errors import ConfigError
 
 STAGES = ("train", "val", "test")
+# constant: the paper's fixed rate; cosine: annealed to 0 over the run's steps, for short
+# schedules, whose last epochs at a fixed high rate leave the weights wherever a step threw them
+SCHEDULES = ("constant", "cosine")
 
 
 class PlaceClassifier(L.LightningModule):
     def __init__(self, net: nn.Module, lr: float = 1e-4, momentum: float = 0.9,
-                 weight_decay: float = 5e-4, class_names: list[str] | None = None,
+                 weight_decay: float = 5e-4, schedule: str = "constant", class_names: list[str] | None = None,
                  model_name: str = "", modality: str = "", in_channels: int = 1,
                  model_kwargs: dict | None = None, fold: int | None = None,
                  data_fingerprint: str = "", input_sensor: dict | None = None,
@@ -27,6 +31,8 @@ class PlaceClassifier(L.LightningModule):
         # on another fold (whose training set held this fold's test set) or other data. The
         # sensor and intensity scale do too: predict projects new scans as training did.
         super().__init__()
+        if schedule not in SCHEDULES:
+            raise ConfigError(f"optim.schedule={schedule!r}: expected one of {', '.join(SCHEDULES)}")
         self.save_hyperparameters(ignore=["net"])
         self.net = net
         self.class_names = list(class_names or CATEGORIES)
@@ -62,5 +68,10 @@ class PlaceClassifier(L.LightningModule):
     def configure_optimizers(self):
         h = self.hparams
         trainable = [p for p in self.parameters() if p.requires_grad]  # fusion: the gate only
-        return torch.optim.SGD(trainable, lr=h.lr, momentum=h.momentum,
-                               weight_decay=h.weight_decay)
+        sgd = torch.optim.SGD(trainable, lr=h.lr, momentum=h.momentum,
+                              weight_decay=h.weight_decay)
+        if h.get("schedule", "constant") == "constant":
+            return sgd
+        steps = max(int(self.trainer.estimated_stepping_batches), 1)
+        cosine = torch.optim.lr_scheduler.CosineAnnealingLR(sgd, T_max=steps)
+        return {"optimizer": sgd, "lr_scheduler": {"scheduler": cosine, "interval": "step"}}

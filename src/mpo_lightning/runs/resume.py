@@ -20,10 +20,14 @@ def config_key(cfg: DictConfig, resumable: bool = False) -> str:
     ``resumable``: what a checkpoint must share to be trained on: the same, less how long and
     with what callbacks (raising ``trainer.max_epochs`` continues a run)."""
     c = OmegaConf.to_container(cfg, resolve=True)
+    optim = c.get("optim") or {}
+    constant = optim.get("schedule", "constant") == "constant"
+    if constant:  # the default: runs from before the key existed keep their key
+        optim.pop("schedule", None)
     if resumable:
         c.pop("callbacks", None)
-        for k in ("max_epochs", "min_epochs"):
-            c.get("trainer", {}).pop(k, None)
+        for k in ("max_epochs", "min_epochs") if constant else ("min_epochs",):
+            c.get("trainer", {}).pop(k, None)  # a cosine's length is its max_epochs
     for k in ("paths", "run_dir", "perf", "trust_checkpoint"):  # where and how, not what comes out
         c.pop(k, None)
     for k in ("cache_dir", "workers", "on_device"):
