@@ -142,7 +142,7 @@ def test_reproduce_plans_runs_and_tabulates_one_fold(cache_dir, tmp_path, monkey
     assert "plan: table3 (quick profile), 4 sweeps, 6 runs over folds 0; 0 already done" in out
     assert "estimate: at most" in out
     md = (tmp_path / "table3_quick" / "table3.md").read_text()
-    assert md.count("| 1/1 |") == 6 and "QUICK profile" in md
+    assert md.count("| 1/1 |") == 6 and "QUICK profile" in md and "SGD lr 0.01, cosine" in md
     split = args.index("--")
     assert reproduce.main([*args[:split], "--plan", *args[split:]]) == 0
     assert "6 runs over folds 0; 6 already done" in capsys.readouterr().out
@@ -174,3 +174,17 @@ def test_reproduce_plans_runs_and_tabulates_one_fold(cache_dir, tmp_path, monkey
     linked = {f.relative_to(target) for f in target.rglob("*") if f.is_file() and f.stat().st_nlink > 1}
     assert linked and all(f.suffix == ".ckpt" for f in linked)
     assert not (target / ".run.lock").exists()
+
+
+def test_table_title_names_each_models_rate():
+    from omegaconf import OmegaConf
+
+    from mpo_lightning.reproduce import _rates
+
+    def run(model, lr, schedule="constant"):
+        return {"cfg": OmegaConf.create({"model": {"name": model},
+                                         "optim": {"lr": lr, "schedule": schedule}})}
+
+    assert _rates([run("vgg", 1e-2, "cosine"), run("resnet20", 5e-2, "cosine")]) == \
+        "lr 0.01 (resnet20 0.05), cosine"
+    assert _rates([run("vgg", 1e-4), run("vgg_hcc", 1e-4)]) == "lr 0.0001"

@@ -1,16 +1,23 @@
 # @package _global_
 # The quick profile: the uni-modal table on a 2-core CPU in about two hours. Not the paper's
-# protocol (the `quick` preset of 20 scans per set, filters x 0.5, at most 8 epochs, lr 1e-3);
-# the tables' titles say so. Narrower or shorter (filters x 0.125 for 5 epochs until simulator
-# v3; x 0.25 for 10: vgg on depth 90.8 %) left the CNNs at or below the SVM baselines.
+# protocol (the `quick` preset of 20 scans per set, filters x 0.5, at most 8 epochs: 120 SGD
+# steps); the tables' titles say so. Narrower or shorter (filters x 0.125 for 5 epochs until
+# simulator v3; x 0.25 for 10: vgg on depth 90.8 %) left the CNNs at or below the SVM baselines.
+# 120 steps at the paper's fixed rate do not train: at a fixed 1e-3, vgg_hcc_rwmp on
+# reflectance tested at 81.7 % over folds 0-4 and ResNet-20 at 41.7 % on fold 0; annealed
+# from 1e-2 (cosine), 88.7 % (vgg on depth unchanged: 85.2 % on folds 0, 1, 5, 6 either way);
+# ResNet-20 needs He et al.'s higher rate: 39.2 % from 1e-2, 80.0 % from 5e-2.
 experiment_name: quick
 model_width: 0.5
 data:
   preset: quick
 trainer:
   max_epochs: 8
+lr_by_model:               # the initial rate where a model needs another than optim.lr's 1e-2
+  resnet20: 5.0e-2
 optim:
-  lr: 1.0e-3
+  lr: ${oc.select:lr_by_model.${model.name},1.0e-2}
+  schedule: cosine
 callbacks:
   rotation:
     step_deg: 90

@@ -198,11 +198,25 @@ def run(table: str, outputs: Path, quick: bool, data: str, data_root: str | None
     title = (f"{spec['title']}: {'QUICK' if quick else 'paper'} profile — {data} data, "
              + (f"preset {cfg.data.preset}, " if data == "synthetic" else "")
              + f"filters x {cfg.model_width:g}, at most "
-             f"{cfg.trainer.max_epochs} epochs, SGD lr {cfg.optim.lr:g}, {len(fold_list)} folds"
+             f"{cfg.trainer.max_epochs} epochs, SGD {_rates(runs)}, {len(fold_list)} folds"
              + (": a smoke test of the whole pipeline, not the paper's protocol" if quick else ""))
     write_tables(outputs / experiment_name, table, outputs / experiment_name, title,
                  n_folds=len(fold_list))
     return 1 if failed else 0
+
+
+def _rates(runs: list[dict]) -> str:
+    """The learning rates the runs start from, and how they change: "lr 0.01 (resnet20 0.05),
+    cosine"."""
+    first = runs[0]["cfg"].optim
+    other = {}
+    for run in runs:
+        if float(run["cfg"].optim.lr) != float(first.lr):
+            other[run["cfg"].model.name] = float(run["cfg"].optim.lr)
+    text = f"lr {float(first.lr):g}" + (" (" + ", ".join(f"{m} {lr:g}" for m, lr in other.items())
+                                        + ")" if other else "")
+    schedule = first.get("schedule", "constant")
+    return text + (f", {schedule}" if schedule != "constant" else "")
 
 
 def main(argv: list[str] | None = None) -> int:
