@@ -213,8 +213,8 @@ def _rates(runs: list[dict]) -> str:
     for run in runs:
         if float(run["cfg"].optim.lr) != float(first.lr):
             other[run["cfg"].model.name] = float(run["cfg"].optim.lr)
-    text = f"lr {float(first.lr):g}" + (" (" + ", ".join(f"{m} {lr:g}" for m, lr in other.items())
-                                        + ")" if other else "")
+    others = ", ".join(f"{m} {lr:g}" for m, lr in other.items())
+    text = f"lr {float(first.lr):g}" + (f" ({others})" if others else "")
     schedule = first.get("schedule", "constant")
     return text + (f", {schedule}" if schedule != "constant" else "")
 

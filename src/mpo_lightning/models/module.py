@@ -22,9 +22,10 @@ SCHEDULES = ("constant", "cosine")
 
 class PlaceClassifier(L.LightningModule):
     def __init__(self, net: nn.Module, lr: float = 1e-4, momentum: float = 0.9,
-                 weight_decay: float = 5e-4, schedule: str = "constant", class_names: list[str] | None = None,
-                 model_name: str = "", modality: str = "", in_channels: int = 1,
-                 model_kwargs: dict | None = None, fold: int | None = None,
+                 weight_decay: float = 5e-4, schedule: str = "constant",
+                 class_names: list[str] | None = None, model_name: str = "",
+                 modality: str = "", in_channels: int = 1, model_kwargs: dict | None = None,
+                 fold: int | None = None,
                  data_fingerprint: str = "", input_sensor: dict | None = None,
                  input_intensity_scale: float | str = "auto"):
         # fold and data_fingerprint travel in the checkpoint: a fusion refuses a member trained
@@ -70,7 +71,7 @@ class PlaceClassifier(L.LightningModule):
         trainable = [p for p in self.parameters() if p.requires_grad]  # fusion: the gate only
         sgd = torch.optim.SGD(trainable, lr=h.lr, momentum=h.momentum,
                               weight_decay=h.weight_decay)
-        if h.get("schedule", "constant") == "constant":
+        if h.schedule == "constant":  # old checkpoints load with the default
             return sgd
         steps = max(int(self.trainer.estimated_stepping_batches), 1)
         cosine = torch.optim.lr_scheduler.CosineAnnealingLR(sgd, T_max=steps)
