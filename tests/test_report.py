@@ -176,15 +176,19 @@ def test_reproduce_plans_runs_and_tabulates_one_fold(cache_dir, tmp_path, monkey
     assert not (target / ".run.lock").exists()
 
 
-def test_table_title_names_each_models_rate():
-    from omegaconf import OmegaConf
+def test_table_title_names_each_models_rate_and_epochs():
+    from mpo_lightning.reproduce import _per_model, _schedule
+    from mpo_lightning.runs.config import compose_train
 
-    from mpo_lightning.reproduce import _rates
+    def runs(*models, extra=()):  # as the quick profile resolves them
+        return [{"cfg": compose_train(["experiment=quick", f"model={m}", *extra])} for m in models]
 
-    def run(model, lr, schedule="constant"):
-        return {"cfg": OmegaConf.create({"model": {"name": model},
-                                         "optim": {"lr": lr, "schedule": schedule}})}
-
-    assert _rates([run("vgg", 1e-2, "cosine"), run("resnet20", 5e-2, "cosine")]) == \
-        "lr 0.01 (resnet20 0.05), cosine"
-    assert _rates([run("vgg", 1e-4), run("vgg_hcc", 1e-4)]) == "lr 0.0001"
+    quick = runs("vgg", "vgg_hcc", "resnet20")
+    assert _per_model(quick, lambda c: float(c.optim.lr)) == "0.01 (resnet20 0.05)"
+    assert _per_model(quick, lambda c: int(c.trainer.max_epochs)) == "8 (resnet20 16)"
+    assert _schedule(quick) == ", cosine"
+    fusions = runs("vgg", "early_fusion")  # the fusions take the profile's defaults
+    assert _per_model(fusions, lambda c: int(c.trainer.max_epochs)) == "8"
+    paper = [{"cfg": compose_train(["experiment=paper", f"model={m}"])} for m in ("vgg", "resnet20")]
+    assert _per_model(paper, lambda c: float(c.optim.lr)) == f"{float(paper[0]['cfg'].optim.lr):g}"
+    assert _schedule(paper) == ""

@@ -171,6 +171,19 @@ def test_channels_last_auto_follows_the_narrowest_conv():
         use_channels_last(create("vgg"), "sometimes")
 
 
+def test_a_models_profile_entry_keys_only_that_models_runs():
+    from mpo_lightning.runs.config import compose_train
+    from mpo_lightning.runs.resume import config_key
+
+    def key(model, *extra):
+        return config_key(compose_train(["experiment=quick", f"model={model}", *extra]))
+
+    longer = "epochs_by_model.resnet20=24"
+    assert key("vgg") == key("vgg", longer)  # finished vgg runs stay finished
+    assert key("resnet20") != key("resnet20", longer)
+    assert key("vgg") != key("vgg", "trainer.max_epochs=9")
+
+
 def test_cosine_schedule_anneals_per_step_and_keys_its_length(cache_dir, tmp_path):
     import torch
     from omegaconf import OmegaConf

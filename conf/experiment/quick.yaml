@@ -6,13 +6,17 @@
 # 120 steps at the paper's fixed rate do not train: at a fixed 1e-3, vgg_hcc_rwmp on
 # reflectance tested at 81.7 % over folds 0-4 and ResNet-20 at 41.7 % on fold 0; annealed
 # from 1e-2 (cosine), 88.7 % (vgg on depth unchanged: 85.2 % on folds 0, 1, 5, 6 either way);
-# ResNet-20 needs He et al.'s higher rate: 39.2 % from 1e-2, 80.0 % from 5e-2.
+# ResNet-20 needs He et al.'s higher rate: 39.2 % from 1e-2, 80.0 % from 5e-2; and, on
+# reflectance, more steps: 80.0 % over folds 0, 3, 4 in 8 epochs, 87.5 % in 16 (from 0.1 or at
+# full width, 8 epochs: 78.6 % and 80.3 %).
 experiment_name: quick
 model_width: 0.5
 data:
   preset: quick
+epochs_by_model:           # the epoch cap where a model needs another than 8
+  resnet20: 16
 trainer:
-  max_epochs: 8
+  max_epochs: ${oc.select:epochs_by_model.${model.name},8}
 lr_by_model:               # the initial rate where a model needs another than optim.lr's 1e-2
   resnet20: 5.0e-2
 optim:

@@ -198,25 +198,27 @@ def run(table: str, outputs: Path, quick: bool, data: str, data_root: str | None
     title = (f"{spec['title']}: {'QUICK' if quick else 'paper'} profile — {data} data, "
              + (f"preset {cfg.data.preset}, " if data == "synthetic" else "")
              + f"filters x {cfg.model_width:g}, at most "
-             f"{cfg.trainer.max_epochs} epochs, SGD {_rates(runs)}, {len(fold_list)} folds"
+             f"{_per_model(runs, lambda c: int(c.trainer.max_epochs))} epochs, "
+             f"SGD lr {_per_model(runs, lambda c: float(c.optim.lr))}{_schedule(runs)}, "
+             f"{len(fold_list)} folds"
              + (": a smoke test of the whole pipeline, not the paper's protocol" if quick else ""))
     write_tables(outputs / experiment_name, table, outputs / experiment_name, title,
                  n_folds=len(fold_list))
     return 1 if failed else 0
 
 
-def _rates(runs: list[dict]) -> str:
-    """The learning rates the runs start from, and how they change: "lr 0.01 (resnet20 0.05),
-    cosine"."""
-    first = runs[0]["cfg"].optim
-    other = {}
-    for run in runs:
-        if float(run["cfg"].optim.lr) != float(first.lr):
-            other[run["cfg"].model.name] = float(run["cfg"].optim.lr)
-    others = ", ".join(f"{m} {lr:g}" for m, lr in other.items())
-    text = f"lr {float(first.lr):g}" + (f" ({others})" if others else "")
-    schedule = first.get("schedule", "constant")
-    return text + (f", {schedule}" if schedule != "constant" else "")
+def _per_model(runs: list[dict], value) -> str:
+    """``value(cfg)`` of the first run, and of each model whose runs differ from it ("8
+    (resnet20 16)"): the profile's per-model entries (``*_by_model``), as the runs resolved them."""
+    first = value(runs[0]["cfg"])
+    other = {r["cfg"].model.name: v for r in runs if (v := value(r["cfg"])) != first}
+    others = ", ".join(f"{m} {v:g}" for m, v in other.items())
+    return f"{first:g}" + (f" ({others})" if others else "")
+
+
+def _schedule(runs: list[dict]) -> str:
+    schedule = runs[0]["cfg"].optim.get("schedule", "constant")
+    return f", {schedule}" if schedule != "constant" else ""
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -30,6 +30,8 @@ def config_key(cfg: DictConfig, resumable: bool = False) -> str:
             c.get("trainer", {}).pop(k, None)  # a cosine's length is its max_epochs
     for k in ("paths", "run_dir", "perf", "trust_checkpoint"):  # where and how, not what comes out
         c.pop(k, None)
+    for k in [k for k in c if k.endswith("_by_model")]:  # lookups: their pick is in the resolved
+        c.pop(k)                                            # fields, so one model's entry keys no other
     for k in ("cache_dir", "workers", "on_device"):
         c.get("data", {}).pop(k, None)
     c.get("trainer", {}).pop("benchmark", None)
