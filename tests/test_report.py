@@ -180,15 +180,15 @@ def test_table_title_names_each_models_rate_and_epochs():
     from mpo_lightning.reproduce import _per_model, _schedule
     from mpo_lightning.runs.config import compose_train
 
-    def runs(*models, extra=()):  # as the quick profile resolves them
-        return [{"cfg": compose_train(["experiment=quick", f"model={m}", *extra])} for m in models]
+    def runs(profile, *models):  # as the profile resolves them
+        return [{"cfg": compose_train([f"experiment={profile}", f"model={m}"])} for m in models]
 
-    quick = runs("vgg", "vgg_hcc", "resnet20")
+    quick = runs("quick", "vgg", "vgg_hcc", "resnet20")
     assert _per_model(quick, lambda c: float(c.optim.lr)) == "0.01 (resnet20 0.05)"
     assert _per_model(quick, lambda c: int(c.trainer.max_epochs)) == "8 (resnet20 16)"
     assert _schedule(quick) == ", cosine"
-    fusions = runs("vgg", "early_fusion")  # the fusions take the profile's defaults
+    fusions = runs("quick", "vgg", "early_fusion")  # the fusions take the profile's defaults
     assert _per_model(fusions, lambda c: int(c.trainer.max_epochs)) == "8"
-    paper = [{"cfg": compose_train(["experiment=paper", f"model={m}"])} for m in ("vgg", "resnet20")]
+    paper = runs("paper", "vgg", "resnet20")
     assert _per_model(paper, lambda c: float(c.optim.lr)) == f"{float(paper[0]['cfg'].optim.lr):g}"
     assert _schedule(paper) == ""

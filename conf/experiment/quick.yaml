@@ -13,6 +13,8 @@ experiment_name: quick
 model_width: 0.5
 data:
   preset: quick
+# *_by_model: per-model lookups, left out of the config key (what they pick is in the
+# resolved fields), so changing one model's entry re-runs that model only.
 epochs_by_model:           # the epoch cap where a model needs another than 8
   resnet20: 16
 trainer:

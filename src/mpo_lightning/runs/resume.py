@@ -16,7 +16,8 @@ log = logging.getLogger(__name__)
 
 
 def config_key(cfg: DictConfig, resumable: bool = False) -> str:
-    """What decides a run's result: the resolved config without paths and worker counts.
+    """What decides a run's result: the resolved config without paths, worker counts and the
+    profiles' per-model lookups (``*_by_model``: what they pick is in the resolved fields).
     ``resumable``: what a checkpoint must share to be trained on: the same, less how long and
     with what callbacks (raising ``trainer.max_epochs`` continues a run)."""
     c = OmegaConf.to_container(cfg, resolve=True)
@@ -30,8 +31,8 @@ def config_key(cfg: DictConfig, resumable: bool = False) -> str:
             c.get("trainer", {}).pop(k, None)  # a cosine's length is its max_epochs
     for k in ("paths", "run_dir", "perf", "trust_checkpoint"):  # where and how, not what comes out
         c.pop(k, None)
-    for k in [k for k in c if k.endswith("_by_model")]:  # lookups: their pick is in the resolved
-        c.pop(k)                                            # fields, so one model's entry keys no other
+    for k in [k for k in c if k.endswith("_by_model")]:  # one model's entry keys no other model
+        c.pop(k)
     for k in ("cache_dir", "workers", "on_device"):
         c.get("data", {}).pop(k, None)
     c.get("trainer", {}).pop("benchmark", None)
