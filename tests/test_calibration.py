@@ -53,3 +53,35 @@ def test_real_streets_are_dark_with_a_long_tail(real_quantiles):
     """What the calibration aims at, measured on the files (../shared/real/README.md)."""
     median, p90, p99 = real_quantiles["street"]
     assert 0.02 < median < 0.06 and 0.08 < p90 < 0.2 and p99 > 5 * median
+
+
+def hole_shares(panoramas: list[np.ndarray]) -> tuple[float, float]:
+    """Missing pixels and isolated one-pixel holes, as shares of the pixels."""
+    from mpo_lightning.data.inspect import isolated_holes
+
+    depth = np.stack([p[0] for p in panoramas])
+    return float((depth == 0).mean()), float(isolated_holes(depth).mean())
+
+
+@pytest.fixture(scope="module")
+def real_holes():
+    hdl32e = SENSORS["hdl32e"]
+    nuscenes, pcap, indoor = (real_file(n) for n in
+                              ("nuscenes_n015_lidar_top.pcd.bin", "hdl32e_road.pcap", "hdl32e_indoor.pcd"))
+    streets = [hole_shares([scan_panorama(load_scan(nuscenes), hdl32e, nuscenes)]),
+               hole_shares([scan_panorama(next(iter(read_sequence(pcap))), hdl32e, pcap)])]
+    return {"street": np.mean(streets, axis=0),
+            "indoor": np.array(hole_shares([scan_panorama(load_scan(indoor), hdl32e, indoor)]))}
+
+
+@pytest.mark.parametrize("category", ["coast", "forest", "parking_in", "parking_out", "residential", "urban"])
+def test_simulated_holes_match_the_real_scans(real_holes, category):
+    """Isolated one-pixel holes within a factor of 1.5 of the real scans' (the indoor scan for
+    parking_in, the streets' mean for the rest); urban's missing share too (simulator v5: v4
+    had forest at 3.3 times the streets' isolated holes and urban missing 1.7 times theirs)."""
+    missing, isolated = hole_shares([to_panorama(simulate_scan(category, s, i, 0))
+                                     for s in range(3) for i in range(2)])
+    real_missing, real_isolated = real_holes["indoor" if category == "parking_in" else "street"]
+    assert 1 / 1.5 < isolated / real_isolated < 1.5, f"{category}: isolated sim / real = {isolated / real_isolated:.2f}"
+    if category == "urban":
+        assert 1 / 1.5 < missing / real_missing < 1.5, f"missing sim / real = {missing / real_missing:.2f}"

@@ -15,16 +15,21 @@ import numpy as np
 from .meshes import MeshParts, instances, quad
 
 # Material table: (name, reflectivity in [0, 1], chance that a ray hitting it gives no return).
+# Glass returns only near normal incidence (the simulator's GLASS_NORMAL_COS); "slab" is a
+# garage's smooth floor and ceiling, which lose more grazing returns than rough concrete
+# (v5: parking_in's isolated holes, 0.84 % against the indoor scan's 0.80 %).
 MATERIALS = (
     ("asphalt", 0.10, 0.02), ("concrete", 0.30, 0.02), ("grass", 0.38, 0.03),
-    ("bark", 0.30, 0.03), ("leaves", 0.50, 0.22), ("car", 0.22, 0.06),
-    ("glass", 0.08, 0.85), ("metal", 0.45, 0.05), ("wall", 0.21, 0.02),
-    ("roof", 0.18, 0.03), ("retro", 0.97, 0.00), ("fence", 0.40, 0.55),
+    ("bark", 0.30, 0.03), ("leaves", 0.50, 0.08), ("car", 0.22, 0.06),
+    ("glass", 0.08, 0.03), ("metal", 0.45, 0.05), ("wall", 0.21, 0.02),
+    ("roof", 0.18, 0.03), ("retro", 0.97, 0.00), ("fence", 0.40, 0.45),
     ("sand", 0.45, 0.02), ("person", 0.30, 0.05), ("lane", 0.75, 0.01),
+    ("slab", 0.30, 0.10),
 )
 M = {name: i for i, (name, _, _) in enumerate(MATERIALS)}
 REFLECTIVITY = np.array([m[1] for m in MATERIALS], np.float32)
 DROP = np.array([m[2] for m in MATERIALS], np.float32)
+GLASS = M["glass"]
 
 LENGTH = 320.0  # metres of road per area
 FAR = 160.0  # ground extends this far past the road: beyond the sensor's range
@@ -224,8 +229,8 @@ def parking_in(rng) -> Area:
     length = rng.uniform(70.0, 160.0)
     half_w = rng.uniform(15.0, 35.0)
     height = rng.uniform(2.3, 3.0)
-    p.add(*quad(-FAR, LENGTH + FAR, -FAR, FAR, 0.0), M["concrete"])
-    p.add(*quad(-5, length + 5, -half_w - 1, half_w + 1, height), M["concrete"])
+    p.add(*quad(-FAR, LENGTH + FAR, -FAR, FAR, 0.0), M["slab"])
+    p.add(*quad(-5, length + 5, -half_w - 1, half_w + 1, height), M["slab"])
     open_side = rng.random() < 0.5  # half-open decks see the street on one side
     for y, keep in ((half_w, not open_side), (-half_w, True)):
         if keep:

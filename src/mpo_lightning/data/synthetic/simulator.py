@@ -17,7 +17,7 @@ import numpy as np
 
 from ... import CATEGORIES
 from ..projection import HDL32E, Sensor, beam_directions
-from .scenes import BUILDERS, DROP, REFLECTIVITY
+from .scenes import BUILDERS, DROP, GLASS, REFLECTIVITY
 
 SENSOR_HEIGHT = 1.9  # metres above the road: roof mount on a car
 RANGE_SIGMA = 0.015  # metres
@@ -25,12 +25,18 @@ LASER_BIAS_SIGMA = 0.01  # metres, fixed per laser
 BASE_DROP = 0.01
 # Holes and tilt (v4): a mount that is not level (per set), pitch and roll from the road (per
 # scan), per-laser elevation offsets of this unit (as in an HDL-32E's calibration file), and
-# returns lost the more the weaker and the farther they are.
+# returns lost the more the weaker and the farther they are. v5 fitted the hole rates to the
+# real scans of ../shared/real (README, "Realism"): isolated one-pixel holes 0.54-0.88 % per
+# category (real: 0.46-0.80 %), urban's missing share 0.128 (real streets: 0.115-0.131).
 MOUNT_TILT_SIGMA = 0.3  # degrees, per set
 ROAD_TILT_SIGMA = 0.4  # degrees, per scan
 BEAM_OFFSET_SIGMA = 0.1  # degrees, per laser
-WEAK_DROP, WEAK_COUNTS = 0.5, 2.0  # drop chance of a 0-count return, its fall with counts
+WEAK_DROP, WEAK_COUNTS = 0.3, 2.0  # drop chance of a 0-count return, its fall with counts
 FAR_DROP = 0.05  # drop chance at the maximum range, quadratic in range
+# Glass is a mirror to the laser: it returns only near normal incidence (then with its DROP
+# chance) and passes the beam elsewhere; as the areas have no interiors, that is no return.
+# A per-return chance instead speckles facades with isolated holes that real scans lack.
+GLASS_NORMAL_COS = 0.7
 STEP = 5.0  # metres between scans: 36 km/h at the 2 Hz the paper recorded at
 
 # Scans per set (rows: categories, columns: sets 1-10): the Sparse MPO distribution table.
@@ -42,7 +48,7 @@ PAPER_COUNTS = np.array([
     [674, 787, 667, 724, 563, 973, 717, 720, 977, 662],
     [490, 572, 587, 487, 410, 566, 712, 565, 606, 739],
 ])
-SIM_VERSION = 4  # bump when the scenes or the sensor model change: caches rebuild
+SIM_VERSION = 5  # bump when the scenes or the sensor model change: caches rebuild
 # The intensity model (return_intensity), fitted by a grid search to the real HDL-32E scans of
 # ../shared/real/ (intensity / 255 over a panorama's returns: median, 90th and 99th
 # percentiles of the nuScenes and pcap streets for urban, residential and parking_out, of the
@@ -171,6 +177,7 @@ def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
     lost = (BASE_DROP + np.where(hit_scene[hit], DROP[material[hit]], 0.0)
             + WEAK_DROP * np.exp(-intensity / WEAK_COUNTS)
             + FAR_DROP * (t / sensor.max_range) ** 2)
+    lost[(material[hit] == GLASS) & (cos_inc[hit] < GLASS_NORMAL_COS) & hit_scene[hit]] = 1.0
     keep = roof[hit] | (rng.random(len(t)) >= lost)
     points = np.empty((int(keep.sum()), 4), np.float32)
     points[:, :3] = d[hit][keep] * t[keep, None]
