@@ -14,21 +14,24 @@ import numpy as np
 
 from .meshes import MeshParts, instances, quad
 
-# Material table: (name, reflectivity in [0, 1], chance that a ray hitting it gives no return).
-# Glass returns only near normal incidence (the simulator's GLASS_NORMAL_COS); "slab" is a
-# garage's smooth floor and ceiling, which lose more grazing returns than rough concrete
-# (v5: parking_in's isolated holes, 0.84 % against the indoor scan's 0.80 %).
+# Material table: (name, reflectivity in [0, 1], chance that a ray hitting it gives no return,
+# chance that it passes through a gap to what lies behind). Glass returns only near normal
+# incidence (the simulator's GLASS_NORMAL_COS); fences and foliage are porous, so their gaps
+# show the background rather than a hole; "slab" is a garage's smooth floor and ceiling, which
+# lose more grazing returns than rough concrete (v5: parking_in's isolated holes, against the
+# indoor scan's).
 MATERIALS = (
-    ("asphalt", 0.10, 0.02), ("concrete", 0.30, 0.02), ("grass", 0.38, 0.03),
-    ("bark", 0.30, 0.03), ("leaves", 0.50, 0.08), ("car", 0.22, 0.06),
-    ("glass", 0.08, 0.03), ("metal", 0.45, 0.05), ("wall", 0.21, 0.02),
-    ("roof", 0.18, 0.03), ("retro", 0.97, 0.00), ("fence", 0.40, 0.45),
-    ("sand", 0.45, 0.02), ("person", 0.30, 0.05), ("lane", 0.75, 0.01),
-    ("slab", 0.30, 0.10),
+    ("asphalt", 0.10, 0.02, 0.0), ("concrete", 0.30, 0.02, 0.0), ("grass", 0.38, 0.03, 0.0),
+    ("bark", 0.30, 0.03, 0.0), ("leaves", 0.50, 0.05, 0.3), ("car", 0.22, 0.06, 0.0),
+    ("glass", 0.08, 0.03, 0.0), ("metal", 0.45, 0.05, 0.0), ("wall", 0.21, 0.02, 0.0),
+    ("roof", 0.18, 0.03, 0.0), ("retro", 0.97, 0.00, 0.0), ("fence", 0.30, 0.03, 0.55),
+    ("sand", 0.45, 0.02, 0.0), ("person", 0.30, 0.05, 0.0), ("lane", 0.75, 0.01, 0.0),
+    ("slab", 0.30, 0.10, 0.0),
 )
-M = {name: i for i, (name, _, _) in enumerate(MATERIALS)}
+M = {name: i for i, (name, *_) in enumerate(MATERIALS)}
 REFLECTIVITY = np.array([m[1] for m in MATERIALS], np.float32)
 DROP = np.array([m[2] for m in MATERIALS], np.float32)
+PASS = np.array([m[3] for m in MATERIALS], np.float32)
 GLASS = M["glass"]
 
 LENGTH = 320.0  # metres of road per area

@@ -17,7 +17,7 @@ import numpy as np
 
 from ... import CATEGORIES
 from ..projection import HDL32E, Sensor, beam_directions
-from .scenes import BUILDERS, DROP, GLASS, REFLECTIVITY
+from .scenes import BUILDERS, DROP, GLASS, PASS, REFLECTIVITY
 
 SENSOR_HEIGHT = 1.9  # metres above the road: roof mount on a car
 RANGE_SIGMA = 0.015  # metres
@@ -26,8 +26,8 @@ BASE_DROP = 0.01
 # Holes and tilt (v4): a mount that is not level (per set), pitch and roll from the road (per
 # scan), per-laser elevation offsets of this unit (as in an HDL-32E's calibration file), and
 # returns lost the more the weaker and the farther they are. v5 fitted the hole rates to the
-# real scans of ../shared/real (README, "Realism"): isolated one-pixel holes 0.54-0.88 % per
-# category (real: 0.46-0.80 %), urban's missing share 0.128 (real streets: 0.115-0.131).
+# real scans of ../shared/real (README, "Realism"): isolated one-pixel holes 0.48-0.87 % per
+# category (real: 0.46-0.80 %), urban's missing share 0.126 (real streets: 0.115-0.131).
 MOUNT_TILT_SIGMA = 0.3  # degrees, per set
 ROAD_TILT_SIGMA = 0.4  # degrees, per scan
 BEAM_OFFSET_SIGMA = 0.1  # degrees, per laser
@@ -37,6 +37,7 @@ FAR_DROP = 0.05  # drop chance at the maximum range, quadratic in range
 # chance) and passes the beam elsewhere; as the areas have no interiors, that is no return.
 # A per-return chance instead speckles facades with isolated holes that real scans lack.
 GLASS_NORMAL_COS = 0.7
+GAP_STEP = 0.05  # metres: where a ray through a porous surface's gap starts again
 STEP = 5.0  # metres between scans: 36 km/h at the 2 Hz the paper recorded at
 
 # Scans per set (rows: categories, columns: sets 1-10): the Sparse MPO distribution table.
@@ -156,13 +157,8 @@ def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
     world[:, 3] = c * tilted[:, 1] + s * tilted[:, 0]
     world[:, 4] = s * tilted[:, 1] - c * tilted[:, 0]
     world[:, 5] = tilted[:, 2]
-    hit = scene.raycaster.cast_rays(o3c.Tensor(world))
-    t = hit["t_hit"].numpy()
-    prim = hit["primitive_ids"].numpy()
-    normal = hit["primitive_normals"].numpy()
-
+    t, material, normal = _cast(scene, world, rng)
     hit_scene = np.isfinite(t)
-    material = np.where(hit_scene, scene.materials[np.where(hit_scene, prim, 0)], 0)
     cos_inc = np.abs(np.einsum("ij,ij->i", normal, world[:, 3:]))
     reflect = REFLECTIVITY[material]
 
@@ -183,6 +179,30 @@ def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
     points[:, :3] = d[hit][keep] * t[keep, None]
     points[:, 3] = intensity[keep]
     return points
+
+
+def _cast(scene: _Scene, rays: np.ndarray, rng: np.random.Generator):
+    """Range, material and normal of each ray's first return. A ray that meets a porous
+    surface (a fence, foliage) goes through one of its gaps with that material's PASS chance
+    and returns from what lies behind."""
+    import open3d.core as o3c
+
+    def cast(r):
+        hit = scene.raycaster.cast_rays(o3c.Tensor(r))
+        t = hit["t_hit"].numpy()
+        prim = hit["primitive_ids"].numpy()
+        material = np.where(np.isfinite(t), scene.materials[np.where(np.isfinite(t), prim, 0)], 0)
+        return t, material, hit["primitive_normals"].numpy()
+
+    t, material, normal = cast(rays)
+    through = np.flatnonzero(np.isfinite(t) & (rng.random(len(t)) < PASS[material]))
+    if len(through):
+        ahead = t[through] + GAP_STEP  # restart just past the surface
+        behind = rays[through].copy()
+        behind[:, :3] += behind[:, 3:] * ahead[:, None]
+        t2, m2, n2 = cast(behind)
+        t[through], material[through], normal[through] = t2 + ahead, m2, n2
+    return t, material, normal
 
 
 def _tilt(pitch_deg: float, roll_deg: float) -> np.ndarray:
