@@ -82,6 +82,7 @@ def test_simulated_holes_match_the_real_scans(real_holes, category):
     missing, isolated = hole_shares([to_panorama(simulate_scan(category, s, i, 0))
                                      for s in range(3) for i in range(2)])
     real_missing, real_isolated = real_holes["indoor" if category == "parking_in" else "street"]
-    assert 1 / 1.5 < isolated / real_isolated < 1.5, f"{category}: isolated sim / real = {isolated / real_isolated:.2f}"
+    ratio = isolated / real_isolated
+    assert 1 / 1.5 < ratio < 1.5, f"{category}: isolated sim / real = {ratio:.2f}"
     if category == "urban":
         assert 1 / 1.5 < missing / real_missing < 1.5, f"missing sim / real = {missing / real_missing:.2f}"

@@ -60,3 +60,31 @@ def test_realism_against_every_real_scan(real_panorama, tmp_path):
     assert all(f"real {name}" in text for name in r["real"]) and "simulated urban" in text
     assert "sparse_mpo_angles_2x32x256.npy" not in r["real"]  # an angle grid, not a scan
     assert picture(real_panorama.parent, tmp_path / "realism.png").stat().st_size > 10_000
+
+
+def test_porous_surfaces_show_what_lies_behind_their_gaps():
+    """A ray through a fence's gap returns from the wall behind it, with the wall's material
+    and range; glass and walls are not porous."""
+    import open3d as o3d
+    import open3d.core as o3c
+
+    from mpo_lightning.data.synthetic.meshes import MeshParts
+    from mpo_lightning.data.synthetic.scenes import PASS, M
+    from mpo_lightning.data.synthetic.simulator import _cast, _Scene
+
+    parts = MeshParts()
+    for x, material in ((5.0, "fence"), (10.0, "wall")):  # vertical planes facing the rays
+        v = np.array([[x, -50, -50], [x, 50, -50], [x, 50, 50], [x, -50, 50]], np.float32)
+        parts.add(v, np.array([[0, 1, 2], [0, 2, 3]]), M[material])
+    vertices, triangles, materials = parts.merged()
+    raycaster = o3d.t.geometry.RaycastingScene()
+    raycaster.add_triangles(o3c.Tensor(vertices), o3c.Tensor(triangles))
+    rays = np.zeros((4000, 6), np.float32)
+    rays[:, 3] = 1.0  # all along +x from the origin
+    t, material, _ = _cast(_Scene(raycaster, materials, (0, 1), 1), rays, np.random.default_rng(0))
+    behind = material == M["wall"]
+    assert PASS[M["wall"]] == 0 and PASS[M["glass"]] == 0
+    assert abs(behind.mean() - PASS[M["fence"]]) < 0.03
+    np.testing.assert_allclose(t[behind], 10.0, atol=1e-4)
+    np.testing.assert_allclose(t[~behind], 5.0, atol=1e-4)
+    assert (material[~behind] == M["fence"]).all()

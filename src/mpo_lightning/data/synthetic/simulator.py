@@ -1,7 +1,8 @@
 """A Velodyne HDL-32E simulator: Open3D ray casting of procedural areas, with a sensor model.
 
 Sensor model (after CARLA's and BlenSor's LiDAR models): Gaussian range noise plus a fixed
-per-laser bias, random drop-out plus a per-material no-return chance (glass, fences, foliage),
+per-laser bias, random drop-out plus a per-material no-return chance, glass that returns
+only near normal incidence, porous fences and foliage whose gaps show what lies behind,
 intensity from the material's reflectivity, the incidence angle, a range fall-off and
 log-normal speckle (calibrated against real HDL-32E scans), retro-reflectors reading high,
 and the roof of the vehicle under the sensor (closer than the minimum range, so the lowest
@@ -135,8 +136,6 @@ def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
                   sensor: Sensor = HDL32E) -> np.ndarray:
     """One simulated scan of ``category``'s area ``set_index``: float32 (N, 4) points
     (x, y, z in the sensor frame, metres; intensity 0-255). Deterministic in its arguments."""
-    import open3d.core as o3c
-
     if category not in BUILDERS:
         from ...core.errors import ConfigError
 
