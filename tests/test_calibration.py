@@ -7,8 +7,10 @@ indoor scan for parking_in). coast and forest have no counterpart: their median 
 import numpy as np
 import pytest
 
+from mpo_lightning import CATEGORIES
 from mpo_lightning.data import SENSORS, load_scan, read_sequence, simulate_scan, to_panorama
 from mpo_lightning.data.inputs import scan_panorama
+from mpo_lightning.data.inspect import hole_figures
 from tests.conftest import real_file
 
 QUANTILES = (50, 90, 99)
@@ -57,10 +59,8 @@ def test_real_streets_are_dark_with_a_long_tail(real_quantiles):
 
 def hole_shares(panoramas: list[np.ndarray]) -> tuple[float, float]:
     """Missing pixels and isolated one-pixel holes, as shares of the pixels."""
-    from mpo_lightning.data.inspect import isolated_holes
-
-    depth = np.stack([p[0] for p in panoramas])
-    return float((depth == 0).mean()), float(isolated_holes(depth).mean())
+    figures = hole_figures(np.stack([p[0] for p in panoramas]))
+    return figures["empty"], figures["isolated_holes"]
 
 
 @pytest.fixture(scope="module")
@@ -74,7 +74,7 @@ def real_holes():
             "indoor": np.array(hole_shares([scan_panorama(load_scan(indoor), hdl32e, indoor)]))}
 
 
-@pytest.mark.parametrize("category", ["coast", "forest", "parking_in", "parking_out", "residential", "urban"])
+@pytest.mark.parametrize("category", CATEGORIES)
 def test_simulated_holes_match_the_real_scans(real_holes, category):
     """Isolated one-pixel holes within a factor of 1.5 of the real scans' (the indoor scan for
     parking_in, the streets' mean for the rest); urban's missing share too (simulator v5: v4

@@ -15,11 +15,10 @@ import numpy as np
 from .meshes import MeshParts, instances, quad
 
 # Material table: (name, reflectivity in [0, 1], chance that a ray hitting it gives no return,
-# chance that it passes through a gap to what lies behind). Glass returns only near normal
-# incidence (the simulator's GLASS_NORMAL_COS); fences and foliage are porous, so their gaps
-# show the background rather than a hole; "slab" is a garage's smooth floor and ceiling, which
-# lose more grazing returns than rough concrete (v5: parking_in's isolated holes, against the
-# indoor scan's).
+# chance that it passes through a gap to what lies behind). Fences and foliage are porous, so
+# their gaps show the background rather than a hole; "slab" is a garage's smooth floor and
+# ceiling, with a higher drop-out than rough concrete for the beams its smooth face mirrors
+# away (v5: parking_in's isolated holes, against the indoor scan's).
 MATERIALS = (
     ("asphalt", 0.10, 0.02, 0.0), ("concrete", 0.30, 0.02, 0.0), ("grass", 0.38, 0.03, 0.0),
     ("bark", 0.30, 0.03, 0.0), ("leaves", 0.50, 0.05, 0.3), ("car", 0.22, 0.06, 0.0),
@@ -32,7 +31,11 @@ M = {name: i for i, (name, *_) in enumerate(MATERIALS)}
 REFLECTIVITY = np.array([m[1] for m in MATERIALS], np.float32)
 DROP = np.array([m[2] for m in MATERIALS], np.float32)
 PASS = np.array([m[3] for m in MATERIALS], np.float32)
-GLASS = M["glass"]
+# Mirror-like materials return only this near normal incidence (the cosine of the angle) and
+# pass the beam elsewhere; with no interiors behind them, that is no return. Glass, ~45°: a
+# per-return chance instead speckled facades with isolated holes that real scans lack.
+MIN_INCIDENCE_COS = np.zeros(len(MATERIALS), np.float32)
+MIN_INCIDENCE_COS[M["glass"]] = 0.7
 
 LENGTH = 320.0  # metres of road per area
 FAR = 160.0  # ground extends this far past the road: beyond the sensor's range

@@ -18,7 +18,7 @@ import numpy as np
 
 from ... import CATEGORIES
 from ..projection import HDL32E, Sensor, beam_directions
-from .scenes import BUILDERS, DROP, GLASS, PASS, REFLECTIVITY
+from .scenes import BUILDERS, DROP, MIN_INCIDENCE_COS, PASS, REFLECTIVITY
 
 SENSOR_HEIGHT = 1.9  # metres above the road: roof mount on a car
 RANGE_SIGMA = 0.015  # metres
@@ -34,10 +34,6 @@ ROAD_TILT_SIGMA = 0.4  # degrees, per scan
 BEAM_OFFSET_SIGMA = 0.1  # degrees, per laser
 WEAK_DROP, WEAK_COUNTS = 0.3, 2.0  # drop chance of a 0-count return, its fall with counts
 FAR_DROP = 0.05  # drop chance at the maximum range, quadratic in range
-# Glass is a mirror to the laser: it returns only near normal incidence (then with its DROP
-# chance) and passes the beam elsewhere; as the areas have no interiors, that is no return.
-# A per-return chance instead speckles facades with isolated holes that real scans lack.
-GLASS_NORMAL_COS = 0.7
 GAP_STEP = 0.05  # metres: where a ray through a porous surface's gap starts again
 STEP = 5.0  # metres between scans: 36 km/h at the 2 Hz the paper recorded at
 
@@ -172,7 +168,7 @@ def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
     lost = (BASE_DROP + np.where(hit_scene[hit], DROP[material[hit]], 0.0)
             + WEAK_DROP * np.exp(-intensity / WEAK_COUNTS)
             + FAR_DROP * (t / sensor.max_range) ** 2)
-    lost[(material[hit] == GLASS) & (cos_inc[hit] < GLASS_NORMAL_COS) & hit_scene[hit]] = 1.0
+    lost[hit_scene[hit] & (cos_inc[hit] < MIN_INCIDENCE_COS[material[hit]])] = 1.0  # mirrored away
     keep = roof[hit] | (rng.random(len(t)) >= lost)
     points = np.empty((int(keep.sum()), 4), np.float32)
     points[:, :3] = d[hit][keep] * t[keep, None]
@@ -189,8 +185,8 @@ def _cast(scene: _Scene, rays: np.ndarray, rng: np.random.Generator):
     def cast(r):
         hit = scene.raycaster.cast_rays(o3c.Tensor(r))
         t = hit["t_hit"].numpy()
-        prim = hit["primitive_ids"].numpy()
-        material = np.where(np.isfinite(t), scene.materials[np.where(np.isfinite(t), prim, 0)], 0)
+        found = np.isfinite(t)
+        material = np.where(found, scene.materials[np.where(found, hit["primitive_ids"].numpy(), 0)], 0)
         return t, material, hit["primitive_normals"].numpy()
 
     t, material, normal = cast(rays)
