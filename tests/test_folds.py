@@ -37,6 +37,13 @@ def test_random_val_is_stratified_and_seeded():
     assert not np.array_equal(s["val"], fold_split(cat, sets, 0, val="random", seed=4)["val"])
 
 
+def test_no_validation_trains_on_every_set_but_the_test_one():
+    cat, sets = index()
+    s = fold_split(cat, sets, 4, val="none")
+    assert len(s["val"]) == 0 and set(sets[s["train"]]) == set(range(10)) - {4}
+    assert len(s["train"]) + len(s["test"]) == len(sets)
+
+
 def test_the_default_validation_is_a_whole_set():
     cat, sets = index()
     s = fold_split(cat, sets, 9)

@@ -108,6 +108,27 @@ def test_explain_and_predict(cache_dir, tmp_path, real_panorama):
     assert r.returncode == 2 and "no scan files found" in r.stderr and "Traceback" not in r.stderr
 
 
+def test_without_validation_the_last_epoch_is_tested(cache_dir, tmp_path):
+    import torch
+
+    r = run_train("fold=2", "data.val_split=none", "trainer.max_epochs=2", cache_dir=cache_dir,
+                  output_root=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    run = tmp_path / "default" / "vgg" / "depth" / "fold=2"
+    m = json.loads((run / "metrics.json").read_text())
+    assert m["n_val"] == 0 and m["n_train"] == 9 * m["n_test"]  # all nine other sets
+    assert m["epochs"] == 2 and m["best_val_loss"] is None
+    best = torch.load(run / "checkpoints" / "best.ckpt", map_location="cpu", weights_only=False)
+    assert best["epoch"] == 1 and m["best_checkpoint"].endswith("best.ckpt")  # the last epoch's
+
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    acc = EventAccumulator(str(next(run.rglob("events.out.tfevents.*")).parent))
+    acc.Reload()
+    tags = set(acc.Tags()["scalars"])
+    assert "test/acc" in tags and not any(t.startswith("val/") for t in tags)
+
+
 def test_multirun_folds(cache_dir, tmp_path):
     # channels_last forced on (auto leaves it off at this width): HCC's circular padding,
     # Grad-CAM and the rotation callback all run on that layout too.

@@ -9,7 +9,7 @@ modality: depth          # depth | reflectance | both
 fold: ${fold}
 batch_size: 64           # the paper's
 eval_batch_size: 256
-val_split: set           # set (one more whole set per category) | random (stratified 10 %: leaks 2 Hz neighbours)
+val_split: set           # set (one more whole set per category) | random (stratified 10 %: leaks 2 Hz neighbours) | none (fixed schedule, all nine sets)
 val_fraction: 0.1
 split_seed: ${seed}
 flip: true

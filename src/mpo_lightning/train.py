@@ -36,6 +36,26 @@ def _quiet_lightning_console() -> None:
                 lg.removeHandler(h)
 
 
+def without_validation(cfg: DictConfig) -> None:
+    """``data.val_split=none`` leaves nothing to validate on, so nothing may watch validation:
+    early stopping goes, ``best.ckpt`` (what test uses and fusion members load) ranks by epoch,
+    so it holds the last epoch's weights, and Lightning skips the validation loop. The schedule is then fixed:
+    every ``trainer.max_epochs`` epoch runs."""
+    from omegaconf import open_dict
+
+    with open_dict(cfg):
+        for name, c in (cfg.get("callbacks") or {}).items():
+            if not c or not str(c.get("monitor") or "").startswith("val/"):
+                continue
+            if str(c.get("_target_", "")).endswith("ModelCheckpoint"):
+                c.monitor, c.mode = "epoch", "max"  # not None: last.ckpt's callback has that key
+            else:
+                cfg.callbacks[name] = None
+        cfg.trainer.limit_val_batches = 0
+    log.info("data.val_split=none: no validation; training on every set but the test one for "
+             "all %s epochs, testing the last epoch's weights", cfg.trainer.max_epochs)
+
+
 def train(cfg: DictConfig) -> dict:
     import lightning as L
     import torch
@@ -86,6 +106,8 @@ def train(cfg: DictConfig) -> dict:
                              fold=int(cfg.fold), data_fingerprint=data_fingerprint,
                              input_sensor=asdict(datamodule.sensor),
                              input_intensity_scale=datamodule.reading["intensity_scale"])
+    if cfg.data.get("val_split") == "none":
+        without_validation(cfg)
     # what metrics.json needs always runs; Grad-CAM, rotation and the rest come from the config
     callbacks = [ConfusionMatrix(), GateWeights(), FitStart(), PreviousCheckpoint(resumable),
                  BatchNormWarmStart(),
@@ -103,7 +125,8 @@ def train(cfg: DictConfig) -> dict:
             trainer.fit(module, datamodule=datamodule, ckpt_path=resume, weights_only=not trust)
         ranked = next((cb for cb in trainer.checkpoint_callbacks if cb.monitor), None)  # best.ckpt's
         best = (ranked.best_model_path or None) if ranked else None
-        best_val_loss = ranked.best_model_score if ranked else None
+        if ranked and str(ranked.monitor).startswith("val/"):
+            best_val_loss = ranked.best_model_score
     else:  # softmax average: nothing to train, evaluate the members' mean
         log.info("%s has no trainable parameters: testing only", cfg.model.name)
     tested = Path(best).name if best else "the model's weights after fit"

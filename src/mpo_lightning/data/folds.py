@@ -15,7 +15,9 @@ def fold_split(categories: np.ndarray, sets: np.ndarray, fold: int, val: str = "
     stratified (per category) random ``val_fraction`` of the training scans, seeded. Scans of a
     set are consecutive 2 Hz frames of one drive, so a random split leaks near-duplicates into
     val and early stopping picks its checkpoint on an optimistic loss; the set split does not,
-    at the price of one set less for training.
+    at the price of one set less for training. ``val="none"``: no validation; training gets
+    every set but the test one, as the SVM baselines do (they refit on them), for a fixed
+    schedule whose last weights are tested (``train`` turns off what monitors validation).
     """
     n_sets = int(sets.max()) + 1
     if not 0 <= fold < n_sets:
@@ -28,6 +30,9 @@ def fold_split(categories: np.ndarray, sets: np.ndarray, fold: int, val: str = "
         val_set = (fold + 1) % n_sets
         val_idx = np.flatnonzero(sets == val_set)
         train = np.flatnonzero((sets != fold) & (sets != val_set))
+    elif val == "none":
+        val_idx = np.zeros(0, int)
+        train = np.flatnonzero(sets != fold)
     elif val == "random":
         rest = np.flatnonzero(sets != fold)
         rng = np.random.default_rng([seed, fold])
@@ -39,5 +44,5 @@ def fold_split(categories: np.ndarray, sets: np.ndarray, fold: int, val: str = "
         val_idx = np.sort(np.concatenate(picked)) if picked else np.zeros(0, int)
         train = np.setdiff1d(rest, val_idx)
     else:
-        raise ConfigError(f"data.val_split={val!r}: choose 'random' or 'set'")
+        raise ConfigError(f"data.val_split={val!r}: choose 'set', 'random' or 'none'")
     return {"train": train, "val": val_idx, "test": test}
