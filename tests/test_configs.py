@@ -83,6 +83,19 @@ def test_optuna_search_composes_over_lr_weight_decay_and_width():
     assert cfg.optimized_metric == "best_val_loss" and sweeper.direction == "minimize"
 
 
+def test_without_validation_nothing_watches_validation():
+    from mpo_lightning.core.errors import ConfigError
+    from mpo_lightning.train import without_validation
+
+    cfg = composed("data.val_split=none")
+    without_validation(cfg)
+    assert cfg.trainer.limit_val_batches == 0 and cfg.callbacks.early_stopping is None
+    assert (cfg.callbacks.model_checkpoint.monitor, cfg.callbacks.model_checkpoint.mode) == ("epoch", "max")
+    assert cfg.callbacks.latest_checkpoint.monitor is None  # untouched
+    with pytest.raises(ConfigError, match="optimized_metric=best_val_loss"):
+        without_validation(composed("hparams_search=optuna", "data.val_split=none"))
+
+
 @pytest.mark.parametrize("table", options("table"))
 def test_tables_name_registered_models_and_sweep_them_first(table):
     from mpo_lightning.paper.tables import load_table

@@ -43,6 +43,9 @@ def without_validation(cfg: DictConfig) -> None:
     every ``trainer.max_epochs`` epoch runs."""
     from omegaconf import open_dict
 
+    if cfg.get("optimized_metric") == "best_val_loss":
+        raise ConfigError("data.val_split=none leaves no validation loss for "
+                          "optimized_metric=best_val_loss (hparams_search) to minimise")
     with open_dict(cfg):
         for name, c in (cfg.get("callbacks") or {}).items():
             if not c or not str(c.get("monitor") or "").startswith("val/"):
@@ -83,6 +86,8 @@ def train(cfg: DictConfig) -> dict:
         log.info("skipping: %s exists for this config (delete it to run again)",
                  run_dir / "metrics.json")
         return {**done, "skipped": True}
+    if cfg.data.get("val_split") == "none":
+        without_validation(cfg)
     L.seed_everything(cfg.seed, workers=True)
     model_kwargs = {k: v for k, v in OmegaConf.to_container(cfg.model, resolve=True).items()
                     if k != "name"}
@@ -106,8 +111,6 @@ def train(cfg: DictConfig) -> dict:
                              fold=int(cfg.fold), data_fingerprint=data_fingerprint,
                              input_sensor=asdict(datamodule.sensor),
                              input_intensity_scale=datamodule.reading["intensity_scale"])
-    if cfg.data.get("val_split") == "none":
-        without_validation(cfg)
     # what metrics.json needs always runs; Grad-CAM, rotation and the rest come from the config
     callbacks = [ConfusionMatrix(), GateWeights(), FitStart(), PreviousCheckpoint(resumable),
                  BatchNormWarmStart(),
