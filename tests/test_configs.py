@@ -90,7 +90,8 @@ def test_without_validation_nothing_watches_validation():
     cfg = composed("data.val_split=none")
     without_validation(cfg)
     assert cfg.trainer.limit_val_batches == 0 and cfg.callbacks.early_stopping is None
-    assert (cfg.callbacks.model_checkpoint.monitor, cfg.callbacks.model_checkpoint.mode) == ("epoch", "max")
+    best = cfg.callbacks.model_checkpoint
+    assert (best.monitor, best.mode) == ("epoch", "max")
     assert cfg.callbacks.latest_checkpoint.monitor is None  # untouched
     with pytest.raises(ConfigError, match="optimized_metric=best_val_loss"):
         without_validation(composed("hparams_search=optuna", "data.val_split=none"))

@@ -39,8 +39,8 @@ def _quiet_lightning_console() -> None:
 def without_validation(cfg: DictConfig) -> None:
     """``data.val_split=none`` leaves nothing to validate on, so nothing may watch validation:
     early stopping goes, ``best.ckpt`` (what test uses and fusion members load) ranks by epoch,
-    so it holds the last epoch's weights, and Lightning skips the validation loop. The schedule is then fixed:
-    every ``trainer.max_epochs`` epoch runs."""
+    so it holds the last epoch's weights, and Lightning skips the validation loop. The
+    schedule is then fixed: every one of ``trainer.max_epochs`` runs."""
     from omegaconf import open_dict
 
     if cfg.get("optimized_metric") == "best_val_loss":
