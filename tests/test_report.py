@@ -177,7 +177,7 @@ def test_reproduce_plans_runs_and_tabulates_one_fold(cache_dir, tmp_path, monkey
 
 
 def test_table_title_names_each_models_rate_and_epochs():
-    from mpo_lightning.reproduce import _per_model, _schedule
+    from mpo_lightning.reproduce import _per_model, _schedule, _validation
     from mpo_lightning.runs.config import compose_train
 
     def runs(profile, *models):  # as the profile resolves them
@@ -187,8 +187,9 @@ def test_table_title_names_each_models_rate_and_epochs():
     assert _per_model(quick, lambda c: float(c.optim.lr)) == "0.01 (resnet20 0.05)"
     assert _per_model(quick, lambda c: int(c.trainer.max_epochs)) == "8 (resnet20 16)"
     assert _schedule(quick) == ", cosine"
+    assert _validation(quick) == ", trained on all nine other sets (no validation)"
     fusions = runs("quick", "vgg", "early_fusion")  # the fusions take the profile's defaults
     assert _per_model(fusions, lambda c: int(c.trainer.max_epochs)) == "8"
     paper = runs("paper", "vgg", "resnet20")
     assert _per_model(paper, lambda c: float(c.optim.lr)) == f"{float(paper[0]['cfg'].optim.lr):g}"
-    assert _schedule(paper) == ""
+    assert _schedule(paper) == "" and _validation(paper) == ""

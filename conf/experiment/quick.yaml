@@ -13,6 +13,12 @@ experiment_name: quick
 model_width: 0.5
 data:
   preset: quick
+  # Train on all nine non-test sets, as the SVM baselines do, for the fixed schedule below:
+  # with one set per category held out, validation only picked best.ckpt among 8 (16) epochs
+  # (early stopping never fired in 100 runs), and the failures are whole unseen sets. Chosen
+  # on a development world (data.sim_seed=1, never tabled): vgg 96.0 -> 96.7, vgg_rwmp
+  # 94.5 -> 95.3 on depth, resnet20 88.7 -> 93.8 on reflectance over 10 folds.
+  val_split: none
 # *_by_model: per-model lookups, left out of the config key (what they pick is in the
 # resolved fields), so changing one model's entry re-runs that model only.
 epochs_by_model:           # the epoch cap where a model needs another than 8

@@ -200,7 +200,7 @@ def run(table: str, outputs: Path, quick: bool, data: str, data_root: str | None
              + f"filters x {cfg.model_width:g}, at most "
              f"{_per_model(runs, lambda c: int(c.trainer.max_epochs))} epochs, "
              f"SGD lr {_per_model(runs, lambda c: float(c.optim.lr))}{_schedule(runs)}, "
-             f"{len(fold_list)} folds"
+             f"{len(fold_list)} folds{_validation(runs)}"
              + (": a smoke test of the whole pipeline, not the paper's protocol" if quick else ""))
     write_tables(outputs / experiment_name, table, outputs / experiment_name, title,
                  n_folds=len(fold_list))
@@ -219,6 +219,12 @@ def _per_model(runs: list[dict], value) -> str:
 def _schedule(runs: list[dict]) -> str:
     schedule = runs[0]["cfg"].optim.get("schedule", "constant")
     return f", {schedule}" if schedule != "constant" else ""
+
+
+def _validation(runs: list[dict]) -> str:
+    split = runs[0]["cfg"].data.get("val_split", "set")
+    return {"none": ", trained on all nine other sets (no validation)",
+            "random": ", validation a random 10 % of the training scans"}.get(split, "")
 
 
 def main(argv: list[str] | None = None) -> int:
