@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
 from pathlib import Path
 
@@ -159,7 +160,7 @@ def bench_gist(sizes: tuple[int, ...] = (64, 1024)) -> dict:
 def bench_training(width: float | None = None, steps: int = 40, batch: int = 64) -> dict:
     """Lightning fit on the DataModule (on-device augmentation included) against a bare loop,
     same model, batch, data and device (the GPU when there is one: full-width vgg there,
-    width 0.5 on a CPU), in the same process; and bf16 against fp32 on the CPU."""
+    width 0.5 on a CPU), in the same process; and bf16 against fp32 on a CPU that does bf16 fast."""
     import lightning as L
     import torch
 
@@ -209,10 +210,11 @@ def bench_training(width: float | None = None, steps: int = 40, batch: int = 64)
     bare = max(bare_first, bare_loop_images_per_s(create("vgg", width=width), x, y, batch, steps,
                                                    bf16, device))
     x, y = x.cpu(), y.cpu()
-    full_bf16 = bare_loop_images_per_s(create("vgg"), x, y, batch, 8, True)
     full_fp32 = bare_loop_images_per_s(create("vgg"), x, y, batch, 8, False)
-    cpu = {"vgg_train_images_per_s_bf16": full_bf16, "vgg_train_images_per_s_fp32": full_fp32,
-           "bf16_speedup": full_bf16 / full_fp32, "cpu_has_fast_bf16": str(cpu_has_fast_bf16())}
+    cpu = {"vgg_train_images_per_s_fp32": full_fp32, "cpu_has_fast_bf16": str(cpu_has_fast_bf16())}
+    if cpu_has_fast_bf16():  # elsewhere bf16 is emulated, slow, and never the default: not timed
+        full_bf16 = bare_loop_images_per_s(create("vgg"), x, y, batch, 8, True)
+        cpu.update(vgg_train_images_per_s_bf16=full_bf16, bf16_speedup=full_bf16 / full_fp32)
     return {"train_device": torch.cuda.get_device_name() if device == "cuda" else "cpu",
             "train_precision": precision, "train_images_per_s_lightning": clock.rate,
             "train_images_per_s_bare_loop": bare, "train_overhead_ratio": clock.rate / bare,
@@ -473,17 +475,10 @@ def _machine() -> dict:
             "gpu": torch.cuda.get_device_name() if torch.cuda.is_available() else "none"}
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m mpo_lightning.bench", description=__doc__)
-    ap.add_argument("--json", help="write the figures here")
-    ap.add_argument("--only", nargs="*", choices=list(BENCHES), help="run only these")
-    ap.add_argument("--ckpt", help="a trained checkpoint, for the precision figures")
-    args = ap.parse_args(argv)
-    results: dict = _machine()
-    for name in args.only or BENCHES:
-        results.update(bench_precision(args.ckpt) if name == "precision" else BENCHES[name]())
+def _print(figures: dict) -> bool:
+    """One line per figure, with its goal where it has one; False if a goal was missed."""
     ok = True
-    for key, value in results.items():
+    for key, value in figures.items():
         goal = GOALS.get(key)
         if isinstance(value, str):
             print(f"{key:34s} {value:>12s}")
@@ -494,6 +489,24 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{key:34s} {value:12.3f}   goal {op} {target:g}   {'ok' if met else 'MISSED'}")
         else:
             print(f"{key:34s} {value:12.3f}")
+    sys.stdout.flush()
+    return ok
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m mpo_lightning.bench", description=__doc__)
+    ap.add_argument("--json", help="write the figures here")
+    ap.add_argument("--only", nargs="*", choices=list(BENCHES), help="run only these")
+    ap.add_argument("--ckpt", help="a trained checkpoint, for the precision figures")
+    args = ap.parse_args(argv)
+    results: dict = _machine()
+    ok = _print(results)
+    names = args.only or list(BENCHES)
+    for i, name in enumerate(names, 1):  # printed as each finishes: the whole set takes minutes
+        print(f"# [{i}/{len(names)}] {name}", flush=True)
+        figures = bench_precision(args.ckpt) if name == "precision" else BENCHES[name]()
+        ok &= _print(figures)
+        results.update(figures)
     if args.json:
         from .core.io import atomic_write_json
 
