@@ -7,7 +7,8 @@ def test_projection_bench_agrees_with_the_per_point_loop_and_writes_json(tmp_pat
     out = tmp_path / "b.json"
     bench.main(["--only", "projection", "--json", str(out)])  # exit code: goals, machine-dependent
     printed = capsys.readouterr().out  # the machine, then each bench under its own header
-    assert printed.index("cpu ") < printed.index("# [1/1] projection") < printed.index("projection_ms_per_scan")
+    header = printed.index("# [1/1] projection")
+    assert printed.index("cpu ") < header < printed.index("projection_ms_per_scan")
     data = json.loads(out.read_text())
     r = data["results"]
     assert r["projection_points"] == 70_000 and r["cpu"] and r["torch"]

@@ -187,7 +187,10 @@ def test_table_title_names_each_models_rate_and_epochs():
     assert _per_model(quick, lambda c: float(c.optim.lr)) == "0.01 (resnet20 0.05)"
     assert _per_model(quick, lambda c: int(c.trainer.max_epochs)) == "8 (resnet20 16)"
     assert _schedule(quick) == ", cosine"
-    assert _validation(quick) == ", trained on all nine other sets (no validation)"
+    assert _validation(quick) == ", trained on every set but the test one (no validation)"
+    random = ["experiment=quick", "data.val_split=random", "data.val_fraction=0.2"]
+    held_out = [{"cfg": compose_train(random)}]
+    assert _validation(held_out) == ", validation a random 20% of the training scans"
     fusions = runs("quick", "vgg", "early_fusion")  # the fusions take the profile's defaults
     assert _per_model(fusions, lambda c: int(c.trainer.max_epochs)) == "8"
     paper = runs("paper", "vgg", "resnet20")

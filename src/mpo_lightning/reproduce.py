@@ -222,9 +222,12 @@ def _schedule(runs: list[dict]) -> str:
 
 
 def _validation(runs: list[dict]) -> str:
-    split = runs[0]["cfg"].data.get("val_split", "set")
-    return {"none": ", trained on all nine other sets (no validation)",
-            "random": ", validation a random 10 % of the training scans"}.get(split, "")
+    data = runs[0]["cfg"].data
+    if data.get("val_split") == "none":
+        return ", trained on every set but the test one (no validation)"
+    if data.get("val_split") == "random":
+        return f", validation a random {float(data.val_fraction):.0%} of the training scans"
+    return ""
 
 
 def main(argv: list[str] | None = None) -> int:
