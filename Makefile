@@ -14,7 +14,7 @@ REPRO      = $(PY) -m mpo_lightning.reproduce --outputs $(OUTPUTS) --data $(DATA
              $(if $(FOLDS),--folds $(FOLDS))
 
 .DEFAULT_GOAL := help
-.PHONY: help install test train tensorboard lint clean bench reproduce-table3 reproduce-unimodal reproduce-figures real-pictures drive-timeline
+.PHONY: help install test train tensorboard lint clean bench reproduce-table3 reproduce-unimodal reproduce-figures keep-results real-pictures drive-timeline
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z0-9_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-16s %s\n", $$1, $$2}'
@@ -48,6 +48,11 @@ reproduce-unimodal:  ## the paper's uni-modal table: 4 VGG variants + ResNet-20,
 
 reproduce-figures:  ## the paper's result figures (OUTPUTS/figures/), from the uni-modal table's runs (run what is missing)
 	$(REPRO) figures
+
+RESULTS ?=
+keep-results:  ## copy each run's metrics.json and the tables from OUTPUTS into the ledger RESULTS=results/<precision> (git keeps those)
+	@test -n "$(RESULTS)" || { echo "error: keep-results needs RESULTS=results/<precision> (e.g. results/32-true)" >&2; exit 2; }
+	$(PY) -m mpo_lightning.runs.ledger $(OUTPUTS) $(RESULTS)
 
 SHARED ?= ../shared
 real-pictures:  ## docs/real/*.png: inspect's pictures of the real scans in $(SHARED)/real, beside simulated ones

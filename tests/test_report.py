@@ -177,7 +177,7 @@ def test_reproduce_plans_runs_and_tabulates_one_fold(cache_dir, tmp_path, monkey
 
 
 def test_table_title_names_each_models_rate_and_epochs():
-    from mpo_lightning.reproduce import _per_model, _schedule, _validation
+    from mpo_lightning.reproduce import _per_model, _precision, _schedule, _validation
     from mpo_lightning.runs.config import compose_train
 
     def runs(profile, *models):  # as the profile resolves them
@@ -191,6 +191,8 @@ def test_table_title_names_each_models_rate_and_epochs():
     random = ["experiment=quick", "data.val_split=random", "data.val_fraction=0.2"]
     held_out = [{"cfg": compose_train(random)}]
     assert _validation(held_out) == ", validation a random 20% of the training scans"
+    bf16 = [{"cfg": compose_train(["experiment=quick", "trainer.precision=bf16-mixed"])}]
+    assert _precision(bf16) == "precision bf16-mixed"
     fusions = runs("quick", "vgg", "early_fusion")  # the fusions take the profile's defaults
     assert _per_model(fusions, lambda c: int(c.trainer.max_epochs)) == "8"
     paper = runs("paper", "vgg", "resnet20")

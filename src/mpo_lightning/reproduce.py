@@ -197,7 +197,7 @@ def run(table: str, outputs: Path, quick: bool, data: str, data_root: str | None
         baselines.run(outputs, experiment_name, fold_list, dm.cache_path)
     title = (f"{spec['title']}: {'QUICK' if quick else 'paper'} profile — {data} data, "
              + (f"preset {cfg.data.preset}, " if data == "synthetic" else "")
-             + f"filters x {cfg.model_width:g}, at most "
+             + f"filters x {cfg.model_width:g}, {_precision(runs)}, at most "
              f"{_per_model(runs, lambda c: int(c.trainer.max_epochs))} epochs, "
              f"SGD lr {_per_model(runs, lambda c: float(c.optim.lr))}{_schedule(runs)}, "
              f"{len(fold_list)} folds{_validation(runs)}"
@@ -219,6 +219,12 @@ def _per_model(runs: list[dict], value) -> str:
 def _schedule(runs: list[dict]) -> str:
     schedule = runs[0]["cfg"].optim.get("schedule", "constant")
     return f", {schedule}" if schedule != "constant" else ""
+
+
+def _precision(runs: list[dict]) -> str:
+    """The training precision, which this machine decides (``trainer.precision: auto``): the
+    same profile trains in bf16 on one CPU and fp32 on another, and they give other numbers."""
+    return f"precision {runs[0]['cfg'].trainer.precision}"
 
 
 def _validation(runs: list[dict]) -> str:

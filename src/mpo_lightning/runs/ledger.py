@@ -1,0 +1,79 @@
+"""``python -m mpo_lightning.runs.ledger OUTPUTS RESULTS``: keep what a table rests on, each
+run's ``metrics.json`` and the tables, from a folder of runs into a results ledger that git
+holds (``results/``), in the same layout. A ledger is a folder of runs without checkpoints:
+``reproduce --outputs RESULTS`` skips the runs it holds (same config key) and runs the rest,
+so a table too long for one session grows over several. One ledger holds one training
+precision (``bf16-mixed`` and ``32-true`` runs have other config keys): a run of another is
+refused, not mixed in."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from ..core.cli import run_tool
+from ..core.errors import ConfigError
+from ..core.io import atomic_write_text
+
+TABLE_SUFFIXES = (".md", ".csv", ".tex")
+
+
+def _read(path: Path) -> dict:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"{path}: not a readable metrics.json ({exc})") from None
+
+
+def precisions(root: Path) -> dict[str, Path]:
+    """Each training precision of the runs under ``root``, with one run that has it (the
+    SVM baselines have none)."""
+    found: dict[str, Path] = {}
+    for path in sorted(root.rglob("metrics.json")):
+        if (p := _read(path).get("precision")) is not None:
+            found.setdefault(str(p), path)
+    return found
+
+
+def keep(outputs: Path, results: Path) -> dict[str, int]:
+    """Copy every ``metrics.json`` and table under ``outputs`` into ``results``; counts of the
+    files ``new``, ``updated`` and ``unchanged``."""
+    from ..paper.tables import table_names
+
+    if not outputs.is_dir():
+        raise ConfigError(f"{outputs}: no such directory")
+    mine, theirs = precisions(outputs), precisions(results) if results.is_dir() else {}
+    if len(mine) > 1 or (mine and theirs and set(mine) != set(theirs)):
+        (a, path_a), (b, path_b) = sorted({**theirs, **mine}.items())[:2]
+        raise ConfigError(f"{path_b}: trained in {b}, {path_a} in {a}: one ledger holds one "
+                          "precision (keep the other in its own folder)")
+    tables = {f"{t}{s}" for t in table_names() for s in TABLE_SUFFIXES}
+    files = [p for p in sorted(outputs.rglob("*")) if p.is_file()
+             and (p.name == "metrics.json" or p.name in tables)]
+    counts = {"new": 0, "updated": 0, "unchanged": 0}
+    for src in files:
+        text = src.read_text()
+        if src.name == "metrics.json":
+            _read(src)  # refuse a damaged one before anything is written
+        dst = results / src.relative_to(outputs)
+        state = "new" if not dst.is_file() else "unchanged" if dst.read_text() == text else "updated"
+        if state != "unchanged":
+            atomic_write_text(dst, text)
+        counts[state] += 1
+    return counts
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m mpo_lightning.runs.ledger", description=__doc__)
+    ap.add_argument("outputs", type=Path, help="a folder of runs (reproduce's --outputs)")
+    ap.add_argument("results", type=Path, help="the ledger, e.g. results/32-true")
+    args = ap.parse_args(argv)
+    counts = keep(args.outputs, args.results)
+    print(f"{args.results}: {counts['new']} new, {counts['updated']} updated, "
+          f"{counts['unchanged']} unchanged (metrics.json and tables from {args.outputs})")
+    return 0
+
+
+if __name__ == "__main__":
+    run_tool(main)

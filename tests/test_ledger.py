@@ -1,0 +1,81 @@
+"""The results ledger (``results/``): what it keeps and refuses, and that every run it holds
+agrees with itself, so a hand-edited or half-copied figure in the README's tables shows."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mpo_lightning import CATEGORIES
+from mpo_lightning.core.errors import ConfigError
+from mpo_lightning.runs.ledger import keep
+
+LEDGER = Path(__file__).resolve().parents[1] / "results"
+
+
+def _run(root: Path, model: str, fold: int, precision: str | None = "32-true") -> Path:
+    run = root / "unimodal_quick" / model / "depth" / f"fold={fold}"
+    (run / "checkpoints").mkdir(parents=True)
+    (run / "checkpoints" / "best.ckpt").write_bytes(b"\0" * 64)
+    (run / "train.log").write_text("log\n")
+    metrics = {"model": model, "modality": "depth", "fold": fold, "total": 50.0}
+    if precision:
+        metrics["precision"] = precision
+    (run / "metrics.json").write_text(json.dumps(metrics))
+    return run
+
+
+def test_keep_copies_metrics_and_tables_only_in_the_same_layout(tmp_path):
+    out, ledger = tmp_path / "out", tmp_path / "results" / "32-true"
+    _run(out, "vgg", 0)
+    _run(out, "gist_svm", 0, precision=None)  # the SVM baselines have no precision
+    (out / "unimodal_quick" / "unimodal.md").write_text("| table |\n")
+    assert keep(out, ledger) == {"new": 3, "updated": 0, "unchanged": 0}
+    kept = sorted(str(p.relative_to(ledger)) for p in ledger.rglob("*") if p.is_file())
+    assert kept == ["unimodal_quick/gist_svm/depth/fold=0/metrics.json", "unimodal_quick/unimodal.md",
+                    "unimodal_quick/vgg/depth/fold=0/metrics.json"]
+    assert keep(out, ledger) == {"new": 0, "updated": 0, "unchanged": 3}
+    (out / "unimodal_quick" / "unimodal.md").write_text("| table, re-made |\n")
+    assert keep(out, ledger)["updated"] == 1
+    assert (ledger / "unimodal_quick" / "unimodal.md").read_text() == "| table, re-made |\n"
+
+
+def test_keep_refuses_another_precision_and_a_damaged_file_writing_nothing(tmp_path):
+    ledger = tmp_path / "results" / "32-true"
+    _run(tmp_path / "a", "vgg", 0)
+    keep(tmp_path / "a", ledger)
+    _run(tmp_path / "b", "vgg", 1, precision="bf16-mixed")
+    with pytest.raises(ConfigError, match=r"fold=1/metrics.json: trained in bf16-mixed.*one ledger"):
+        keep(tmp_path / "b", ledger)
+    bad = _run(tmp_path / "c", "vgg", 2) / "metrics.json"
+    bad.write_text('{"model": "vgg", "tot')  # cut off mid-write
+    with pytest.raises(ConfigError, match=r"fold=2/metrics.json: not a readable"):
+        keep(tmp_path / "c", ledger)
+    assert sorted(p.parent.name for p in ledger.rglob("metrics.json")) == ["fold=0"]
+
+
+def _ledger_runs() -> list[Path]:
+    return sorted(LEDGER.rglob("metrics.json"))
+
+
+def test_the_ledger_holds_runs():
+    assert _ledger_runs(), f"{LEDGER} holds no metrics.json: the README's tables rest on it"
+
+
+@pytest.mark.parametrize("path", _ledger_runs(), ids=lambda p: str(p.relative_to(LEDGER)))
+def test_every_ledger_run_agrees_with_itself(path):
+    m = json.loads(path.read_text())
+    precision_dir, _experiment, model, modality, fold_dir = path.relative_to(LEDGER).parts[:-1]
+    assert (m["model"], m["modality"], f"fold={m['fold']}") == (model, modality, fold_dir)
+    if "precision" in m:  # a CNN run: one ledger, one precision
+        assert m["precision"] == precision_dir
+    assert 0 <= m["total"] <= 100 and set(m["per_category"]) == set(CATEGORIES)
+    if "confusion" in m:  # rows: true category, columns: predicted
+        c = np.asarray(m["confusion"])
+        assert c.sum() == m["n_test"]
+        assert m["total"] == pytest.approx(100 * np.trace(c) / c.sum(), abs=1e-3)
+        per_row = 100 * np.diag(c) / np.maximum(c.sum(1), 1)
+        assert [m["per_category"][k] for k in CATEGORIES] == pytest.approx(per_row.tolist(), abs=1e-3)
