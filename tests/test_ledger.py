@@ -33,11 +33,11 @@ def test_keep_copies_metrics_and_tables_only_in_the_same_layout(tmp_path):
     _run(out, "vgg", 0)
     _run(out, "gist_svm", 0, precision=None)  # the SVM baselines have no precision
     (out / "unimodal_quick" / "unimodal.md").write_text("| table |\n")
-    assert keep(out, ledger) == {"new": 3, "updated": 0, "unchanged": 0}
+    assert keep(out, ledger) == {"new": 3, "updated": 0, "unchanged": 0, "rekeyed": 0}
     kept = sorted(str(p.relative_to(ledger)) for p in ledger.rglob("*") if p.is_file())
     assert kept == ["unimodal_quick/gist_svm/depth/fold=0/metrics.json", "unimodal_quick/unimodal.md",
                     "unimodal_quick/vgg/depth/fold=0/metrics.json"]
-    assert keep(out, ledger) == {"new": 0, "updated": 0, "unchanged": 3}
+    assert keep(out, ledger) == {"new": 0, "updated": 0, "unchanged": 3, "rekeyed": 0}
     (out / "unimodal_quick" / "unimodal.md").write_text("| table, re-made |\n")
     assert keep(out, ledger)["updated"] == 1
     assert (ledger / "unimodal_quick" / "unimodal.md").read_text() == "| table, re-made |\n"
@@ -55,6 +55,26 @@ def test_keep_refuses_another_precision_and_a_damaged_file_writing_nothing(tmp_p
     with pytest.raises(ConfigError, match=r"fold=2/metrics.json: not a readable"):
         keep(tmp_path / "c", ledger)
     assert sorted(p.parent.name for p in ledger.rglob("metrics.json")) == ["fold=0"]
+
+
+def test_a_kept_run_counts_as_done_in_the_ledger_also_with_a_legacy_key(tmp_path):
+    from mpo_lightning.runs.config import compose_train
+    from mpo_lightning.runs.resume import config_key, config_keys, finished_metrics
+
+    out, ledger = tmp_path / "out", tmp_path / "results" / "32-true"
+    run = ["experiment=quick", "experiment_name=unimodal_quick", "model=vgg", "fold=3"]
+    where = {root: compose_train([*run, f"paths.output_root={root}"]) for root in (out, ledger)}
+    for fold_dir, legacy in ((out / "legacy", True), (out / "now", False)):
+        (fold_dir / "metrics.json").parent.mkdir(parents=True)
+        overrides = [*run, f"paths.output_root={out}"]
+        (fold_dir / "status.json").write_text(json.dumps({"overrides": overrides}))
+        (fold_dir / "metrics.json").write_text(json.dumps({
+            "model": "vgg", "config_key": config_key(where[out], legacy=legacy)}))
+    assert config_key(where[out], legacy=True) != config_key(where[ledger], legacy=True)
+    assert keep(out, ledger)["rekeyed"] == 1  # the legacy one; the other is placeless already
+    for name in ("legacy", "now"):
+        assert finished_metrics(ledger / name, config_keys(where[ledger])) is not None, name
+        assert finished_metrics(out / name, config_keys(where[out])) is not None, name
 
 
 def _ledger_runs() -> list[Path]:

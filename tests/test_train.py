@@ -205,6 +205,20 @@ def test_a_models_profile_entry_keys_only_that_models_runs():
     assert key("vgg") != key("vgg", "trainer.max_epochs=9")
 
 
+def test_a_runs_key_is_the_same_wherever_its_folder_lies(tmp_path):
+    from mpo_lightning.runs.config import compose_train
+    from mpo_lightning.runs.resume import config_key
+
+    def cfg(root, *extra):
+        return compose_train(["experiment=quick", f"paths.output_root={root}", *extra])
+
+    here, moved = cfg(tmp_path / "a"), cfg(tmp_path / "b" / "c")
+    assert moved.trainer.default_root_dir != here.trainer.default_root_dir  # paths follow the root
+    assert config_key(here) == config_key(moved) != config_key(cfg(tmp_path, "model=vgg_hcc"))
+    assert config_key(here, resumable=True) == config_key(moved, resumable=True)
+    assert config_key(here, legacy=True) != config_key(moved, legacy=True)  # why it changed
+
+
 def test_cosine_schedule_anneals_per_step_and_keys_its_length(cache_dir, tmp_path):
     import torch
     from omegaconf import OmegaConf

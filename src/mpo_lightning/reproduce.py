@@ -26,12 +26,12 @@ def plan(table: str, common: list[str], folds: list[int], extra: list[str],
     ``twin``: the run directory of the same run finished under a sibling experiment (another
     table's folder of the same profile), whose config differs only by that name."""
     from .runs.config import compose_train
-    from .runs.resume import config_key, finished_metrics
+    from .runs.resume import config_keys, finished_metrics
     from .runs.status import sweep_runs
 
     def finished(overrides: list[str]):
         cfg = compose_train(overrides)
-        return cfg, finished_metrics(Path(cfg.run_dir), config_key(cfg)) is not None
+        return cfg, finished_metrics(Path(cfg.run_dir), config_keys(cfg)) is not None
 
     runs = []
     for sweep in load_table(table)["sweeps"]:

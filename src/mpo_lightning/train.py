@@ -21,7 +21,7 @@ from .core.hardware import use_channels_last
 from .core.io import atomic_write_json
 from .runs import config as _resolvers  # noqa: F401  (the config's resolvers)
 from .runs.lock import RunLocked, run_lock
-from .runs.resume import config_key, damaged_aside, finished_metrics, resume_checkpoint
+from .runs.resume import config_keys, damaged_aside, finished_metrics, resume_checkpoint
 from .runs.status import record_failure, summarize, write_status
 
 log = logging.getLogger("mpo_lightning.train")
@@ -80,8 +80,9 @@ def train(cfg: DictConfig) -> dict:
 
     _quiet_lightning_console()
     run_dir = Path(cfg.run_dir)
-    key, resumable = config_key(cfg), config_key(cfg, resumable=True)
-    done = finished_metrics(run_dir, key)
+    keys, resumable = config_keys(cfg), config_keys(cfg, resumable=True)  # (key, legacy key)
+    key = keys[0]
+    done = finished_metrics(run_dir, keys)
     if done is not None:
         log.info("skipping: %s exists for this config (delete it to run again)",
                  run_dir / "metrics.json")
@@ -112,7 +113,7 @@ def train(cfg: DictConfig) -> dict:
                              input_sensor=asdict(datamodule.sensor),
                              input_intensity_scale=datamodule.reading["intensity_scale"])
     # what metrics.json needs always runs; Grad-CAM, rotation and the rest come from the config
-    callbacks = [ConfusionMatrix(), GateWeights(), FitStart(), PreviousCheckpoint(resumable),
+    callbacks = [ConfusionMatrix(), GateWeights(), FitStart(), PreviousCheckpoint(resumable[0]),
                  BatchNormWarmStart(),
                  *(instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c)]
     loggers = [instantiate(c) for c in (cfg.get("logger") or {}).values() if c]

@@ -36,9 +36,32 @@ def precisions(root: Path) -> dict[str, Path]:
     return found
 
 
+def _rekeyed(path: Path) -> str | None:
+    """A run's ``metrics.json`` with its key made placeless, when it holds the legacy key that
+    its folder's path was part of (:func:`~mpo_lightning.runs.resume.config_key`): recomputed
+    from the run's own overrides (``status.json``) and checked against the key it holds, so
+    that only a key this code derives is replaced. None when there is nothing to replace."""
+    from .config import compose_train
+    from .resume import config_keys
+
+    metrics = _read(path)
+    try:
+        overrides = json.loads(path.with_name("status.json").read_text())["overrides"]
+    except (OSError, ValueError, KeyError):  # no status to derive the key from: kept as it is
+        return None
+    if "config_key" not in metrics:
+        return None
+    new, legacy = config_keys(compose_train(overrides))
+    if metrics["config_key"] != legacy or new == legacy:
+        return None
+    return json.dumps({**metrics, "config_key": new}, indent=2, default=str) + "\n"
+
+
 def keep(outputs: Path, results: Path) -> dict[str, int]:
     """Copy every ``metrics.json`` and table under ``outputs`` into ``results``; counts of the
-    files ``new``, ``updated`` and ``unchanged``."""
+    files ``new``, ``updated`` and ``unchanged``, and of the runs ``rekeyed`` (legacy keys,
+    which held the folder's path, replaced by the placeless key, so that they count as done
+    in the ledger too)."""
     from ..paper.tables import table_names
 
     if not outputs.is_dir():
@@ -51,11 +74,11 @@ def keep(outputs: Path, results: Path) -> dict[str, int]:
     tables = {f"{t}{s}" for t in table_names() for s in TABLE_SUFFIXES}
     files = [p for p in sorted(outputs.rglob("*")) if p.is_file()
              and (p.name == "metrics.json" or p.name in tables)]
-    counts = {"new": 0, "updated": 0, "unchanged": 0}
+    counts = {"new": 0, "updated": 0, "unchanged": 0, "rekeyed": 0}
     for src in files:
         text = src.read_text()
-        if src.name == "metrics.json":
-            _read(src)  # refuse a damaged one before anything is written
+        if src.name == "metrics.json" and (rekeyed := _rekeyed(src)) is not None:
+            text, counts["rekeyed"] = rekeyed, counts["rekeyed"] + 1
         dst = results / src.relative_to(outputs)
         state = "new" if not dst.is_file() else "unchanged" if dst.read_text() == text else "updated"
         if state != "unchanged":
@@ -71,7 +94,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     counts = keep(args.outputs, args.results)
     print(f"{args.results}: {counts['new']} new, {counts['updated']} updated, "
-          f"{counts['unchanged']} unchanged (metrics.json and tables from {args.outputs})")
+          f"{counts['unchanged']} unchanged (metrics.json and tables from {args.outputs}); "
+          f"{counts['rekeyed']} runs' legacy config keys made placeless")
     return 0
 
 

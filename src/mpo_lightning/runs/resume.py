@@ -3,6 +3,7 @@ holds the same config key) is skipped, a killed one resumes from ``checkpoints/l
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 import logging
@@ -10,17 +11,19 @@ import os
 import time
 from pathlib import Path
 
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, open_dict, read_write
 
 log = logging.getLogger(__name__)
 
 
-def config_key(cfg: DictConfig, resumable: bool = False) -> str:
+def config_key(cfg: DictConfig, resumable: bool = False, legacy: bool = False) -> str:
     """What decides a run's result: the resolved config without paths, worker counts and the
     profiles' per-model lookups (``*_by_model``: what they pick is in the resolved fields).
     ``resumable``: what a checkpoint must share to be trained on: the same, less how long and
-    with what callbacks (raising ``trainer.max_epochs`` continues a run)."""
-    c = OmegaConf.to_container(cfg, resolve=True)
+    with what callbacks (raising ``trainer.max_epochs`` continues a run). ``legacy``: the key
+    of runs written before 2026-12-17, which held the run's folder in every path derived from
+    it (checkpoint folder, logger, trainer root): a moved folder of runs trained again."""
+    c = OmegaConf.to_container(cfg if legacy else _placeless(cfg), resolve=True)
     optim = c.get("optim") or {}
     constant = optim.get("schedule", "constant") == "constant"
     if constant:  # the default: runs from before the key existed keep their key
@@ -39,13 +42,30 @@ def config_key(cfg: DictConfig, resumable: bool = False) -> str:
     return hashlib.sha1(json.dumps(c, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
-def finished_metrics(run_dir: Path, key: str) -> dict | None:
-    """The run's ``metrics.json`` when it was written for this config key, else None."""
+def _placeless(cfg: DictConfig) -> DictConfig:
+    """``cfg`` with its places (``paths.*``, ``run_dir``) as placeholders, so that every path
+    resolved from them is the same wherever the folder of runs lies."""
+    c = copy.deepcopy(cfg)
+    with read_write(c), open_dict(c):
+        c.run_dir = "<run_dir>"
+        for k in list(c.get("paths") or {}):
+            c.paths[k] = f"<paths.{k}>"
+    return c
+
+
+def config_keys(cfg: DictConfig, resumable: bool = False) -> tuple[str, str]:
+    """The run's key and its legacy key (:func:`config_key`): a file of either is this run's."""
+    return config_key(cfg, resumable), config_key(cfg, resumable, legacy=True)
+
+
+def finished_metrics(run_dir: Path, key: str | tuple[str, ...]) -> dict | None:
+    """The run's ``metrics.json`` when it was written for this config key (one of these
+    keys), else None."""
     try:
         old = json.loads((Path(run_dir) / "metrics.json").read_text())
     except (OSError, ValueError):
         return None
-    return old if old.get("config_key") == key else None
+    return old if old.get("config_key") in ((key,) if isinstance(key, str) else key) else None
 
 
 def damaged_aside(path: Path, trust: bool = False) -> bool:
@@ -70,7 +90,8 @@ def _good(path: Path, trust: bool) -> dict | None:
         return None
 
 
-def resume_checkpoint(run_dir: Path, trust: bool = False, key: str | None = None) -> Path | None:
+def resume_checkpoint(run_dir: Path, trust: bool = False,
+                      key: str | tuple[str, ...] | None = None) -> Path | None:
     """The newest good checkpoint of a run that was stopped before it finished:
     ``last.ckpt``, else the previous epoch's, else ``best.ckpt``; damaged ones are moved
     aside. None good: the fold starts over. Checkpoints of another ``key`` (``config_key(cfg,
@@ -86,12 +107,13 @@ def resume_checkpoint(run_dir: Path, trust: bool = False, key: str | None = None
         ckpt = _good(path, trust)
         if ckpt is None:
             continue
-        if key is not None and ckpt.get("config_key", key) != key:
+        keys = (key,) if isinstance(key, str) else key
+        if keys is not None and ckpt.get("config_key", keys[0]) not in keys:
             aside = folder.with_name(f"checkpoints.other-{time.strftime('%Y%m%d-%H%M%S')}")
             os.replace(folder, aside)
             log.warning("%s is of other settings (config key %s, this run's %s): moved the "
                         "checkpoints aside to %s; the fold starts over", path,
-                        ckpt.get("config_key"), key, aside.name)
+                        ckpt.get("config_key"), keys[0], aside.name)
             return None
         return path
     if folder.is_dir() and any(folder.glob("*.corrupt-*")):
