@@ -198,3 +198,19 @@ def test_table_title_names_each_models_rate_and_epochs():
     paper = runs("paper", "vgg", "resnet20")
     assert _per_model(paper, lambda c: float(c.optim.lr)) == f"{float(paper[0]['cfg'].optim.lr):g}"
     assert _schedule(paper) == "" and _validation(paper) == ""
+
+
+def test_estimate_counts_the_scans_the_validation_split_leaves_to_train(monkeypatch):
+    """The plan's bound steps through the training scans that ``data.val_split`` leaves: all
+    nine non-test sets with ``none`` (the quick profile), eight with ``set``."""
+    from mpo_lightning import reproduce
+    from mpo_lightning.runs.config import compose_train
+
+    monkeypatch.setattr(reproduce, "_seconds_per_step", lambda cfg: 1.0)
+    batches = {}
+    for split in ("none", "set", "random"):
+        cfg = compose_train(["experiment=quick", "model=vgg", f"data.val_split={split}"])
+        assert cfg.data.preset == "quick" and cfg.data.batch_size == 64 and cfg.trainer.max_epochs == 8
+        batches[split] = reproduce.estimate([{"done": False, "cfg": cfg}]) / (8 * 1.15)
+    # 20 scans in each of 6 x 10 sets: 1080, 960 and 1080 - 6 * 18 training scans
+    assert batches == pytest.approx({"none": 17, "set": 15, "random": 16})

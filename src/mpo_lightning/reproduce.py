@@ -109,11 +109,25 @@ def _seconds_per_step(cfg) -> float:
     return batch / rate
 
 
+def _n_train(cfg) -> int:
+    """The run's training scans, split as the data module splits them (``data.val_split``),
+    from the preset's scan counts: the cache need not exist yet."""
+    import numpy as np
+
+    from .data.folds import fold_split
+    from .data.synthetic.simulator import scans_per_set
+
+    counts = scans_per_set(cfg.data.preset)  # (categories, sets)
+    cells = np.indices(counts.shape).reshape(2, -1)
+    category, scan_set = (np.repeat(i, counts.ravel()) for i in cells)
+    split = fold_split(category, scan_set, int(cfg.fold), cfg.data.val_split,
+                       float(cfg.data.val_fraction), int(cfg.data.split_seed))
+    return len(split["train"])
+
+
 def estimate(runs: list[dict]) -> float | None:
     """Upper bound of the wall time of the runs not yet done, every epoch up to the cap; None
     for scan folders, whose size is known only once they are ingested."""
-    from .data.synthetic.simulator import scans_per_set
-
     step_s: dict = {}
     total = 0.0
     for r in runs:
@@ -125,9 +139,7 @@ def estimate(runs: list[dict]) -> float | None:
         key = (cfg.model.name, str(cfg.model.get("width")), cfg.data.modality)
         if key not in step_s:
             step_s[key] = _seconds_per_step(cfg)
-        counts = scans_per_set(cfg.data.preset)  # training: all sets but the test and val ones
-        n_train = int(counts.sum() * (counts.shape[1] - 2) / counts.shape[1])
-        steps = -(-n_train // cfg.data.batch_size) * int(cfg.trainer.max_epochs)
+        steps = -(-_n_train(cfg) // cfg.data.batch_size) * int(cfg.trainer.max_epochs)
         total += steps * step_s[key] * 1.15  # validation, checkpoints and test on top
     return total
 
