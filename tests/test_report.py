@@ -214,3 +214,10 @@ def test_estimate_counts_the_scans_the_validation_split_leaves_to_train(monkeypa
         batches[split] = reproduce.estimate([{"done": False, "cfg": cfg}]) / (8 * 1.15)
     # 20 scans in each of 6 x 10 sets: 1080, 960 and 1080 - 6 * 18 training scans
     assert batches == pytest.approx({"none": 17, "set": 15, "random": 16})
+    timed = []  # one timing per step shape: depth and reflectance are one channel each
+    monkeypatch.setattr(reproduce, "_seconds_per_step", lambda cfg: timed.append(cfg) or 1.0)
+    runs = [{"done": False, "cfg": compose_train(["experiment=quick", f"model={m}",
+                                                  f"data.modality={x}", f"fold={k}"])}
+            for m in ("vgg", "resnet20") for x in ("depth", "reflectance") for k in (0, 1)]
+    reproduce.estimate(runs)
+    assert sorted(c.model.name for c in timed) == ["resnet20", "vgg"]

@@ -128,6 +128,8 @@ def _n_train(cfg) -> int:
 def estimate(runs: list[dict]) -> float | None:
     """Upper bound of the wall time of the runs not yet done, every epoch up to the cap; None
     for scan folders, whose size is known only once they are ingested."""
+    from .data.inputs import CHANNELS
+
     step_s: dict = {}
     total = 0.0
     for r in runs:
@@ -136,7 +138,9 @@ def estimate(runs: list[dict]) -> float | None:
         cfg = r["cfg"]
         if cfg.data.source != "synthetic":
             return None
-        key = (cfg.model.name, str(cfg.model.get("width")), cfg.data.modality)
+        # what the step time depends on: depth and reflectance (one channel each) time alike
+        key = (str(cfg.model), len(CHANNELS[cfg.data.modality]), cfg.data.batch_size,
+               str(cfg.trainer.precision), cfg.perf.channels_last)
         if key not in step_s:
             step_s[key] = _seconds_per_step(cfg)
         steps = -(-_n_train(cfg) // cfg.data.batch_size) * int(cfg.trainer.max_epochs)
