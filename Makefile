@@ -9,6 +9,8 @@ DATA       ?= synthetic
 DATA_ROOT  ?=
 QUICK      ?=
 FOLDS      ?=
+# pytest-xdist workers of `make test` (each torch takes one thread); 0: one process
+TEST_WORKERS ?= 2
 REPRO      = $(PY) -m mpo_lightning.reproduce --outputs $(OUTPUTS) --data $(DATA) \
              $(if $(DATA_ROOT),--data-root $(DATA_ROOT)) $(if $(QUICK),--quick) \
              $(if $(FOLDS),--folds $(FOLDS))
@@ -31,8 +33,8 @@ install:  ## .venv + torch (CPU wheel) + this package with dev extras + Open3D's
 	$(PY) -m pip install -q -e ".[dev]"
 	$(PY) -c "import torch, open3d, lightning, hydra, captum; print('ok: torch', torch.__version__, '| open3d', open3d.__version__, '| lightning', lightning.__version__)"
 
-test:  ## the whole test suite (CI runs exactly this)
-	$(PY) -m pytest -q -x --durations=10 tests
+test:  ## the whole test suite (CI runs exactly this), on TEST_WORKERS=2 workers
+	$(PY) -m pytest -q -x --durations=10 -n $(TEST_WORKERS) --dist loadgroup tests
 
 train:  ## one fold with the defaults (ARGS="model=vgg_hcc fold=3" to override)
 	$(PY) -m mpo_lightning.train $(ARGS)

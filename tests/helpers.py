@@ -10,6 +10,9 @@ import numpy as np
 # conf/experiment/tiny.yaml (tiny preset, filters x 0.125, one epoch), in the folder the tests
 # read ("default")
 TINY = ["experiment=tiny", "experiment_name=default"]
+# for runs whose test reads neither Grad-CAM nor the rotation sweep: those two are about 40 %
+# of a tiny run (the sweep tests the test set 12 more times)
+NO_TEST_FIGURES = ("~callbacks.gradcam", "~callbacks.rotation")
 
 
 def run_train(*overrides: str, cache_dir: Path, output_root: Path, multirun: bool = False,

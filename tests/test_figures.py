@@ -8,7 +8,7 @@ import torch
 
 from mpo_lightning.models import create
 from mpo_lightning.paper.figures import ANGLES, periodicity, rotation_accuracy
-from tests.helpers import run_train
+from tests.helpers import NO_TEST_FIGURES, run_train
 
 
 def test_rotation_sweep_has_96_angles_and_agrees_with_rolling_by_hand():
@@ -42,7 +42,7 @@ def test_figures_from_the_runs_of_one_tiny_fold(cache_dir, tmp_path):
     # the runs the figures need most (the paper's pair, both modalities); the others are
     # drawn when present
     r = run_train("experiment_name=unimodal_quick", "model=vgg,vgg_hcc_rwmp",
-                  "data.modality=depth", "~callbacks.gradcam", "~callbacks.rotation",
+                  "data.modality=depth", *NO_TEST_FIGURES,
                   cache_dir=cache_dir, output_root=tmp_path, multirun=True, timeout=600)
     assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
     runs, out = tmp_path / "unimodal_quick", tmp_path / "figures"

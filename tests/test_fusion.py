@@ -69,7 +69,8 @@ def test_every_trainable_config_trains_and_tests(cache_dir, tmp_path):
 
 
 @pytest.mark.e2e
-def test_member_fusions_from_checkpoints(cache_dir, tmp_path):
+@pytest.mark.xdist_group("table3")
+def test_member_fusions_from_checkpoints(cache_dir, tmp_path, table3_tiny):
     # a fusion run before its members exist: one line naming the file and the command
     r = run_train("model=softmax_average", cache_dir=cache_dir, output_root=tmp_path)
     assert r.returncode == 2 and "Traceback" not in r.stderr
@@ -77,38 +78,41 @@ def test_member_fusions_from_checkpoints(cache_dir, tmp_path):
     assert "vgg/depth/fold=0/checkpoints/best.ckpt does not exist" in out
     assert "python -m mpo_lightning.train model=vgg data.modality=depth fold=0" in out
 
-    for model, modality in (("vgg", "depth"), ("vgg_hcc_rwmp", "reflectance")):
-        train(tiny_config(f"model={model}", f"data.modality={modality}", cache_dir=cache_dir,
-                          output_root=tmp_path))
-    r = run_train("model=softmax_average,adaptive_fusion", cache_dir=cache_dir,
-                  output_root=tmp_path, multirun=True)
-    assert r.returncode == 0, r.stderr[-3000:]
-    root = tmp_path / "default"
+    # the members and fusions of reproduce's table3 on the tiny fold 0 (its own sweeps)
+    assert table3_tiny["rc"] == 0, table3_tiny["out"][-3000:]
+    table3 = table3_tiny["root"] / "table3_quick"
+    avg = json.loads((table3 / "softmax_average" / "both" / "fold=0" / "metrics.json").read_text())
+    assert avg["epochs"] == 0 and avg["n_test"] == 24
+    depth0 = table3 / "vgg" / "depth" / "fold=0" / "checkpoints" / "best.ckpt"
+    refl0 = table3 / "vgg_hcc_rwmp" / "reflectance" / "fold=0" / "checkpoints" / "best.ckpt"
+    members = [f"model.members.depth.ckpt='{depth0}'", f"model.members.reflectance.ckpt='{refl0}'"]
+    # the same members named by path, in this process, with Grad-CAM and the rotation sweep
+    # through the gate (the sweeps above leave both out)
+    train(tiny_config("model=adaptive_fusion", *members, cache_dir=cache_dir, output_root=tmp_path))
+    run = tmp_path / "default" / "adaptive_fusion" / "both" / "fold=0"
+    ada = json.loads((run / "metrics.json").read_text())
+    assert ada["epochs"] >= 1 and set(ada["gate_weights"]) == set(avg["per_category"])
+    assert len(ada["rotation"]["angle"]) == 13
+    summary = json.loads((run / "figures" / "test_gradcam_average.json").read_text())
+    assert all(set(entry["relu_max"]) == {"depth", "reflectance"} for entry in summary.values())
+    for w in ada["gate_weights"].values():
+        assert w["depth"] >= 0 and w["reflectance"] >= 0
+        assert w["depth"] + w["reflectance"] == pytest.approx(1, abs=1e-4)
     # the refusals below are the entry point's, in this process: the one-line exit 2 of a
     # ConfigError is held by the first check above
     # a checkpoint of a different model where a member is expected: one clear line
-    wrong = root / "vgg_hcc_rwmp" / "reflectance" / "fold=0" / "checkpoints" / "best.ckpt"
     with pytest.raises(ConfigError, match="holds a vgg_hcc_rwmp model, but model.members.depth.model is vgg"):
-        train(tiny_config("model=softmax_average", f"model.members.depth.ckpt='{wrong}'",
+        train(tiny_config("model=softmax_average", f"model.members.depth.ckpt='{refl0}'",
                           "experiment_name=x", cache_dir=cache_dir, output_root=tmp_path))
     # members of fold 0 in a fold-1 fusion: they were trained on fold 1's test set
-    depth0 = root / "vgg" / "depth" / "fold=0" / "checkpoints" / "best.ckpt"
-    members = [f"model.members.depth.ckpt='{depth0}'", f"model.members.reflectance.ckpt='{wrong}'"]
     with pytest.raises(ConfigError, match="was trained with fold=0, this run has fold=1"):
         train(tiny_config("model=softmax_average", "fold=1", *members, cache_dir=cache_dir,
                           output_root=tmp_path))
     # ... or on other data (another simulator seed): refused before anything is simulated
     with pytest.raises(ConfigError, match="data_fingerprint="):
-        train(tiny_config("model=softmax_average", "data.sim_seed=7", cache_dir=cache_dir,
+        train(tiny_config("model=softmax_average", "data.sim_seed=7", *members, cache_dir=cache_dir,
                           output_root=tmp_path))
     assert not list(cache_dir.glob("*seed7*"))
-    avg = json.loads((root / "softmax_average" / "both" / "fold=0" / "metrics.json").read_text())
-    ada = json.loads((root / "adaptive_fusion" / "both" / "fold=0" / "metrics.json").read_text())
-    assert avg["epochs"] == 0 and avg["n_test"] == 24
-    assert ada["epochs"] >= 1 and set(ada["gate_weights"]) == set(avg["per_category"])
-    for w in ada["gate_weights"].values():
-        assert w["depth"] >= 0 and w["reflectance"] >= 0
-        assert w["depth"] + w["reflectance"] == pytest.approx(1, abs=1e-4)
 
 
 def test_a_member_without_recorded_fold_is_let_through_with_a_warning(caplog):

@@ -12,7 +12,7 @@ import torch
 
 from mpo_lightning.core.errors import CheckpointError
 from mpo_lightning.models.checkpoints import load_checkpoint_model, read_checkpoint
-from tests.helpers import run_train
+from tests.helpers import NO_TEST_FIGURES, run_train
 
 FIXTURE = Path(__file__).parent / "fixtures" / "vgg_w0.0625_e9bf703.ckpt"
 
@@ -74,7 +74,7 @@ def test_damaged_and_foreign_checkpoints_are_one_line(tmp_path):
 
 @pytest.mark.e2e
 def test_a_damaged_last_ckpt_resumes_from_the_previous_epoch(cache_dir, tmp_path):
-    args = ["~callbacks.gradcam", "~callbacks.rotation", "callbacks.early_stopping.patience=100"]
+    args = [*NO_TEST_FIGURES, "callbacks.early_stopping.patience=100"]
     r = run_train("trainer.max_epochs=2", *args, cache_dir=cache_dir, output_root=tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
     run = tmp_path / "default" / "vgg" / "depth" / "fold=0"
@@ -93,7 +93,7 @@ def test_a_damaged_last_ckpt_resumes_from_the_previous_epoch(cache_dir, tmp_path
 
 @pytest.mark.e2e
 def test_a_run_of_other_settings_left_in_the_folder_is_set_aside_not_resumed(cache_dir, tmp_path):
-    args = ["~callbacks.gradcam", "~callbacks.rotation"]
+    args = list(NO_TEST_FIGURES)
     run = tmp_path / "default" / "vgg" / "depth" / "fold=0"
     # killed after its first epoch: a last.ckpt and no metrics.json
     assert run_train(*args, cache_dir=cache_dir, output_root=tmp_path).returncode == 0
@@ -126,7 +126,7 @@ def test_a_second_run_on_a_locked_folder_exits_at_once_naming_the_holder(cache_d
     from tests.helpers import TINY
 
     args = [sys.executable, "-m", "mpo_lightning.train", *TINY, "trainer.max_epochs=6",
-            "callbacks.early_stopping.patience=100", "~callbacks.gradcam", "~callbacks.rotation",
+            "callbacks.early_stopping.patience=100", *NO_TEST_FIGURES,
             f"paths.cache_dir={cache_dir}", f"paths.output_root={tmp_path}"]
     run = tmp_path / "default" / "vgg" / "depth" / "fold=0"
     first = subprocess.Popen(args, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -151,7 +151,7 @@ def test_a_second_run_on_a_locked_folder_exits_at_once_naming_the_holder(cache_d
     assert metrics["epochs"] == 6 and metrics["start_epoch"] == 0
     # the lock of a finished run is free: a rerun is skipped as done
     again = run_train("trainer.max_epochs=6", "callbacks.early_stopping.patience=100",
-                      "~callbacks.gradcam", "~callbacks.rotation", cache_dir=cache_dir, output_root=tmp_path)
+                      *NO_TEST_FIGURES, cache_dir=cache_dir, output_root=tmp_path)
     assert again.returncode == 0 and "skipping" in again.stdout + again.stderr
 
 

@@ -313,7 +313,7 @@ def test_a_dataset_of_bags_ingests_and_trains_a_two_fold_sweep(tmp_path, rotatio
 
     from mpo_lightning import CATEGORIES
     from mpo_lightning.data import load_cache
-    from tests.helpers import run_train
+    from tests.helpers import NO_TEST_FIGURES, run_train
 
     root = tmp_path / "drives"
     for c, category in enumerate(CATEGORIES):
@@ -328,7 +328,7 @@ def test_a_dataset_of_bags_ingests_and_trains_a_two_fold_sweep(tmp_path, rotatio
                 drive.append((points, scan.ring_ids))
             write_bag(root / category / f"drive{s}.bag", drive)
     r = run_train("fold=0,1", "data=mpo_sparse", f"data.root={root}", "data.every_n=2",
-                  "~callbacks.gradcam", "~callbacks.rotation", cache_dir=tmp_path / "cache",
+                  *NO_TEST_FIGURES, cache_dir=tmp_path / "cache",
                   output_root=tmp_path, multirun=True, timeout=400)
     assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
     out = r.stdout + r.stderr

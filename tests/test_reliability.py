@@ -9,22 +9,22 @@ import time
 
 import pytest
 
-from tests.helpers import TINY, run_train
+from tests.helpers import NO_TEST_FIGURES, TINY, run_train
 
 pytestmark = pytest.mark.e2e
 VOLATILE = {"wall_s", "best_checkpoint"}
 
 
 def test_finished_run_is_skipped(cache_dir, tmp_path):
-    r = run_train(cache_dir=cache_dir, output_root=tmp_path)
+    r = run_train(*NO_TEST_FIGURES, cache_dir=cache_dir, output_root=tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
     metrics = tmp_path / "default" / "vgg" / "depth" / "fold=0" / "metrics.json"
     stamp = metrics.stat().st_mtime_ns
-    r = run_train(cache_dir=cache_dir, output_root=tmp_path)
+    r = run_train(*NO_TEST_FIGURES, cache_dir=cache_dir, output_root=tmp_path)
     assert r.returncode == 0 and "skipping" in r.stdout + r.stderr
     assert metrics.stat().st_mtime_ns == stamp
     # a changed config is not "the same run": it trains again
-    r = run_train("optim.lr=0.001", cache_dir=cache_dir, output_root=tmp_path)
+    r = run_train("optim.lr=0.001", *NO_TEST_FIGURES, cache_dir=cache_dir, output_root=tmp_path)
     assert r.returncode == 0 and "skipping" not in r.stdout + r.stderr
     assert json.loads(metrics.read_text())["config"]["optim"]["lr"] == 0.001
 
@@ -32,8 +32,9 @@ def test_finished_run_is_skipped(cache_dir, tmp_path):
 def test_same_seed_same_metrics(cache_dir, tmp_path):
     out = []
     for name in ("a", "b"):
-        r = run_train("trainer.max_epochs=2", f"experiment_name={name}", cache_dir=cache_dir,
-                      output_root=tmp_path)
+        # the rotation sweep stays: its accuracies are among the metrics compared
+        r = run_train("trainer.max_epochs=2", f"experiment_name={name}", "~callbacks.gradcam",
+                      cache_dir=cache_dir, output_root=tmp_path)
         assert r.returncode == 0, r.stderr[-2000:]
         m = json.loads((tmp_path / name / "vgg" / "depth" / "fold=0" / "metrics.json").read_text())
         out.append({k: v for k, v in m.items() if k not in VOLATILE | {"config_key", "config"}})
@@ -41,7 +42,7 @@ def test_same_seed_same_metrics(cache_dir, tmp_path):
 
 
 def test_sweep_with_a_failing_job_keeps_the_others(cache_dir, tmp_path):
-    r = run_train("fold=0,99,1", cache_dir=cache_dir, output_root=tmp_path, multirun=True)
+    r = run_train("fold=0,99,1", *NO_TEST_FIGURES, cache_dir=cache_dir, output_root=tmp_path, multirun=True)
     assert r.returncode != 0
     runs = tmp_path / "default" / "vgg" / "depth"
     assert (runs / "fold=0" / "metrics.json").is_file() and (runs / "fold=1" / "metrics.json").is_file()
@@ -53,7 +54,7 @@ def test_sweep_with_a_failing_job_keeps_the_others(cache_dir, tmp_path):
 
 def test_killed_run_resumes_from_last_checkpoint(cache_dir, tmp_path):
     args = [sys.executable, "-m", "mpo_lightning.train", *TINY,
-            "trainer.max_epochs=8", "callbacks.early_stopping.patience=100",
+            "trainer.max_epochs=8", "callbacks.early_stopping.patience=100", *NO_TEST_FIGURES,
             f"paths.cache_dir={cache_dir}", f"paths.output_root={tmp_path}"]
     run = tmp_path / "default" / "vgg" / "depth" / "fold=0"
     last = run / "checkpoints" / "last.ckpt"

@@ -6,7 +6,7 @@ import pytest
 from mpo_lightning import CATEGORIES
 from mpo_lightning.paper.tables import build, paper_results
 from mpo_lightning.report import main
-from tests.helpers import run_train
+from tests.helpers import NO_TEST_FIGURES, run_train
 
 
 def fake_runs(root, folds=range(10)):
@@ -56,7 +56,7 @@ def test_row_without_any_fold_says_missing(tmp_path):
 
 @pytest.mark.e2e
 def test_two_job_sweep_through_joblib(cache_dir, tmp_path):
-    r = run_train("fold=0,1", "hydra/launcher=parallel", "hydra.launcher.n_jobs=2",
+    r = run_train("fold=0,1", "hydra/launcher=parallel", "hydra.launcher.n_jobs=2", *NO_TEST_FIGURES,
                   cache_dir=cache_dir, output_root=tmp_path, multirun=True)
     assert r.returncode == 0, r.stderr[-3000:]
     assert "Joblib.Parallel(n_jobs=2" in r.stdout + r.stderr
@@ -127,18 +127,17 @@ def test_fold_range():
 
 
 @pytest.mark.e2e
-def test_reproduce_plans_runs_and_tabulates_one_fold(cache_dir, tmp_path, monkeypatch, capsys):
+@pytest.mark.xdist_group("table3")
+def test_reproduce_plans_runs_and_tabulates_one_fold(table3_tiny, monkeypatch, capsys):
     """The driver end to end on one tiny fold: its plan, every sweep of the table in order
     (each a real ``train -m`` subprocess), the table from what they wrote; run again,
-    everything is already done. The driver itself runs in this process."""
+    everything is already done. The driver itself runs in this process (``table3_tiny``)."""
     from mpo_lightning import reproduce
 
+    tmp_path, args = table3_tiny["root"], table3_tiny["args"]
     monkeypatch.chdir(tmp_path)
-    args = ["table3", "--quick", "--folds", "0", "--outputs", str(tmp_path), "--",
-            "data.preset=tiny", "trainer.max_epochs=1", "model_width=0.125",
-            f"paths.cache_dir={cache_dir}", "~callbacks.gradcam", "~callbacks.rotation"]
-    assert reproduce.main(args) == 0
-    out = capsys.readouterr().out
+    assert table3_tiny["rc"] == 0, table3_tiny["out"][-3000:]
+    out = table3_tiny["out"]
     assert "plan: table3 (quick profile), 4 sweeps, 6 runs over folds 0; 0 already done" in out
     assert "estimate: at most" in out
     md = (tmp_path / "table3_quick" / "table3.md").read_text()

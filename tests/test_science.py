@@ -150,10 +150,10 @@ def test_a_tiny_run_learns_well_above_chance(cache_dir, tmp_path, modality, fold
     dead gradient or a test on the wrong scans all end near chance (16.7 %)."""
     import json
 
-    from tests.helpers import run_train
+    from tests.helpers import NO_TEST_FIGURES, run_train
 
     r = run_train(f"data.modality={modality}", f"fold={fold}", "trainer.max_epochs=10",
-                  "optim.lr=1e-2", "data.batch_size=16", "~callbacks.rotation", "~callbacks.gradcam",
+                  "optim.lr=1e-2", "data.batch_size=16", *NO_TEST_FIGURES,
                   cache_dir=cache_dir, output_root=tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
     m = json.loads((tmp_path / "default" / "vgg" / modality / f"fold={fold}" / "metrics.json").read_text())

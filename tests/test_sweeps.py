@@ -5,14 +5,14 @@ import json
 
 import pytest
 
-from tests.helpers import run_train
+from tests.helpers import NO_TEST_FIGURES, run_train
 
 pytestmark = pytest.mark.e2e
 
 
 def test_optuna_search_runs_its_trials_and_reports_the_best(cache_dir, tmp_path):
-    r = run_train("hparams_search=optuna", "fold=0", "hydra.sweeper.n_trials=2", "~callbacks.gradcam",
-                  "~callbacks.rotation", cache_dir=cache_dir, output_root=tmp_path, multirun=True)
+    r = run_train("hparams_search=optuna", "fold=0", "hydra.sweeper.n_trials=2", *NO_TEST_FIGURES,
+                  cache_dir=cache_dir, output_root=tmp_path, multirun=True)
     assert r.returncode == 0, r.stderr[-3000:]
     out = r.stdout + r.stderr
     assert "Best parameters:" in out and "Best value:" in out
@@ -26,7 +26,7 @@ def test_optuna_search_runs_its_trials_and_reports_the_best(cache_dir, tmp_path)
 
 def test_submitit_local_runs_each_job_in_its_own_process(cache_dir, tmp_path):
     r = run_train("fold=0,99", "hydra/launcher=submitit_local", "hydra.launcher.timeout_min=10",
-                  "~callbacks.gradcam", "~callbacks.rotation", cache_dir=cache_dir,
+                  *NO_TEST_FIGURES, cache_dir=cache_dir,
                   output_root=tmp_path, multirun=True, timeout=400)
     out = r.stdout + r.stderr
     assert r.returncode != 0, out[-3000:]  # fold 99 fails, as with the basic launcher

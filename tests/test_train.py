@@ -7,7 +7,7 @@ import pytest
 
 from mpo_lightning import CATEGORIES
 from mpo_lightning.core.cli import expand_ranges
-from tests.helpers import run_train, tiny_config
+from tests.helpers import NO_TEST_FIGURES, run_train, tiny_config
 
 pytestmark = pytest.mark.e2e
 
@@ -66,7 +66,7 @@ def test_explain_and_predict(cache_dir, tmp_path, real_panorama):
     from mpo_lightning.data.synthetic.generate import write_pcd
     from mpo_lightning.data.synthetic.simulator import simulate_scan
 
-    r = run_train(cache_dir=cache_dir, output_root=tmp_path)
+    r = run_train(*NO_TEST_FIGURES, cache_dir=cache_dir, output_root=tmp_path)  # explain draws its own
     assert r.returncode == 0, r.stderr[-3000:]
     ckpt = tmp_path / "default" / "vgg" / "depth" / "fold=0" / "checkpoints" / "best.ckpt"
     out = tmp_path / "real.png"
@@ -111,8 +111,8 @@ def test_explain_and_predict(cache_dir, tmp_path, real_panorama):
 def test_without_validation_the_last_epoch_is_tested(cache_dir, tmp_path):
     import torch
 
-    r = run_train("fold=2", "data.val_split=none", "trainer.max_epochs=2", cache_dir=cache_dir,
-                  output_root=tmp_path)
+    r = run_train("fold=2", "data.val_split=none", "trainer.max_epochs=2", *NO_TEST_FIGURES,
+                  cache_dir=cache_dir, output_root=tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
     run = tmp_path / "default" / "vgg" / "depth" / "fold=2"
     m = json.loads((run / "metrics.json").read_text())
@@ -228,7 +228,7 @@ def test_cosine_schedule_anneals_per_step_and_keys_its_length(cache_dir, tmp_pat
     from mpo_lightning.train import train
 
     cfg = tiny_config("optim.schedule=cosine", "optim.lr=0.05", "trainer.max_epochs=2",
-                      "~callbacks.gradcam", "~callbacks.rotation", "~callbacks.early_stopping",
+                      *NO_TEST_FIGURES, "~callbacks.early_stopping",
                       cache_dir=cache_dir, output_root=tmp_path)
     train(cfg)
     last = torch.load(next(tmp_path.rglob("last.ckpt")), map_location="cpu", weights_only=False)
@@ -243,7 +243,7 @@ def test_cosine_schedule_anneals_per_step_and_keys_its_length(cache_dir, tmp_pat
     del bare.optim["schedule"]
     assert config_key(constant) == config_key(bare) != config_key(cfg)
     longer = tiny_config("optim.schedule=cosine", "optim.lr=0.05", "trainer.max_epochs=3",
-                         "~callbacks.gradcam", "~callbacks.rotation", "~callbacks.early_stopping",
+                         *NO_TEST_FIGURES, "~callbacks.early_stopping",
                          cache_dir=cache_dir, output_root=tmp_path)
     assert config_key(cfg, resumable=True) != config_key(longer, resumable=True)
     constant3 = tiny_config("trainer.max_epochs=3", cache_dir=cache_dir, output_root=tmp_path)
