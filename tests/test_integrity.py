@@ -12,7 +12,7 @@ import torch
 
 from mpo_lightning.core.errors import CheckpointError
 from mpo_lightning.models.checkpoints import load_checkpoint_model, read_checkpoint
-from tests.helpers import NO_TEST_FIGURES, run_train
+from tests.helpers import NO_TEST_FIGURES, run_train, tiny_config
 
 FIXTURE = Path(__file__).parent / "fixtures" / "vgg_w0.0625_e9bf703.ckpt"
 
@@ -72,37 +72,42 @@ def test_damaged_and_foreign_checkpoints_are_one_line(tmp_path):
         load_checkpoint_model(foreign)
 
 
+def _train_tiny(*overrides, cache_dir, output_root):
+    """A tiny run in this process (``train``, what the entry point runs): the tests below are
+    about what a run finds in its folder, not about the command line."""
+    from mpo_lightning.train import train
+
+    return train(tiny_config(*overrides, *NO_TEST_FIGURES, cache_dir=cache_dir,
+                             output_root=output_root))
+
+
 @pytest.mark.e2e
-def test_a_damaged_last_ckpt_resumes_from_the_previous_epoch(cache_dir, tmp_path):
-    args = [*NO_TEST_FIGURES, "callbacks.early_stopping.patience=100"]
-    r = run_train("trainer.max_epochs=2", *args, cache_dir=cache_dir, output_root=tmp_path)
-    assert r.returncode == 0, r.stderr[-2000:]
+def test_a_damaged_last_ckpt_resumes_from_the_previous_epoch(cache_dir, tmp_path, caplog):
+    args = ["callbacks.early_stopping.patience=100"]
+    _train_tiny("trainer.max_epochs=2", *args, cache_dir=cache_dir, output_root=tmp_path)
     run = tmp_path / "default" / "vgg" / "depth" / "fold=0"
     last, previous = run / "checkpoints" / "last.ckpt", run / "checkpoints" / "last-previous.ckpt"
     assert read_checkpoint(previous)["epoch"] == 0 and read_checkpoint(last)["epoch"] == 1
     last.write_bytes(last.read_bytes()[:4096])  # a copy cut short
     (run / "metrics.json").unlink()
-    r = run_train("trainer.max_epochs=3", *args, cache_dir=cache_dir, output_root=tmp_path)
-    out = r.stdout + r.stderr
-    assert r.returncode == 0, out[-2000:]
-    assert "last.ckpt: damaged checkpoint" in out and "moved aside" in out
+    with caplog.at_level("WARNING"):
+        _train_tiny("trainer.max_epochs=3", *args, cache_dir=cache_dir, output_root=tmp_path)
+    assert "last.ckpt: damaged checkpoint" in caplog.text and "moved aside" in caplog.text
     assert len(list(last.parent.glob("last.ckpt.corrupt-*"))) == 1
     m = json.loads((run / "metrics.json").read_text())
     assert m["start_epoch"] == 1 and m["epochs"] == 3  # from epoch 0's checkpoint, not from 0
 
 
 @pytest.mark.e2e
-def test_a_run_of_other_settings_left_in_the_folder_is_set_aside_not_resumed(cache_dir, tmp_path):
-    args = list(NO_TEST_FIGURES)
+def test_a_run_of_other_settings_left_in_the_folder_is_set_aside_not_resumed(cache_dir, tmp_path, caplog):
     run = tmp_path / "default" / "vgg" / "depth" / "fold=0"
     # killed after its first epoch: a last.ckpt and no metrics.json
-    assert run_train(*args, cache_dir=cache_dir, output_root=tmp_path).returncode == 0
+    _train_tiny(cache_dir=cache_dir, output_root=tmp_path)
     (run / "metrics.json").unlink()
     # the same folder with filters x 0.25: its weights do not fit that checkpoint
-    r = run_train("model_width=0.25", *args, cache_dir=cache_dir, output_root=tmp_path)
-    out = r.stdout + r.stderr
-    assert r.returncode == 0, out[-2000:]
-    assert "is of other settings" in out and "the fold starts over" in out
+    with caplog.at_level("WARNING"):
+        _train_tiny("model_width=0.25", cache_dir=cache_dir, output_root=tmp_path)
+    assert "is of other settings" in caplog.text and "the fold starts over" in caplog.text
     assert len(list(run.glob("checkpoints.other-*/best.ckpt"))) == 1  # kept, not overwritten
     assert json.loads((run / "metrics.json").read_text())["start_epoch"] == 0
 

@@ -9,23 +9,29 @@ import time
 
 import pytest
 
-from tests.helpers import NO_TEST_FIGURES, TINY, run_train
+from tests.helpers import NO_TEST_FIGURES, TINY, run_train, tiny_config
 
 pytestmark = pytest.mark.e2e
 VOLATILE = {"wall_s", "best_checkpoint"}
 
 
-def test_finished_run_is_skipped(cache_dir, tmp_path):
-    r = run_train(*NO_TEST_FIGURES, cache_dir=cache_dir, output_root=tmp_path)
-    assert r.returncode == 0, r.stderr[-2000:]
+def test_finished_run_is_skipped(cache_dir, tmp_path, caplog):
+    # in this process (``train``, what the entry point runs): the skip is train's, not the CLI's
+    from mpo_lightning.train import train
+
+    def run(*overrides):
+        return train(tiny_config(*overrides, *NO_TEST_FIGURES, cache_dir=cache_dir,
+                                 output_root=tmp_path))
+
+    assert not run().get("skipped")
     metrics = tmp_path / "default" / "vgg" / "depth" / "fold=0" / "metrics.json"
     stamp = metrics.stat().st_mtime_ns
-    r = run_train(*NO_TEST_FIGURES, cache_dir=cache_dir, output_root=tmp_path)
-    assert r.returncode == 0 and "skipping" in r.stdout + r.stderr
+    with caplog.at_level("INFO"):
+        assert run()["skipped"]
+    assert f"skipping: {metrics} exists for this config" in caplog.text
     assert metrics.stat().st_mtime_ns == stamp
     # a changed config is not "the same run": it trains again
-    r = run_train("optim.lr=0.001", *NO_TEST_FIGURES, cache_dir=cache_dir, output_root=tmp_path)
-    assert r.returncode == 0 and "skipping" not in r.stdout + r.stderr
+    assert not run("optim.lr=0.001").get("skipped")
     assert json.loads(metrics.read_text())["config"]["optim"]["lr"] == 0.001
 
 

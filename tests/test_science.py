@@ -146,16 +146,17 @@ def test_set_validation_needs_three_sets():
 @pytest.mark.e2e
 @pytest.mark.parametrize("modality,fold", [("depth", 0), ("reflectance", 3)])
 def test_a_tiny_run_learns_well_above_chance(cache_dir, tmp_path, modality, fold):
-    """Ten short epochs of the real entry point: a broken pairing of panoramas and labels, a
-    dead gradient or a test on the wrong scans all end near chance (16.7 %)."""
+    """Ten short epochs of what the entry point runs (``train``, in this process): a broken
+    pairing of panoramas and labels, a dead gradient or a test on the wrong scans all end near
+    chance (16.7 %)."""
     import json
 
-    from tests.helpers import NO_TEST_FIGURES, run_train
+    from mpo_lightning.train import train
+    from tests.helpers import NO_TEST_FIGURES, tiny_config
 
-    r = run_train(f"data.modality={modality}", f"fold={fold}", "trainer.max_epochs=10",
-                  "optim.lr=1e-2", "data.batch_size=16", *NO_TEST_FIGURES,
-                  cache_dir=cache_dir, output_root=tmp_path)
-    assert r.returncode == 0, r.stderr[-3000:]
+    train(tiny_config(f"data.modality={modality}", f"fold={fold}", "trainer.max_epochs=10",
+                      "optim.lr=1e-2", "data.batch_size=16", *NO_TEST_FIGURES,
+                      cache_dir=cache_dir, output_root=tmp_path))
     m = json.loads((tmp_path / "default" / "vgg" / modality / f"fold={fold}" / "metrics.json").read_text())
     assert m["n_test"] == 24 and m["total"] >= 60, m["total"]
     assert sum(m["confusion"][i][i] for i in range(6)) >= 15

@@ -111,9 +111,10 @@ def test_explain_and_predict(cache_dir, tmp_path, real_panorama):
 def test_without_validation_the_last_epoch_is_tested(cache_dir, tmp_path):
     import torch
 
-    r = run_train("fold=2", "data.val_split=none", "trainer.max_epochs=2", *NO_TEST_FIGURES,
-                  cache_dir=cache_dir, output_root=tmp_path)
-    assert r.returncode == 0, r.stderr[-3000:]
+    from mpo_lightning.train import train
+
+    train(tiny_config("fold=2", "data.val_split=none", "trainer.max_epochs=2", *NO_TEST_FIGURES,
+                      cache_dir=cache_dir, output_root=tmp_path))
     run = tmp_path / "default" / "vgg" / "depth" / "fold=2"
     m = json.loads((run / "metrics.json").read_text())
     assert m["n_val"] == 0 and m["n_train"] == 9 * m["n_test"]  # all nine other sets
