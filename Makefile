@@ -16,7 +16,7 @@ REPRO      = $(PY) -m mpo_lightning.reproduce --outputs $(OUTPUTS) --data $(DATA
              $(if $(FOLDS),--folds $(FOLDS))
 
 .DEFAULT_GOAL := help
-.PHONY: help install test train tensorboard lint clean bench reproduce-table3 reproduce-unimodal reproduce-figures keep-results real-pictures drive-timeline
+.PHONY: help install test train tensorboard lint clean bench reproduce-table3 reproduce-unimodal reproduce-figures keep-results rekey-runs real-pictures drive-timeline
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z0-9_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-16s %s\n", $$1, $$2}'
@@ -55,6 +55,9 @@ RESULTS ?=
 keep-results:  ## copy each run's metrics.json and the tables from OUTPUTS into the ledger RESULTS=results/<precision> (git keeps those)
 	@test -n "$(RESULTS)" || { echo "error: keep-results needs RESULTS=results/<precision> (e.g. results/32-true)" >&2; exit 2; }
 	$(PY) -m mpo_lightning.runs.ledger $(OUTPUTS) $(RESULTS)
+
+rekey-runs:  ## make the config keys of OUTPUTS' runs written before 2026-12-17 placeless, in place (a moved folder's finished runs count as done again)
+	$(PY) -m mpo_lightning.runs.ledger --rekey $(OUTPUTS)
 
 SHARED ?= ../shared
 real-pictures:  ## docs/real/*.png: inspect's pictures of the real scans in $(SHARED)/real, beside simulated ones

@@ -77,6 +77,41 @@ def test_a_kept_run_counts_as_done_in_the_ledger_also_with_a_legacy_key(tmp_path
         assert finished_metrics(out / name, config_keys(where[out])) is not None, name
 
 
+def test_rekey_in_place_makes_a_moved_folders_finished_runs_count_as_done(tmp_path, capsys):
+    import shutil
+
+    from mpo_lightning.runs.config import compose_train
+    from mpo_lightning.runs.ledger import main
+    from mpo_lightning.runs.resume import config_key, config_keys, finished_metrics
+
+    old, moved = tmp_path / "old", tmp_path / "moved"
+    run = ["experiment=quick", "experiment_name=unimodal_quick", "model=vgg", "fold=3"]
+    fold_dir = old / "unimodal_quick" / "vgg" / "depth" / "fold=3"
+    fold_dir.mkdir(parents=True)
+    (fold_dir / "status.json").write_text(json.dumps({"overrides": [*run, f"paths.output_root={old}"]}))
+    (fold_dir / "metrics.json").write_text(json.dumps({
+        "model": "vgg", "total": 91.5, "config_key": config_key(
+            compose_train([*run, f"paths.output_root={old}"]), legacy=True)}))
+    shutil.move(old, moved)
+    here = config_keys(compose_train([*run, f"paths.output_root={moved}"]))
+    run_dir = moved / "unimodal_quick" / "vgg" / "depth" / "fold=3"
+    assert finished_metrics(run_dir, here) is None  # the old folder's path is in its key
+    # a damaged metrics.json beside it: one error naming that file, and no file rewritten
+    damaged = _run(moved, "vgg_hcc", 1) / "metrics.json"
+    damaged.write_text('{"model": "vgg_hcc", "to')
+    before = (run_dir / "metrics.json").read_text()
+    with pytest.raises(ConfigError, match=r"vgg_hcc/depth/fold=1/metrics.json: not a readable"):
+        main(["--rekey", str(moved)])
+    assert (run_dir / "metrics.json").read_text() == before
+    damaged.unlink()
+    assert main(["--rekey", str(moved)]) == 0
+    assert "1 runs' legacy config keys made placeless (in place)" in capsys.readouterr().out
+    assert finished_metrics(run_dir, here)["total"] == 91.5  # done again, nothing else changed
+    assert main(["--rekey", str(moved)]) == 0 and "0 runs'" in capsys.readouterr().out
+    with pytest.raises(SystemExit):  # a ledger to copy into, or --rekey alone
+        main([str(moved)])
+
+
 def _ledger_runs() -> list[Path]:
     return sorted(LEDGER.rglob("metrics.json"))
 

@@ -4,7 +4,11 @@ holds (``results/``), in the same layout. A ledger is a folder of runs without c
 ``reproduce --outputs RESULTS`` skips the runs it holds (same config key) and runs the rest,
 so a table too long for one session grows over several. One ledger holds one training
 precision (``bf16-mixed`` and ``32-true`` runs have other config keys): a run of another is
-refused, not mixed in."""
+refused, not mixed in.
+
+``python -m mpo_lightning.runs.ledger --rekey OUTPUTS``: make the keys of the runs under
+OUTPUTS placeless in place, for a folder of runs written before 2026-12-17 (their keys held
+the folder's path) and moved since, whose finished runs then count as done again."""
 
 from __future__ import annotations
 
@@ -87,11 +91,33 @@ def keep(outputs: Path, results: Path) -> dict[str, int]:
     return counts
 
 
+def rekey(root: Path) -> int:
+    """Replace, in place and atomically, every legacy key under ``root`` that
+    :func:`_rekeyed` can recompute (a finished run's ``metrics.json``); the number replaced.
+    A killed run's checkpoints keep their legacy key: its resume in the moved folder sets them
+    aside and starts the fold over."""
+    if not root.is_dir():
+        raise ConfigError(f"{root}: no such directory")
+    paths = sorted(root.rglob("metrics.json"))
+    new = {p: text for p in paths if (text := _rekeyed(p)) is not None}  # all read before any write
+    for path, text in new.items():
+        atomic_write_text(path, text)
+    return len(new)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m mpo_lightning.runs.ledger", description=__doc__)
     ap.add_argument("outputs", type=Path, help="a folder of runs (reproduce's --outputs)")
-    ap.add_argument("results", type=Path, help="the ledger, e.g. results/32-true")
+    ap.add_argument("results", type=Path, nargs="?", help="the ledger, e.g. results/32-true")
+    ap.add_argument("--rekey", action="store_true",
+                    help="make the legacy config keys of OUTPUTS' runs placeless in place, copy nothing")
     args = ap.parse_args(argv)
+    if args.rekey != (args.results is None):
+        ap.error("give OUTPUTS and RESULTS to keep runs, or --rekey OUTPUTS alone")
+    if args.rekey:
+        n = rekey(args.outputs)
+        print(f"{args.outputs}: {n} runs' legacy config keys made placeless (in place)")
+        return 0
     counts = keep(args.outputs, args.results)
     print(f"{args.results}: {counts['new']} new, {counts['updated']} updated, "
           f"{counts['unchanged']} unchanged (metrics.json and tables from {args.outputs}); "
