@@ -58,6 +58,18 @@ def test_figures_from_the_runs_of_one_tiny_fold(cache_dir, tmp_path):
     n_test = json.loads((runs / "vgg" / "depth" / "fold=0" / "metrics.json").read_text())["n_test"]
     counts, folds = confusion_sum(runs, "vgg", "depth")
     assert folds == 1 and counts.sum() == n_test
+    # from a results ledger (metrics.json only): the figures of metrics and data are drawn,
+    # the ones that need the weights are listed as not drawn
+    from mpo_lightning.runs.ledger import keep
+
+    keep(tmp_path / "unimodal_quick", tmp_path / "ledger" / "unimodal_quick")
+    ledger_out = tmp_path / "ledger_figures"
+    make(tmp_path / "ledger" / "unimodal_quick", ledger_out)
+    assert sorted(p.stem for p in ledger_out.glob("*.png")) == ["confusion", "examples"]
+    assert (ledger_out / "confusion.png").stat().st_size > 5000
+    readme = (ledger_out / "README.md").read_text()
+    assert readme.count("not drawn: it needs the runs' checkpoints") == 3
+    assert "](rotation.png)" not in readme and "](confusion.png)" in readme
     # a category the model gets right has a non-zero average, or the figure says why not
     summary = json.loads((out / "gradcam_average_depth.json").read_text())
     for entry in summary.values():

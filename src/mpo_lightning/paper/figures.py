@@ -28,6 +28,7 @@ VARIANTS = ["vgg", "vgg_rwmp", "vgg_hcc", "vgg_hcc_rwmp", "resnet20"]
 MODALITIES = ["depth", "reflectance"]
 BEST = {"depth": "vgg", "reflectance": "vgg_hcc_rwmp"}  # the paper's best uni-modal models
 PAIR = ["vgg", "vgg_hcc_rwmp"]  # the Grad-CAM figures: baseline against the modified VGG
+NEEDS_WEIGHTS = {"gradcam_rotation", "gradcam_average", "rotation"}  # the rest: metrics and data
 ANGLES = 96  # rotation steps: 3.75 deg, eight per 30 deg ripple of pool5's 12 columns
 CAPTIONS = {
     "confusion": "Confusion matrix of best models on a depth and reflectance inputs.",
@@ -364,9 +365,19 @@ def make(root: Path, out: Path) -> Path:
     files = {"confusion": ["confusion"], "rotation": ["rotation"],
              "gradcam_rotation": ["gradcam_rotation"],
              "gradcam_average": [f"gradcam_average_{m}" for m in MODALITIES], "examples": ["examples"]}
+    # a results ledger keeps each run's metrics.json and no checkpoints: what needs the
+    # weights is listed as not drawn, and the rest is drawn
+    weights = next(root.rglob("best.ckpt"), None) is not None
     notes: dict[str, str] = {}
+    drawn: set[str] = set()
     for key, draw in steps.items():
-        notes[key] = draw()
+        if key in NEEDS_WEIGHTS and not weights:
+            notes[key] = (f"not drawn: it needs the runs' checkpoints, and `{root}` holds none "
+                          "(a results ledger keeps only each run's metrics.json).")
+            log.warning("figure %s not drawn: no checkpoints under %s", key, root)
+        else:
+            notes[key] = draw()
+            drawn.add(key)
         lines = [f"# The paper's result figures, from the runs under `{root}`", ""]
         for name, caption in CAPTIONS.items():
             lines += [f"## {name}", "", f"Paper: *{caption}*", ""]
@@ -374,7 +385,9 @@ def make(root: Path, out: Path) -> Path:
                 lines += ["Ours: not drawn yet.", ""]
                 continue
             lines += [f"Ours: {notes[name]}", ""]
-            lines += [f"![{f}]({f}.png) ([PDF]({f}.pdf))" for f in files[name]] + [""]
+            if name in drawn:
+                lines += [f"![{f}]({f}.png) ([PDF]({f}.pdf))" for f in files[name]] + [""]
         atomic_write_text(out / "README.md", "\n".join(lines))
-        log.info("figure %s written to %s", key, out)
+        if key in drawn:
+            log.info("figure %s written to %s", key, out)
     return out
