@@ -145,6 +145,13 @@ def test_reproduce_plans_runs_and_tabulates_one_fold(table3_tiny, monkeypatch, c
     split = args.index("--")
     assert reproduce.main([*args[:split], "--plan", *args[split:]]) == 0
     assert "6 runs over folds 0; 6 already done" in capsys.readouterr().out
+    # run again in full: no sweep is started for runs that are all done, and the table is
+    # written again from the same runs
+    (tmp_path / "table3_quick" / "table3.md").unlink()
+    assert reproduce.main(args) == 0
+    again = capsys.readouterr().out
+    assert "$ -m mpo_lightning.train" not in again and again.count("runs done, not started") == 4
+    assert (tmp_path / "table3_quick" / "table3.md").read_text() == md
     # the uni-modal table shares two of these runs (vgg on depth, vgg_hcc_rwmp on
     # reflectance): planned as reused, not trained again, and once adopted they are its own
     uni = ["unimodal", *args[1:]]

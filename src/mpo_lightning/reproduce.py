@@ -191,6 +191,10 @@ def run(table: str, outputs: Path, quick: bool, data: str, data_root: str | None
             print(f"reused {r['twin']} as {r['cfg'].run_dir}", flush=True)
     failed = 0
     for sweep in spec["sweeps"]:
+        mine = [r for r in runs if r["sweep"] == sweep]
+        if all(r["done"] or r["twin"] is not None for r in mine):  # no process to skip them in
+            print(f"  {' '.join(sweep)}: all {len(mine)} runs done, not started", flush=True)
+            continue
         cmd = [sys.executable, "-m", "mpo_lightning.train", "-m", *common, *sweep, f"fold={folds}", *extra]
         print("$", " ".join(cmd[1:]), flush=True)
         rc = subprocess.call(cmd)
