@@ -120,6 +120,23 @@ def test_the_ledger_holds_runs():
     assert _ledger_runs(), f"{LEDGER} holds no metrics.json: the README's tables rest on it"
 
 
+def _ledger_tables() -> list[Path]:
+    return sorted(p for p in LEDGER.glob("*/*/*.md") if p.parent.name.endswith("_quick"))
+
+
+@pytest.mark.parametrize("md", _ledger_tables(), ids=lambda p: str(p.relative_to(LEDGER)))
+def test_a_ledger_table_is_what_its_runs_give(md, tmp_path):
+    """The kept table, all three files, is what ``reproduce`` writes from the runs beside it:
+    a hand-edited cell or a run changed after the table was made shows here."""
+    from mpo_lightning.paper.tables import write_tables
+
+    title = md.read_text().splitlines()[0].removeprefix("### ")
+    write_tables(md.parent, md.stem, tmp_path, title, n_folds=10)
+    for suffix in (".md", ".csv", ".tex"):
+        kept = md.with_suffix(suffix)
+        assert (tmp_path / kept.name).read_bytes() == kept.read_bytes(), kept.name
+
+
 @pytest.mark.parametrize("path", _ledger_runs(), ids=lambda p: str(p.relative_to(LEDGER)))
 def test_every_ledger_run_agrees_with_itself(path):
     m = json.loads(path.read_text())

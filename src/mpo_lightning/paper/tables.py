@@ -107,7 +107,7 @@ def to_markdown(rows: list[dict], title: str, n: int) -> str:
 
 def to_csv(rows: list[dict], n: int) -> str:
     buf = io.StringIO()
-    w = csv.writer(buf)
+    w = csv.writer(buf, lineterminator="\n")  # LF, as keep-results copies it (as text)
     w.writerow(["input", "approach", "category", "mean", "std", "n_folds", "missing_folds",
                 "paper", "diff"])
     for r in rows:
