@@ -121,7 +121,10 @@ def test_the_ledger_holds_runs():
 
 
 def _ledger_tables() -> list[Path]:
-    return sorted(p for p in LEDGER.glob("*/*/*.md") if p.parent.name.endswith("_quick"))
+    from mpo_lightning.paper.tables import table_names
+
+    # by name: a figures/README.md drawn from the ledger (left out of git) is no table
+    return sorted(p for p in LEDGER.glob("*/*/*.md") if p.stem in table_names())
 
 
 @pytest.mark.parametrize("md", _ledger_tables(), ids=lambda p: str(p.relative_to(LEDGER)))
