@@ -97,7 +97,7 @@ def _folds(row: dict, n: int) -> str:
 def to_markdown(rows: list[dict], title: str, n: int) -> str:
     head = ["Input", "Approach", "Folds", *[SHORT[c] for c in COLUMNS]]
     out = [f"### {title}", "",
-           "Cells: mean ± std over folds (paper, ours − paper). Test accuracy in %.", "",
+           "Cells: mean ± population std (ddof 0) over folds (paper, ours − paper). Test accuracy in %.", "",
            "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         out.append("| " + " | ".join([r["input"], r["approach"], _folds(r, n),

@@ -50,10 +50,15 @@ def attribution_mode(net: nn.Module):
         net.train(was_training)
 
 
-def gradcam_pair(net: nn.Module, x: torch.Tensor, target: torch.Tensor, layer: str = "pool5"
-                 ) -> dict[str, tuple[torch.Tensor, torch.Tensor]]:
+FULL = "input"  # maps upsampled to the input's size
+
+
+def gradcam_pair(net: nn.Module, x: torch.Tensor, target: torch.Tensor, layer: str = "pool5",
+                 size: str | None = FULL) -> dict[str, tuple[torch.Tensor, torch.Tensor]]:
     """Per stream, (ReLU'd, signed) maps (N, H, W) for class ``target``, unnormalised: the
-    paper's Grad-CAM, ReLU(sum_k alpha_k A_k), and the sum itself, from one backward pass."""
+    paper's Grad-CAM, ReLU(sum_k alpha_k A_k), and the sum itself, from one backward pass;
+    upsampled to the input (circularly), or at the layer's own resolution (``size=None``:
+    upsampling is linear, so an average taken there and upsampled is the same map)."""
     out = {}
     with attribution_mode(net):
         x = x.detach().clone().float()  # normal tensors, not inference tensors
@@ -61,8 +66,11 @@ def gradcam_pair(net: nn.Module, x: torch.Tensor, target: torch.Tensor, layer: s
         for stream, module in gradcam_layers(net, layer).items():
             cam = LayerGradCam(net, module).attribute(x, target=target, relu_attributions=False)
             cam = cam.detach()
-            out[stream] = (upsample_circular(cam.clamp_min(0), x.shape[-2:])[:, 0],
-                           upsample_circular(cam, x.shape[-2:])[:, 0])
+            if size is None:
+                out[stream] = (cam.clamp_min(0)[:, 0], cam[:, 0])
+            else:
+                out[stream] = (upsample_circular(cam.clamp_min(0), x.shape[-2:])[:, 0],
+                               upsample_circular(cam, x.shape[-2:])[:, 0])
     return out
 
 
@@ -101,27 +109,29 @@ def spread_examples(labels: torch.Tensor, k: int, per_class: int) -> list[tuple[
 
 
 def class_maps(net: nn.Module, batches, k: int, layer: str = "pool5",
-               wanted: list[tuple[int, int]] = (), device=None) -> dict:
+               wanted: list[tuple[int, int]] = (), device=None, size: str | None = FULL) -> dict:
     """Sums over the correctly classified images of each class of the ReLU'd and signed maps
-    and of the zero-evidence scores, their counts, and the ``wanted`` (class, index) examples
-    as (image, predicted class, ReLU'd map per stream)."""
+    (at ``size``, see :func:`gradcam_pair`) and of the zero-evidence scores, their counts, and
+    the ``wanted`` (class, index) examples as (image, predicted class, ReLU'd map per stream)."""
     device = device or next(net.parameters()).device
     streams = list(gradcam_layers(net, layer))
-    size = batches[0][0].shape[-2:]
-    out = {"relu": {s: torch.zeros(k, *size, device=device) for s in streams},
-           "signed": {s: torch.zeros(k, *size, device=device) for s in streams},
+    relu: dict = {}
+    signed: dict = {}
+    out = {"relu": relu, "signed": signed,
            "zero_scores": torch.zeros(k, k, device=device), "counts": torch.zeros(k, device=device),
            "examples": {c: [] for c in range(k)}}
     offset = 0
     for x, y in batches:
         x, y = x.to(device), y.to(device)
-        pairs = gradcam_pair(net, x, y, layer)  # w.r.t. the true class
+        pairs = gradcam_pair(net, x, y, layer, size)  # w.r.t. the true class
         with torch.inference_mode():
             pred = net(x.float()).argmax(1)
         ok = pred == y
         for s in streams:
-            out["relu"][s].index_add_(0, y[ok], pairs[s][0][ok])
-            out["signed"][s].index_add_(0, y[ok], pairs[s][1][ok])
+            for total, m in ((relu, pairs[s][0]), (signed, pairs[s][1])):
+                if s not in total:
+                    total[s] = torch.zeros(k, *m.shape[1:], device=device)
+                total[s].index_add_(0, y[ok], m[ok])
         if ok.any():
             out["zero_scores"].index_add_(0, y[ok], zero_feature_logits(net, x[ok], layer))
         out["counts"] += torch.bincount(y[ok], minlength=k).float()
