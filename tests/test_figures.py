@@ -35,53 +35,94 @@ def test_periodicity_tells_a_30_degree_ripple_from_a_drift():
         periodicity(np.arange(0, 360, 7.0), np.zeros(52))
 
 
-@pytest.mark.e2e
-def test_figures_from_the_runs_of_one_tiny_fold(cache_dir, tmp_path):
-    from mpo_lightning.paper.figures import confusion_sum, make
+@pytest.mark.parametrize("name", ["vgg_hcc", "vgg_hcc_rwmp", "vgg"])
+def test_the_sweeps_shortcut_for_circular_models_equals_the_full_sweep(name):
+    """HCC: the trunk once per shift modulo 32, pool5 rolled for the rest (RWMP: not even
+    that); the full sweep rolls the input at every angle. Both must give the same counts."""
+    from mpo_lightning.callbacks.rotation import circular_period, shift_correct
 
-    # the runs the figures need most (the paper's pair, both modalities); the others are
-    # drawn when present
-    r = run_train("experiment_name=unimodal_quick", "model=vgg,vgg_hcc_rwmp",
-                  "data.modality=depth", *NO_TEST_FIGURES,
-                  cache_dir=cache_dir, output_root=tmp_path, multirun=True, timeout=600)
-    assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
-    runs, out = tmp_path / "unimodal_quick", tmp_path / "figures"
-    make(runs, out)
-    for name in ("confusion", "rotation", "gradcam_rotation", "gradcam_average_depth", "examples"):
-        assert (out / f"{name}.png").stat().st_size > 5000 and (out / f"{name}.pdf").is_file(), name
-    rotation = json.loads((out / "rotation.json").read_text())
-    assert len(rotation) == 2 and all(len(c["angle"]) >= 96 for c in rotation.values())
-    assert all(set(c["periodic_30deg"]) == {"share", "ripple_pp", "off_pp"} for c in rotation.values())
-    # vgg_hcc_rwmp is invariant to shifts of one pool5 column: its curve repeats every 30 deg
-    assert rotation["vgg_hcc_rwmp/depth"]["periodic_30deg"]["off_pp"] < 1e-6
-    # the summed confusion matrix holds every test scan of every fold
-    n_test = json.loads((runs / "vgg" / "depth" / "fold=0" / "metrics.json").read_text())["n_test"]
-    counts, folds = confusion_sum(runs, "vgg", "depth")
-    assert folds == 1 and counts.sum() == n_test
-    # from a results ledger (metrics.json only): the figures of metrics and data are drawn,
-    # the ones that need the weights are listed as not drawn
+    torch.manual_seed(0)
+    net = create(name, width=0.125, num_classes=6).eval()
+    x, y = torch.rand(12, 1, 32, 384), torch.randint(0, 6, (12,))
+    shifts = list(range(0, 384, 4))
+    with torch.inference_mode():
+        fast = shift_correct(net, x, y, shifts)
+        full = torch.stack([(net(torch.roll(x, s, -1)).argmax(1) == y).sum() for s in shifts]).float()
+    torch.testing.assert_close(fast, full)
+    assert (circular_period(net) == 32) == name.startswith("vgg_hcc")
+    if name == "vgg_hcc_rwmp":  # exactly periodic: every 30 deg (32 columns) the same
+        assert torch.equal(fast.reshape(12, 8), fast[:8].expand(12, 8))
+
+
+def _kept_without_checkpoints(runs, ledger):
     from mpo_lightning.runs.ledger import keep
 
-    keep(tmp_path / "unimodal_quick", tmp_path / "ledger" / "unimodal_quick")
-    ledger_out = tmp_path / "ledger_figures"
-    make(tmp_path / "ledger" / "unimodal_quick", ledger_out)
-    assert sorted(p.stem for p in ledger_out.glob("*.png")) == ["confusion", "examples"]
-    assert (ledger_out / "confusion.png").stat().st_size > 5000
-    readme = (ledger_out / "README.md").read_text()
-    assert readme.count("not drawn: it needs the runs' checkpoints") == 3
-    assert "](rotation.png)" not in readme and "](confusion.png)" in readme
-    # a category the model gets right has a non-zero average, or the figure says why not
-    summary = json.loads((out / "gradcam_average_depth.json").read_text())
-    for entry in summary.values():
-        if entry["correct"] and entry["relu_max"][""] <= 1e-3:
-            assert entry["signed_positive_share"][""] == 0
+    keep(runs, ledger / runs.name)
+    assert not list(ledger.rglob("*.ckpt"))
+    return ledger / runs.name
+
+
+@pytest.mark.e2e
+def test_every_figure_from_a_ledger_of_one_tiny_fold(cache_dir, tmp_path, caplog):
+    from mpo_lightning.paper.figures import confusion_sum, make
+    from mpo_lightning.viz.gradcam import class_averages, from_json, upsampled
+
+    # the runs the figures need most (the paper's pair), with the figures' data written at
+    # test as the quick profile writes it; and one run without it (to be named)
+    r = run_train("experiment_name=unimodal_quick", "model=vgg,vgg_hcc_rwmp", "data.modality=depth",
+                  "callbacks.rotation.step_deg=3.75", cache_dir=cache_dir, output_root=tmp_path,
+                  multirun=True, timeout=600)
+    assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
+    r = run_train("experiment_name=unimodal_quick", "model=vgg_hcc", "data.modality=depth",
+                  *NO_TEST_FIGURES, cache_dir=cache_dir, output_root=tmp_path)
+    assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
+    runs = tmp_path / "unimodal_quick"
+    for model in ("vgg", "vgg_hcc_rwmp"):  # the rotation data: 96 angles (and 360) per run
+        m = json.loads((runs / model / "depth" / "fold=0" / "metrics.json").read_text())
+        assert len(m["rotation"]["angle"]) == ANGLES + 1 and m["rotation"]["angle"][1] == 3.75
+        assert set(m["rotation"]["periodic_30deg"]) == {"share", "ripple_pp", "off_pp"}
+    ledger = _kept_without_checkpoints(runs, tmp_path / "results")
+    kept = sorted(p.parent.parent.parent.name for p in ledger.rglob("gradcam.json"))
+    assert kept == ["vgg", "vgg_hcc_rwmp"]
+    for run in runs.rglob("checkpoints"):  # nowhere a checkpoint: not even beside the runs
+        for ckpt in run.glob("*.ckpt"):
+            ckpt.unlink()
+    out = tmp_path / "figures"
+    with caplog.at_level("WARNING"):
+        make(ledger, out)
+    for name in ("confusion", "rotation", "gradcam_rotation", "gradcam_average_depth", "examples"):
+        assert (out / f"{name}.png").stat().st_size > 5000 and (out / f"{name}.pdf").is_file(), name
+    # the run without figure data is named, with what it is needed for
+    named = [rec.getMessage() for rec in caplog.records if "vgg_hcc/depth fold 0" in rec.getMessage()]
+    assert any("rotation" in m and "96-angle" in m for m in named), named
     readme = (out / "README.md").read_text()
-    assert readme.count("Paper: *") == 5 and "![rotation](rotation.png)" in readme
-    # the sweeps are kept beside the runs and reused
-    kept = {p: p.stat().st_mtime_ns for p in runs.rglob("rotation_fine.csv")}
-    assert len(kept) == 2
-    make(runs, out)
-    assert {p: p.stat().st_mtime_ns for p in runs.rglob("rotation_fine.csv")} == kept
+    assert readme.count("Paper: *") == 5 and "not drawn" not in readme
+    assert "Left out: 1 runs that lack a 96-angle rotation curve" in readme
+    # the figures' numbers are what the ledger's files give
+    rotation = json.loads((out / "rotation.json").read_text())
+    assert set(rotation) == {"vgg/depth", "vgg_hcc_rwmp/depth"}
+    for key, curve in rotation.items():
+        m = json.loads((ledger / key / "fold=0" / "metrics.json").read_text())
+        assert curve["mean"] == pytest.approx(m["rotation"]["accuracy"]) and curve["folds"] == 1
+    # vgg_hcc_rwmp is invariant to shifts of one pool5 column: its curve repeats every 30 deg
+    assert rotation["vgg_hcc_rwmp/depth"]["periodic_30deg"]["off_pp"] < 1e-6
+    counts, folds = confusion_sum(ledger, "vgg", "depth")
+    confusion = json.loads((out / "confusion.json").read_text())
+    assert confusion["vgg/depth"]["counts"] == counts.tolist() and counts.sum() == 24 and folds == 1
+    summary = json.loads((out / "gradcam_average_depth.json").read_text())
+    for model in ("vgg", "vgg_hcc_rwmp"):
+        g = json.loads((ledger / model / "depth" / "fold=0" / "gradcam.json").read_text())
+        assert np.asarray(g["relu_sum"][""]).shape == (6, 1, 12)  # pool5's resolution
+        _, _, ours = class_averages(upsampled(from_json(g), (32, 384)), list(g["classes"]))
+        for c, name in enumerate(g["classes"]):
+            entry = summary[f"{model}/{name}"]
+            assert entry["correct"] == g["counts"][c]
+            assert entry["relu_max"][""] == pytest.approx(ours[name]["relu_max"][""])
+            # a category the model gets right has a non-zero average, or the figure says why
+            if entry["correct"] and entry["relu_max"][""] <= 1e-3:
+                assert entry["signed_positive_share"][""] == 0
+                assert f"{name}, {model}" in readme or "zero ReLU'd averages" in readme
+    assert len(json.loads((out / "gradcam_rotation.json").read_text())) == 4  # 2 scans x 2 models
 
 
 def test_reproduce_figures_plans_the_unimodal_runs(tmp_path, monkeypatch, capsys):

@@ -33,11 +33,13 @@ def test_keep_copies_metrics_and_tables_only_in_the_same_layout(tmp_path):
     _run(out, "vgg", 0)
     _run(out, "gist_svm", 0, precision=None)  # the SVM baselines have no precision
     (out / "unimodal_quick" / "unimodal.md").write_text("| table |\n")
-    assert keep(out, ledger) == {"new": 3, "updated": 0, "unchanged": 0, "rekeyed": 0}
+    (out / "unimodal_quick" / "vgg" / "depth" / "fold=0" / "gradcam.json").write_text("{}\n")
+    assert keep(out, ledger) == {"new": 4, "updated": 0, "unchanged": 0, "rekeyed": 0}
     kept = sorted(str(p.relative_to(ledger)) for p in ledger.rglob("*") if p.is_file())
     assert kept == ["unimodal_quick/gist_svm/depth/fold=0/metrics.json", "unimodal_quick/unimodal.md",
+                    "unimodal_quick/vgg/depth/fold=0/gradcam.json",  # the Grad-CAM figures' data
                     "unimodal_quick/vgg/depth/fold=0/metrics.json"]
-    assert keep(out, ledger) == {"new": 0, "updated": 0, "unchanged": 3, "rekeyed": 0}
+    assert keep(out, ledger) == {"new": 0, "updated": 0, "unchanged": 4, "rekeyed": 0}
     (out / "unimodal_quick" / "unimodal.md").write_text("| table, re-made |\n")
     assert keep(out, ledger)["updated"] == 1
     assert (ledger / "unimodal_quick" / "unimodal.md").read_text() == "| table, re-made |\n"

@@ -10,3 +10,8 @@ trainer:
 callbacks:
   early_stopping:
     patience: 10
+  # The profiles that draw the paper's figures write their data when each run is tested:
+  # the rotation curve at 96 angles (3.75 deg, eight per 30 deg ripple of pool5's columns)
+  # into metrics.json, and Grad-CAM's sums and rotated examples into gradcam.json.
+  rotation:
+    step_deg: 3.75

@@ -32,4 +32,4 @@ optim:
   schedule: cosine
 callbacks:
   rotation:
-    step_deg: 90
+    step_deg: 3.75         # 96 angles: the figures' rotation curve, written at test (see paper.yaml)

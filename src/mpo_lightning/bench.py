@@ -108,8 +108,10 @@ def bench_callbacks(n: int = 256) -> dict:
     """Extra test-time work of the default callbacks, full-width vgg, this machine."""
     import torch
 
+    from .callbacks.rotation import shift_correct
     from .core.hardware import default_precision, use_channels_last
     from .models import create
+    from .models.inference import prepare_for_inference
     from .viz.gradcam import gradcam
 
     net = create("vgg").eval()
@@ -122,14 +124,58 @@ def bench_callbacks(n: int = 256) -> dict:
         gradcam(net, x[i:i + 64], y[i:i + 64])
     cam = time.perf_counter() - t
     bf16 = default_precision() == "bf16-mixed"
+    fast = prepare_for_inference(net)  # as RotationRobustness sweeps
+    xs = x.contiguous(memory_format=torch.channels_last)
     t = time.perf_counter()
     with torch.inference_mode(), torch.autocast("cpu", torch.bfloat16, enabled=bf16):
-        for shift in range(0, 384, 32):  # RotationRobustness(step_deg=30): 12 distinct shifts
-            for i in range(0, n, 256):
-                net(torch.roll(x[i:i + 256], shift, -1))
+        for i in range(0, n, 256):  # RotationRobustness(step_deg=30): 12 distinct shifts
+            shift_correct(fast, xs[i:i + 256], y[i:i + 256], list(range(0, 384, 32)))
     rot = time.perf_counter() - t
     return {"gradcam_s_per_1000_test_images": cam / n * 1000,
             "rotation_s_per_1000_test_images": rot / n * 1000}
+
+
+def bench_figure_data(test_scans: int = 120, train_scans: int = 1080, epochs: int = 8) -> dict:
+    """What a quick run writes at test for the paper's figures (the 96-angle rotation sweep of
+    its test split, Grad-CAM's sums and the rotated fixed examples), as a share of the whole
+    run (its training estimated from the bare loop's step time: 8 epochs of 1,080 scans at
+    the quick profile's filters x 0.5), in this machine's precision: the full sweep (``vgg``)
+    and the periodic one (``vgg_hcc_rwmp``: one 30 deg period computed)."""
+    import math
+
+    import torch
+
+    from .callbacks.rotation import rotation_shifts, shift_correct
+    from .core.hardware import default_precision
+    from .models import create
+    from .models.inference import prepare_for_inference
+    from .models.timing import bare_loop_images_per_s
+    from .viz.gradcam import class_maps, rotated_maps
+
+    bf16 = default_precision() == "bf16-mixed"
+    out = {}
+    for name in ("vgg", "vgg_hcc_rwmp"):
+        torch.manual_seed(0)
+        net = create(name, width=0.5)
+        x, y = torch.rand(test_scans, 1, 32, 384), torch.randint(0, 6, (test_scans,))
+        rate = bare_loop_images_per_s(net, x[:64].clone(), y[:64].clone(), 64, 6, bf16)
+        fit = epochs * math.ceil(train_scans / 64) * 64 / rate
+        net.eval()
+        fast = prepare_for_inference(net)
+        _, shifts, _ = rotation_shifts(3.75, 384)
+        xs = x.contiguous(memory_format=torch.channels_last)
+        t = time.perf_counter()
+        with torch.inference_mode(), torch.autocast("cpu", torch.bfloat16, enabled=bf16):
+            shift_correct(fast, xs, y, shifts.tolist())
+        rotation = time.perf_counter() - t
+        t = time.perf_counter()
+        class_maps(net, [(x, y)], 6, size=None)
+        rotated_maps(net, x[:6])
+        cam = time.perf_counter() - t
+        out[f"figure_data_{name}_s"] = rotation + cam
+        out[f"figure_data_{name}_rotation_s"] = rotation
+        out[f"figure_data_share_{name}"] = (rotation + cam) / (fit + rotation + cam)
+    return out
 
 
 def bench_gist(sizes: tuple[int, ...] = (64, 1024)) -> dict:
@@ -453,9 +499,11 @@ GOALS = {
     "nuscenes_read_ms": ("<=", 1.0),
     "pcap_rotations_per_s": (">=", 100.0),
     "bag_scans_per_s": (">=", 200.0),
+    "figure_data_share_vgg": ("<=", 1 / 3),  # of a quick run: the figures' data, written at test
 }
 BENCHES = {"projection": bench_projection, "simulator": bench_simulator, "cache": bench_cache,
            "predict": bench_predict, "training": bench_training, "callbacks": bench_callbacks,
+           "figure_data": bench_figure_data,
            "channels_last": bench_channels_last, "gist": bench_gist, "precision": bench_precision,
            "readers": bench_readers, "checksum": bench_checksum, "onnx": bench_onnx,
            "stream": bench_stream}

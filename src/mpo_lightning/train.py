@@ -138,6 +138,10 @@ def train(cfg: DictConfig) -> dict:
         tested = "the last epoch's weights (best.ckpt was damaged and moved aside)"
         log.warning("testing %s", tested)
         best = None
+    # the figures' Grad-CAM data of an earlier run in this folder describe other weights:
+    # the test writes its own (when callbacks.gradcam runs), or none is left
+    if trainer.is_global_zero:
+        (run_dir / "gradcam.json").unlink(missing_ok=True)
     with safe_loading():
         trainer.test(module, datamodule=datamodule, ckpt_path=best, weights_only=not trust)
     metrics = {

@@ -1,5 +1,10 @@
 """Grad-CAM at the end of test (and every N validation epochs): examples per category, the
-map averaged over correctly classified images per category, and a rotation figure."""
+map averaged over correctly classified images per category, and a rotation figure. At test
+it also writes the figures' data, ``gradcam.json`` beside ``metrics.json`` (``keep-results``
+keeps it, and ``reproduce figures`` draws the paper's Grad-CAM figures from it with no
+checkpoint): the per-category sums of the ReLU'd and signed maps at the layer's resolution
+(pool5: 1 x 12), their counts and zero-evidence scores, and the maps of the middle scan of
+each category rotated by 0/90/180/270 deg."""
 
 from __future__ import annotations
 
@@ -12,7 +17,19 @@ import torch
 
 from ..core.io import atomic_write_json
 from ..viz.figures import grid, publish
-from ..viz.gradcam import EPS, class_averages, class_maps, gradcam, gradcam_layers, spread_examples
+from ..viz.gradcam import (
+    EPS,
+    class_averages,
+    class_maps,
+    gradcam_layers,
+    middle_examples,
+    rotated_maps,
+    spread_examples,
+    to_json,
+    upsampled,
+)
+
+FIGURE_DATA = "gradcam.json"
 
 
 class GradCAM(L.Callback):
@@ -38,29 +55,52 @@ class GradCAM(L.Callback):
         batches = list(islice(loader, max_batches))
         if not batches:
             return {}
-        wanted = spread_examples(torch.cat([y for _, y in batches]), k, self.examples)
-        maps = class_maps(net, batches, k, self.layer, wanted, device)
+        labels = torch.cat([y for _, y in batches])
+        wanted = spread_examples(labels, k, self.examples)
+        # at the layer's resolution (upsampling is linear: averaged there, upsampled after)
+        maps = class_maps(net, batches, k, self.layer, wanted, device, size=None)
         for key in ("relu", "signed"):  # every rank adds its share; rank zero draws
             maps[key] = {s: trainer.strategy.reduce(m, reduce_op="sum") for s, m in maps[key].items()}
         for key in ("counts", "zero_scores"):
             maps[key] = trainer.strategy.reduce(maps[key], reduce_op="sum")
         if not trainer.is_global_zero:
             return {}
-        averages, signed_avg, summary = class_averages(maps, names)
-        examples = maps["examples"]
-        out_dir = Path(trainer.default_root_dir) / "figures"
+        fixed = self._fixed_examples(net, trainer.datamodule, k, device) if stage == "test" else None
+        run_dir = Path(trainer.default_root_dir)
+        if fixed is not None:
+            atomic_write_json(run_dir / FIGURE_DATA, {**to_json(maps, names, self.layer),
+                                                      "examples": fixed["json"]})
+        size = tuple(batches[0][0].shape[-2:])
+        averages, signed_avg, summary = class_averages(upsampled(maps, size), names)
+        examples = {c: [(x, pred, {s: _up(m, size) for s, m in m_.items()}) for x, pred, m_ in ex]
+                    for c, ex in maps["examples"].items()}
+        out_dir = run_dir / "figures"
         out_dir.mkdir(parents=True, exist_ok=True)
         for s in streams:
             suffix = "_" + s if s else ""
             np.save(out_dir / f"gradcam_average{suffix}.npy", averages[s].astype(np.float32))
             np.save(out_dir / f"gradcam_average_signed{suffix}.npy", signed_avg[s].astype(np.float32))
         atomic_write_json(out_dir / f"{stage}_gradcam_average.json", summary)
-        self._draw(trainer, net, names, streams, averages, signed_avg, summary, examples, stage,
-                   out_dir)
+        self._draw(trainer, names, streams, averages, signed_avg, summary, examples, stage,
+                   out_dir, fixed)
         return averages
 
-    def _draw(self, trainer, net, names, streams, averages, signed, summary, examples, stage,
-              out_dir):
+    def _fixed_examples(self, net, datamodule, k: int, device) -> dict:
+        """The middle test scan of each category (:func:`middle_examples` of the whole test
+        split, whatever this rank's share: the same scans for every model of the fold) rolled
+        by quarter turns, with their predictions and maps."""
+        xs, ys = datamodule.tensors("test")
+        picks = middle_examples(ys.cpu(), k)
+        x = xs[torch.tensor([i for _, i in picks], device=xs.device)].float().to(device)
+        shifts, pred, maps = rotated_maps(net, x, self.layer)
+        entries = [{"class": c, "index": i, "shifts": shifts, "pred": pred[j].tolist(),
+                    "scan_sum": float(x[j].double().sum()),
+                    "relu": {s: m[j].cpu().tolist() for s, m in maps.items()}}
+                   for j, (c, i) in enumerate(picks)]
+        return {"json": entries, "x": x.cpu(), "pred": pred.cpu(), "maps": maps, "shifts": shifts}
+
+    def _draw(self, trainer, names, streams, averages, signed, summary, examples, stage, out_dir,
+              fixed):
         channel = {"": 0, "depth": 0, "reflectance": 1}
         tag = f"{stage}/gradcam"
         rows = []
@@ -90,33 +130,32 @@ class GradCAM(L.Callback):
                                   "the test split")
         publish(trainer, f"{tag}/examples", fig, out_dir / f"{stage}_gradcam_examples.png")
 
-        if self.rotations:
-            fig = self._rotation_figure(net, names, streams, examples, channel)
+        if self.rotations and fixed is not None:
+            fig = _rotation_figure(names, streams, fixed, channel)
             publish(trainer, f"{tag}/rotation", fig, out_dir / f"{stage}_gradcam_rotation.png")
 
-    def _rotation_figure(self, net, names, streams, examples, channel):
-        device = next(net.parameters()).device
-        firsts = [(c, ex[0][0]) for c, ex in examples.items() if ex]
-        x = torch.stack([f[1] for f in firsts]).to(device)
-        w = x.shape[-1]
-        shifts = [0, w // 4, w // 2, 3 * w // 4]
-        rolled = torch.cat([torch.roll(x, s, -1) for s in shifts])
-        with torch.inference_mode():
-            pred = net(rolled.float()).argmax(1)
-        maps = gradcam(net, rolled, pred, self.layer)
-        rows = []
-        for i, (c, _) in enumerate(firsts):
-            for s in streams:
-                row = []
-                for r in range(len(shifts)):
-                    j = r * len(firsts) + i
-                    m = maps[s][j].cpu().numpy()
-                    row.append((rolled[j, min(channel[s], x.shape[1] - 1)].cpu().numpy(),
-                                m / (m.max() + EPS), f"{names[c]}{' ' + s if s else ''} -> "
-                                f"{names[int(pred[j])]}"))
-                rows.append(row)
-        return grid(rows, col_titles=["0 deg", "90 deg", "180 deg", "270 deg"],
-                    suptitle="Grad-CAM of rotated inputs")
+
+def _up(m: torch.Tensor, size) -> torch.Tensor:
+    from ..viz.gradcam import upsample_circular
+
+    return upsample_circular(m[None, None].float(), size)[0, 0]
+
+
+def _rotation_figure(names, streams, fixed, channel):
+    """The fixed examples rolled by quarter turns, each with the map of its predicted class."""
+    x, pred, maps, shifts = fixed["x"], fixed["pred"], fixed["maps"], fixed["shifts"]
+    rows = []
+    for j, entry in enumerate(fixed["json"]):
+        for s in streams:
+            row = []
+            for r, shift in enumerate(shifts):
+                m = _up(maps[s][j, r].cpu(), x.shape[-2:]).numpy()
+                pano = torch.roll(x[j], shift, -1)[min(channel[s], x.shape[1] - 1)].float().numpy()
+                row.append((pano, m / (m.max() + EPS), f"{names[entry['class']]}{' ' + s if s else ''}"
+                            f" -> {names[int(pred[j, r])]}"))
+            rows.append(row)
+    return grid(rows, col_titles=["0 deg", "90 deg", "180 deg", "270 deg"],
+                suptitle="Grad-CAM of rotated inputs")
 
 
 def _caption(entry: dict, stream: str) -> str:

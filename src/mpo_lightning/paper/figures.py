@@ -1,24 +1,26 @@
 """The paper's result figures from the runs of the uni-modal table (``reproduce figures``).
 
 Each figure is written as PNG and PDF under ``<outputs>/figures/``, with ``README.md``: the
-paper's caption and one sentence, computed from the figure's own data, on what ours shows.
-The figures' own work — rotation sweeps at 3.75 deg (96 angles) and Grad-CAM passes over
-the test splits — is kept beside each run (``rotation_fine.csv``) and reused.
+paper's caption and one sentence, computed from the figure's own data, on what ours shows,
+and each figure's numbers as JSON beside it. Every figure comes from what the runs wrote when
+they were tested — ``metrics.json`` (confusion, the 96-angle rotation curve) and
+``gradcam.json`` (the Grad-CAM sums and the rotated examples' maps) — and the data (the
+panoramas the examples show): no checkpoint is read, so a results ledger draws them all. A run
+that lacks a figure's data is named, with what it is needed for.
 """
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import logging
 from pathlib import Path
 
 import numpy as np
 import torch
-from tqdm.auto import tqdm
 
 from .. import CATEGORIES
+from ..callbacks.rotation import periodicity  # noqa: F401  (re-exported: the figures' measure)
+from ..core.errors import ConfigError
 from ..core.io import atomic_write_text
 from ..viz.figures import grid, plt, save
 
@@ -28,8 +30,8 @@ VARIANTS = ["vgg", "vgg_rwmp", "vgg_hcc", "vgg_hcc_rwmp", "resnet20"]
 MODALITIES = ["depth", "reflectance"]
 BEST = {"depth": "vgg", "reflectance": "vgg_hcc_rwmp"}  # the paper's best uni-modal models
 PAIR = ["vgg", "vgg_hcc_rwmp"]  # the Grad-CAM figures: baseline against the modified VGG
-NEEDS_WEIGHTS = {"gradcam_rotation", "gradcam_average", "rotation"}  # the rest: metrics and data
 ANGLES = 96  # rotation steps: 3.75 deg, eight per 30 deg ripple of pool5's 12 columns
+GRADCAM_DATA = "gradcam.json"  # what callbacks.GradCAM writes at test, beside metrics.json
 CAPTIONS = {
     "confusion": "Confusion matrix of best models on a depth and reflectance inputs.",
     "rotation": "Horizontal rotation of an input image vs. accuracy.",
@@ -40,6 +42,11 @@ CAPTIONS = {
                        "(bottom).",
     "examples": "Examples of depth and reflectance images for each place category.",
 }
+# what each figure reads of a run, to name a run that lacks it
+NEEDS = {"rotation": "a 96-angle rotation curve in metrics.json (callbacks.rotation.step_deg=3.75, "
+                     "as the quick and paper profiles set)",
+         "gradcam_average": f"{GRADCAM_DATA} (callbacks.gradcam, at test)",
+         "gradcam_rotation": f"{GRADCAM_DATA} (callbacks.gradcam, at test)"}
 
 
 def fold_runs(root: Path, model: str, modality: str) -> dict[int, Path]:
@@ -52,37 +59,50 @@ def fold_runs(root: Path, model: str, modality: str) -> dict[int, Path]:
 
 
 class Runs:
-    """The runs of one table folder, their best checkpoints and their test splits (loaded
-    once per fold and modality)."""
+    """The runs of one table folder: what each wrote at test, and their test splits (loaded
+    once per fold and modality, from the data the runs were trained on)."""
 
     def __init__(self, root: Path):
         self.root = Path(root)
         self._splits: dict = {}
-        self._models: dict = {}  # each figure asks again: load a checkpoint once
+        self.lacking: dict[str, list[Path]] = {}  # figure -> runs without its data
 
     def metrics(self, run: Path) -> dict:
         return json.loads((run / "metrics.json").read_text())
 
-    def model(self, run: Path, keep: bool = True):
-        """The run's best model; ``keep``: loaded once for the Grad-CAM figures, which come
-        back to the same few runs (the rotation sweep reads every run once and keeps none)."""
-        from ..models.checkpoints import load_checkpoint_model
+    def rotation(self, run: Path) -> tuple[np.ndarray, np.ndarray] | None:
+        """The run's rotation curve at :data:`ANGLES` angles (and 360 again), or None."""
+        r = self.metrics(run).get("rotation") or {}
+        if len(r.get("angle", ())) != ANGLES + 1:
+            self.lacking.setdefault("rotation", []).append(run)
+            return None
+        return np.asarray(r["angle"], float), np.asarray(r["accuracy"], float)
 
-        if run in self._models:
-            return self._models[run]
-        net = load_checkpoint_model(run / "checkpoints" / "best.ckpt")[0].eval()
-        if keep:
-            self._models[run] = net
-        return net
+    def gradcam(self, run: Path, figure: str) -> dict | None:
+        """The run's ``gradcam.json``, or None (the run is then noted as lacking it)."""
+        path = run / GRADCAM_DATA
+        try:
+            return json.loads(path.read_text())
+        except FileNotFoundError:
+            self.lacking.setdefault(figure, []).append(run)
+            return None
+        except ValueError as exc:
+            raise ConfigError(f"{path}: not a readable {GRADCAM_DATA} ({exc})") from None
 
     def test_split(self, run: Path) -> tuple[torch.Tensor, torch.Tensor]:
         from hydra.utils import instantiate
         from omegaconf import OmegaConf
 
-        cfg = OmegaConf.create(self.metrics(run)["config"])
+        m = self.metrics(run)
+        cfg = OmegaConf.create(m["config"])
         key = (int(cfg.fold), cfg.data.modality)
         if key not in self._splits:
             dm = instantiate(cfg.data, on_device=False)
+            if m.get("data_fingerprint") and dm.fingerprint() != m["data_fingerprint"]:
+                raise ConfigError(f"{run / 'metrics.json'}: trained on data_fingerprint="
+                                  f"{m['data_fingerprint']}, but its config now gives "
+                                  f"{dm.fingerprint()} (another simulator or data): its scans "
+                                  "are not the ones its figure data describe")
             dm.prepare_data()
             dm.setup("test")
             x, y = dm.tensors("test")
@@ -92,43 +112,16 @@ class Runs:
 
 def rotation_accuracy(net, x: torch.Tensor, y: torch.Tensor, angles: int = ANGLES,
                       batch: int = 256) -> tuple[np.ndarray, np.ndarray]:
-    """Test accuracy (%) at ``angles`` evenly spaced horizontal rotations, and 360 = 0."""
-    width = x.shape[-1]
-    shifts = np.rint(np.arange(angles) * width / angles).astype(int)
-    correct = np.zeros(angles)
+    """Test accuracy (%) at ``angles`` evenly spaced horizontal rotations, and 360 = 0: the
+    callback's sweep (:func:`~mpo_lightning.callbacks.rotation.shift_correct`) on tensors."""
+    from ..callbacks.rotation import rotation_shifts, shift_correct
+
+    angle, unique, slot = rotation_shifts(360.0 / angles, x.shape[-1])
+    correct = torch.zeros(len(unique))
     with torch.inference_mode():
         for i in range(0, len(y), batch):
-            xb, yb = x[i:i + batch].float(), y[i:i + batch]
-            for a, s in enumerate(shifts.tolist()):
-                correct[a] += int((net(torch.roll(xb, s, -1)).argmax(1) == yb).sum())
-    acc = 100.0 * correct / max(len(y), 1)
-    return np.append(np.arange(angles) * 360.0 / angles, 360.0), np.append(acc, acc[0])
-
-
-def fine_rotation(runs: Runs, run: Path) -> tuple[np.ndarray, np.ndarray]:
-    """The run's rotation sweep at 96 angles, computed once and kept as ``rotation_fine.csv``."""
-    path = run / "rotation_fine.csv"
-    ckpt = run / "checkpoints" / "best.ckpt"
-    if path.is_file() and path.stat().st_mtime >= ckpt.stat().st_mtime:
-        rows = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-        if len(rows) == ANGLES + 1:
-            return rows[:, 0], rows[:, 1]
-    from ..models.inference import prepare_for_inference
-
-    bf16 = str(runs.metrics(run).get("precision", "")).startswith("bf16")  # as the run tested
-    # batch norm folded, channels_last, ReLUs behind the pools: the same function, ~3.5 x faster;
-    # folded before the bf16 cast, a borderline scan can flip (fold 0 of the v4 quick vgg on
-    # depth: 90.8 % at 0 deg against its test's 90.0)
-    net = prepare_for_inference(runs.model(run, keep=False))
-    x, y = runs.test_split(run)
-    with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-        angle, acc = rotation_accuracy(net, x.contiguous(memory_format=torch.channels_last), y)
-    buf = io.StringIO()
-    w = csv.writer(buf)
-    w.writerow(["angle_deg", "accuracy"])
-    w.writerows(zip(angle.round(3).tolist(), acc.round(4).tolist()))
-    atomic_write_text(path, buf.getvalue())
-    return angle, acc
+            correct += shift_correct(net, x[i:i + batch].float(), y[i:i + batch], unique.tolist())
+    return angle, (100.0 * correct[torch.as_tensor(slot)] / max(len(y), 1)).numpy().astype(float)
 
 
 def confusion_sum(root: Path, model: str, modality: str) -> tuple[np.ndarray, int]:
@@ -150,10 +143,11 @@ def _save_both(fig, out: Path, name: str) -> list[Path]:
 
 def confusion_figure(root: Path, out: Path) -> str:
     fig, axes = plt.subplots(1, 2, figsize=(12, 5.2))
-    notes = []
+    notes, data = [], {}
     for ax, modality in zip(axes, MODALITIES):
         model = BEST[modality]
         counts, n_folds = confusion_sum(root, model, modality)
+        data[f"{model}/{modality}"] = {"counts": counts.tolist(), "folds": n_folds}
         rate = counts / np.maximum(counts.sum(1, keepdims=True), 1)
         ax.imshow(rate, cmap="Blues", vmin=0, vmax=1)
         for i in range(len(CATEGORIES)):
@@ -171,41 +165,22 @@ def confusion_figure(root: Path, out: Path) -> str:
                      f"correct, most confused {CATEGORIES[i]} -> {CATEGORIES[j]} ({rate[i, j]:.2f})")
     fig.tight_layout()
     _save_both(fig, out, "confusion")
+    atomic_write_text(out / "confusion.json", json.dumps(data, indent=1))
     return "; ".join(notes) + "."
-
-
-POOL5_PERIOD = 30.0  # deg: one column of pool5 (384 columns / 32)
-
-
-def periodicity(angle, accuracy, period: float = POOL5_PERIOD) -> dict[str, float]:
-    """How far the accuracy against rotation repeats every ``period`` (one turn, evenly
-    sampled, 360 deg not repeated): its mean over the turn's periods at each phase is the
-    periodic part. ``share``: the periodic part's share of the curve's variance (1: it only
-    ripples); ``ripple_pp``: the periodic part's peak to peak; ``off_pp``: the largest
-    departure from it. With HCC and RWMP a shift by one pool5 column (32 columns, 30 deg)
-    moves pool5 around the circle and leaves the row-wise maxima unchanged, so the curve must
-    repeat every 30 deg exactly; without HCC the seam moves with the scene, and without RWMP
-    fc1 sees where things are."""
-    angle, accuracy = np.asarray(angle, float), np.asarray(accuracy, float)
-    keep = angle < 360.0
-    acc = accuracy[keep]
-    periods = int(round(360.0 / period))
-    if len(acc) % periods:
-        raise ValueError(f"{len(acc)} angles do not divide into {periods} periods of {period:g} deg")
-    periodic = np.tile(acc.reshape(periods, -1).mean(0), periods)
-    var = float(acc.var())
-    return {"share": float(periodic.var()) / var if var > 0 else 1.0,
-            "ripple_pp": float(np.ptp(periodic)), "off_pp": float(np.abs(acc - periodic).max())}
 
 
 def rotation_figure(runs: Runs, out: Path) -> str:
     fig, axes = plt.subplots(1, 2, figsize=(12, 4), sharey=True)
     notes, data = [], {}
-    todo = [(m, mod, r) for mod in MODALITIES for m in VARIANTS
-            for r in fold_runs(runs.root, m, mod).values()]
     curves: dict = {}
-    for model, modality, run in tqdm(todo, desc="rotation sweeps (96 angles)", unit="run"):
-        curves.setdefault((model, modality), []).append(fine_rotation(runs, run))
+    for modality in MODALITIES:
+        for model in VARIANTS:
+            for run in fold_runs(runs.root, model, modality).values():
+                if (curve := runs.rotation(run)) is not None:
+                    curves.setdefault((model, modality), []).append(curve)
+    if not curves:
+        plt.close(fig)
+        return ""
     for ax, modality in zip(axes, MODALITIES):
         for model in VARIANTS:
             folds = curves.get((model, modality))
@@ -241,63 +216,86 @@ def rotation_figure(runs: Runs, out: Path) -> str:
             notes.append(f"{modality}: the share of the curve that repeats every 30 deg is "
                          + ", ".join(f"{m} {f['share']:.2f} (ripple {f['ripple_pp']:.1f} pp, "
                                      f"off it by up to {f['off_pp']:.1f})" for m, f in found.items()))
-    notes.append("at 0 deg a curve can differ from the table by a scan or so: the sweep runs "
-                 "with batch norm folded into the weights before the bf16 cast")
+    notes.append("each run swept its test split at test time with batch norm folded into the "
+                 "weights, in its training precision: under bf16 a curve can differ from the table "
+                 "at 0 deg by a scan")
     return "; ".join(notes) + "."
 
 
-def _first_of(y: torch.Tensor, category: str) -> int | None:
+def _middle_of(y: torch.Tensor, category: str) -> int | None:
+    """The middle scan of a category in a split: the rule the runs' fixed examples follow
+    (:func:`~mpo_lightning.viz.gradcam.middle_examples`)."""
     idx = torch.nonzero(y == CATEGORIES.index(category)).flatten()
     return int(idx[len(idx) // 2]) if len(idx) else None
 
 
-def gradcam_rotation_figure(runs: Runs, out: Path, fold: int = 0) -> str:
-    from ..viz.gradcam import gradcam
+def _up(m, size) -> np.ndarray:
+    from ..viz.gradcam import upsample_circular
 
-    rows, shown = [], 0
+    return upsample_circular(torch.as_tensor(m, dtype=torch.float32)[None, None], size)[0, 0].numpy()
+
+
+def gradcam_rotation_figure(runs: Runs, out: Path, fold: int = 0) -> str:
+    rows, shown, data = [], 0, {}
     for category in ("coast", "residential"):
         for modality in MODALITIES:
             for model in PAIR:
                 run = fold_runs(runs.root, model, modality).get(fold)
-                if run is None:
+                if run is None or (g := runs.gradcam(run, "gradcam_rotation")) is None:
+                    continue
+                entry = next((e for e in g["examples"] if e["class"] == CATEGORIES.index(category)), None)
+                if entry is None:
                     continue
                 x, y = runs.test_split(run)
-                i = _first_of(y, category)
-                if i is None:
-                    continue
-                net = runs.model(run)
-                w = x.shape[-1]
-                scan = x[i].float()
-                rolled = torch.stack([torch.roll(scan, s, -1) for s in (0, w // 4, w // 2, 3 * w // 4)])
-                with torch.inference_mode():
-                    pred = net(rolled).argmax(1)
-                maps = gradcam(net, rolled, pred)[""]
-                rows.append([(rolled[r, 0].numpy(), (m / (m.max() + 1e-8)).numpy(),
-                              f"{category} {modality}, {model} -> {CATEGORIES[int(pred[r])]}")
-                             for r, m in enumerate(maps)])
-                shown += int((pred == int(y[i])).sum())
+                scan = x[entry["index"]].float()
+                if int(y[entry["index"]]) != entry["class"] or \
+                        not np.isclose(float(scan.double().sum()), entry["scan_sum"], rtol=1e-4):
+                    raise ConfigError(f"{run / GRADCAM_DATA}: its {category} example (scan "
+                                      f"{entry['index']} of the test split) is not that scan of the "
+                                      "data it was loaded with")
+                row = []
+                for shift, pred, m in zip(entry["shifts"], entry["pred"], entry["relu"][""]):
+                    cam = _up(m, scan.shape[-2:])
+                    row.append((torch.roll(scan, shift, -1)[0].numpy(), cam / (cam.max() + 1e-8),
+                                f"{category} {modality}, {model} -> {CATEGORIES[pred]}"))
+                rows.append(row)
+                shown += sum(p == entry["class"] for p in entry["pred"])
+                data[f"{model}/{modality}/{category}"] = {"index": entry["index"], "pred": entry["pred"]}
+    if not rows:
+        return ""
     fig = grid(rows, col_titles=["0 deg", "90 deg", "180 deg", "270 deg"],
                suptitle=f"Grad-CAM of rotated test scans (fold {fold})")
     _save_both(fig, out, "gradcam_rotation")
+    atomic_write_text(out / "gradcam_rotation.json", json.dumps(data, indent=1))
     return f"{shown} of {4 * len(rows)} rotated scans classified correctly."
 
 
-def gradcam_average_figure(runs: Runs, out: Path) -> str:
-    from ..viz.gradcam import class_averages, class_maps
+def gradcam_sums(runs: Runs, model: str, modality: str) -> dict | None:
+    """The Grad-CAM sums (:func:`~mpo_lightning.viz.gradcam.class_maps`) of every fold's
+    ``gradcam.json``, added up: the folds' average is over all their correct scans."""
+    from ..viz.gradcam import from_json
+
+    total = None
+    for run in fold_runs(runs.root, model, modality).values():
+        if (g := runs.gradcam(run, "gradcam_average")) is None:
+            continue
+        maps = from_json(g)
+        total = maps if total is None else {
+            "relu": {s: total["relu"][s] + maps["relu"][s] for s in maps["relu"]},
+            "signed": {s: total["signed"][s] + maps["signed"][s] for s in maps["signed"]},
+            "counts": total["counts"] + maps["counts"],
+            "zero_scores": total["zero_scores"] + maps["zero_scores"]}
+    return total
+
+
+def gradcam_average_figure(runs: Runs, out: Path, size: tuple[int, int] = (32, 384)) -> str:
+    from ..viz.gradcam import class_averages, upsampled
 
     notes = []
     for modality in MODALITIES:
         rows, summaries = [], {}
-        averages = {}
-        for model in PAIR:
-            total = None
-            for run in fold_runs(runs.root, model, modality).values():
-                x, y = runs.test_split(run)
-                batches = [(x[i:i + 256].float(), y[i:i + 256]) for i in range(0, len(y), 256)]
-                maps = class_maps(runs.model(run), batches, len(CATEGORIES))
-                total = maps if total is None else _add(total, maps)
-            if total is not None:
-                averages[model] = class_averages(total, CATEGORIES)
+        averages = {model: class_averages(upsampled(total, size), CATEGORIES)
+                    for model in PAIR if (total := gradcam_sums(runs, model, modality)) is not None}
         if not averages:
             continue
         for c, name in enumerate(CATEGORIES):
@@ -317,14 +315,7 @@ def gradcam_average_figure(runs: Runs, out: Path) -> str:
         notes.append(f"{modality}: " + (f"zero ReLU'd averages for {', '.join(zeros)} (their "
                                         "signed maps are negative everywhere)" if zeros else
                                         "every category's average is non-zero"))
-    return "; ".join(notes) + "."
-
-
-def _add(a: dict, b: dict) -> dict:
-    return {"relu": {s: a["relu"][s] + b["relu"][s] for s in a["relu"]},
-            "signed": {s: a["signed"][s] + b["signed"][s] for s in a["signed"]},
-            "zero_scores": a["zero_scores"] + b["zero_scores"], "counts": a["counts"] + b["counts"],
-            "examples": a["examples"]}
+    return "; ".join(notes) + "." if notes else ""
 
 
 def examples_figure(runs: Runs, out: Path) -> str:
@@ -339,7 +330,7 @@ def examples_figure(runs: Runs, out: Path) -> str:
             x, y = runs.test_split(fold_runs(runs.root, "vgg", "depth")[fold])
             refl = fold_runs(runs.root, "vgg", "reflectance").get(fold)
             xr = runs.test_split(refl)[0] if refl else None
-            i = _first_of(y, name)
+            i = _middle_of(y, name)
             if i is None:
                 continue
             row.append((x[i, 0].float().numpy(), None, f"{name}, depth (set {fold}, scan {i})"))
@@ -351,10 +342,19 @@ def examples_figure(runs: Runs, out: Path) -> str:
     return f"scans from the test sets of folds {' and '.join(map(str, picks))} (different sets)."
 
 
+def _named(runs: list[Path], root: Path) -> str:
+    """Runs as ``model/modality folds 0,1,2``, grouped."""
+    groups: dict[str, list[str]] = {}
+    for run in runs:
+        model_modality = "/".join(run.relative_to(root).parts[:2])
+        groups.setdefault(model_modality, []).append(run.name.split("=")[1])
+    return "; ".join(f"{k} fold{'s' * (len(v) > 1)} {','.join(v)}" for k, v in groups.items())
+
+
 def make(root: Path, out: Path) -> Path:
-    """Every figure from the runs under ``root`` (``<outputs>/<table folder>``) into ``out``:
-    the rotation sweep (most of the work: 96 angles of every run) last, and ``README.md``
-    rewritten after each figure, so that an interrupted run leaves the figures it drew."""
+    """Every figure from what the runs under ``root`` (``<outputs>/<table folder>``, or a
+    results ledger's) wrote at test, into ``out``, and ``README.md``, rewritten after each
+    figure, so that an interrupted run leaves the figures it drew. No checkpoint is read."""
     out.mkdir(parents=True, exist_ok=True)
     runs = Runs(root)
     steps = {"confusion": lambda: confusion_figure(root, out),
@@ -365,20 +365,22 @@ def make(root: Path, out: Path) -> Path:
     files = {"confusion": ["confusion"], "rotation": ["rotation"],
              "gradcam_rotation": ["gradcam_rotation"],
              "gradcam_average": [f"gradcam_average_{m}" for m in MODALITIES], "examples": ["examples"]}
-    # a results ledger keeps each run's metrics.json and no checkpoints: what needs the
-    # weights is listed as not drawn, and the rest is drawn
-    weights = next(root.rglob("best.ckpt"), None) is not None
     notes: dict[str, str] = {}
     drawn: set[str] = set()
     for key, draw in steps.items():
-        if key in NEEDS_WEIGHTS and not weights:
-            notes[key] = (f"not drawn: it needs the runs' checkpoints, and `{root}` holds none "
-                          "(a results ledger keeps only each run's metrics.json).")
-            log.warning("figure %s not drawn: no checkpoints under %s", key, root)
-        else:
-            notes[key] = draw()
+        note = draw()
+        lacking = runs.lacking.get(key, [])
+        if lacking:
+            log.warning("figure %s: %d runs lack %s: %s", key, len(lacking), NEEDS[key],
+                        _named(lacking, root))
+        if note:
             drawn.add(key)
-        lines = [f"# The paper's result figures, from the runs under `{root}`", ""]
+            notes[key] = note + (f" Left out: {len(lacking)} runs that lack {NEEDS[key]}."
+                                 if lacking else "")
+        else:
+            notes[key] = (f"not drawn: no run under `{root.name}` has {NEEDS.get(key, 'its data')}"
+                          + (f" (lacking: {_named(lacking, root)})." if lacking else "."))
+        lines = [f"# The paper's result figures, from the runs under `{root.name}`", ""]
         for name, caption in CAPTIONS.items():
             lines += [f"## {name}", "", f"Paper: *{caption}*", ""]
             if name not in notes:

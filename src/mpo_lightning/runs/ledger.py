@@ -1,6 +1,7 @@
-"""``python -m mpo_lightning.runs.ledger OUTPUTS RESULTS``: keep what a table rests on, each
-run's ``metrics.json`` and the tables, from a folder of runs into a results ledger that git
-holds (``results/``), in the same layout. A ledger is a folder of runs without checkpoints:
+"""``python -m mpo_lightning.runs.ledger OUTPUTS RESULTS``: keep what a table and a figure rest
+on, each run's ``metrics.json`` (with its rotation curve) and ``gradcam.json`` (the Grad-CAM
+figures' data) and the tables, from a folder of runs into a results ledger that git holds
+(``results/``), in the same layout. A ledger is a folder of runs without checkpoints:
 ``reproduce --outputs RESULTS`` skips the runs it holds (same config key) and runs the rest,
 so a table too long for one session grows over several. One ledger holds one training
 precision (``bf16-mixed`` and ``32-true`` runs have other config keys): a run of another is
@@ -21,6 +22,7 @@ from ..core.errors import ConfigError
 from ..core.io import atomic_write_text
 
 TABLE_SUFFIXES = (".md", ".csv", ".tex")
+RUN_FILES = ("metrics.json", "gradcam.json")  # what a run wrote at test that tables and figures read
 
 
 def _read(path: Path) -> dict:
@@ -62,8 +64,8 @@ def _rekeyed(path: Path) -> str | None:
 
 
 def keep(outputs: Path, results: Path) -> dict[str, int]:
-    """Copy every ``metrics.json`` and table under ``outputs`` into ``results``; counts of the
-    files ``new``, ``updated`` and ``unchanged``, and of the runs ``rekeyed`` (legacy keys,
+    """Copy every run's :data:`RUN_FILES` and every table under ``outputs`` into ``results``;
+    counts of the files ``new``, ``updated`` and ``unchanged``, and of the runs ``rekeyed`` (legacy keys,
     which held the folder's path, replaced by the placeless key, so that they count as done
     in the ledger too)."""
     from ..paper.tables import table_names
@@ -77,7 +79,7 @@ def keep(outputs: Path, results: Path) -> dict[str, int]:
                           "precision (keep the other in its own folder)")
     tables = {f"{t}{s}" for t in table_names() for s in TABLE_SUFFIXES}
     files = [p for p in sorted(outputs.rglob("*")) if p.is_file()
-             and (p.name == "metrics.json" or p.name in tables)]
+             and (p.name in RUN_FILES or p.name in tables)]
     counts = {"new": 0, "updated": 0, "unchanged": 0, "rekeyed": 0}
     for src in files:
         text = src.read_text()

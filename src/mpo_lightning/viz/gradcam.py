@@ -75,10 +75,11 @@ def gradcam_pair(net: nn.Module, x: torch.Tensor, target: torch.Tensor, layer: s
 
 
 def gradcam(net: nn.Module, x: torch.Tensor, target: torch.Tensor, layer: str = "pool5",
-            signed: bool = False) -> dict[str, torch.Tensor]:
+            signed: bool = False, size: str | None = FULL) -> dict[str, torch.Tensor]:
     """Raw (unnormalised) maps (N, H, W) per stream for class ``target``: non-negative as in
     the paper, or ``signed`` (negative where the features argue against the class)."""
-    return {s: pair[1 if signed else 0] for s, pair in gradcam_pair(net, x, target, layer).items()}
+    return {s: pair[1 if signed else 0]
+            for s, pair in gradcam_pair(net, x, target, layer, size).items()}
 
 
 def zero_feature_logits(net: nn.Module, x: torch.Tensor, layer: str = "pool5") -> torch.Tensor:
@@ -106,6 +107,33 @@ def spread_examples(labels: torch.Tensor, k: int, per_class: int) -> list[tuple[
             picks = np.unique(np.linspace(0, len(idx) - 1, min(per_class, len(idx))).round().astype(int))
             out += [(c, int(idx[p])) for p in picks]
     return out
+
+
+def middle_examples(labels: torch.Tensor, k: int) -> list[tuple[int, int]]:
+    """(class, index) of the middle scan of each class in ``labels``' order: the figures'
+    fixed examples. A rule of the split alone, so every model of a fold shows the same scans."""
+    out = []
+    for c in range(k):
+        idx = torch.nonzero(labels == c).flatten()
+        if len(idx):
+            out.append((c, int(idx[len(idx) // 2])))
+    return out
+
+
+def rotated_maps(net: nn.Module, scans: torch.Tensor, layer: str = "pool5",
+                 quarters: int = 4) -> tuple[list[int], torch.Tensor, dict[str, torch.Tensor]]:
+    """Each scan rolled by 0, 1/4, 1/2 and 3/4 of a turn: the column shifts, the predicted
+    classes (N, 4) and the ReLU'd Grad-CAM of the predicted class per stream (N, 4, h, w), at
+    the layer's resolution."""
+    w = scans.shape[-1]
+    shifts = [q * w // quarters for q in range(quarters)]
+    rolled = torch.cat([torch.roll(scans, s, -1) for s in shifts])  # shift-major
+    with attribution_mode(net), torch.no_grad():
+        pred = net(rolled.float()).argmax(1)
+    maps = gradcam(net, rolled, pred, layer, size=None)
+    n = len(scans)
+    return shifts, pred.reshape(quarters, n).T, {
+        s: m.reshape(quarters, n, *m.shape[1:]).transpose(0, 1) for s, m in maps.items()}
 
 
 def class_maps(net: nn.Module, batches, k: int, layer: str = "pool5",
@@ -142,6 +170,31 @@ def class_maps(net: nn.Module, batches, k: int, layer: str = "pool5",
                                            {s: pairs[s][0][j].cpu() for s in streams}))
         offset += len(y)
     return out
+
+
+def upsampled(maps: dict, size: tuple[int, int]) -> dict:
+    """:func:`class_maps`' sums taken at the layer's resolution, upsampled to ``size``
+    (circularly, as :func:`gradcam_pair` does: linear, so the same as summing upsampled maps)."""
+    def up(m: torch.Tensor) -> torch.Tensor:
+        return upsample_circular(m[:, None], size)[:, 0]
+
+    return {**maps, "relu": {s: up(m) for s, m in maps["relu"].items()},
+            "signed": {s: up(m) for s, m in maps["signed"].items()}}
+
+
+def to_json(maps: dict, names: list[str], layer: str) -> dict:
+    """:func:`class_maps`' sums (at the layer's resolution) as a run's figure data."""
+    return {"layer": layer, "classes": list(names), "counts": maps["counts"].cpu().tolist(),
+            "relu_sum": {s: m.cpu().tolist() for s, m in maps["relu"].items()},
+            "signed_sum": {s: m.cpu().tolist() for s, m in maps["signed"].items()},
+            "zero_scores_sum": maps["zero_scores"].cpu().tolist()}
+
+
+def from_json(data: dict) -> dict:
+    """:func:`to_json`'s sums back as tensors, as :func:`class_maps` returns them."""
+    return {"relu": {s: torch.tensor(m) for s, m in data["relu_sum"].items()},
+            "signed": {s: torch.tensor(m) for s, m in data["signed_sum"].items()},
+            "counts": torch.tensor(data["counts"]), "zero_scores": torch.tensor(data["zero_scores_sum"])}
 
 
 def class_averages(maps: dict, names: list[str]) -> tuple[dict, dict, dict]:
