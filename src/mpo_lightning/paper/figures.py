@@ -147,6 +147,10 @@ def confusion_figure(root: Path, out: Path) -> str:
     for ax, modality in zip(axes, MODALITIES):
         model = BEST[modality]
         counts, n_folds = confusion_sum(root, model, modality)
+        if not n_folds:  # no run yet: an empty panel, and nothing said of it
+            ax.set_title(f"{modality}: {model}, no runs", fontsize=9)
+            ax.axis("off")
+            continue
         data[f"{model}/{modality}"] = {"counts": counts.tolist(), "folds": n_folds}
         rate = counts / np.maximum(counts.sum(1, keepdims=True), 1)
         ax.imshow(rate, cmap="Blues", vmin=0, vmax=1)
@@ -368,6 +372,9 @@ def make(root: Path, out: Path) -> Path:
     notes: dict[str, str] = {}
     drawn: set[str] = set()
     for key, draw in steps.items():
+        for f in files[key]:  # an earlier drawing's files: this one writes what it can
+            for suffix in (".png", ".pdf", ".json"):
+                (out / f"{f}{suffix}").unlink(missing_ok=True)
         note = draw()
         lacking = runs.lacking.get(key, [])
         if lacking:
@@ -388,7 +395,8 @@ def make(root: Path, out: Path) -> Path:
                 continue
             lines += [f"Ours: {notes[name]}", ""]
             if name in drawn:
-                lines += [f"![{f}]({f}.png) ([PDF]({f}.pdf))" for f in files[name]] + [""]
+                lines += [f"![{f}]({f}.png) ([PDF]({f}.pdf))" for f in files[name]
+                          if (out / f"{f}.png").is_file()] + [""]
         atomic_write_text(out / "README.md", "\n".join(lines))
         if key in drawn:
             log.info("figure %s written to %s", key, out)
