@@ -1,6 +1,9 @@
 """``python -m mpo_lightning.predict ckpt=<file> input=<file, dir or glob> out=<csv>``: the
 category and class probabilities of every scan, batched, with a progress bar. ``ckpt`` is a
-checkpoint or a model exported to ONNX (``python -m mpo_lightning.export``)."""
+checkpoint or a model exported to ONNX (``python -m mpo_lightning.export``). With
+``labels=<csv>`` (``file,category[,sensor]``, paths relative to the CSV) it also scores the
+model: accuracy, mean probability of the true class and the confusion matrix, printed, and
+``label`` and ``correct`` in each row of the output."""
 
 from __future__ import annotations
 
@@ -15,14 +18,21 @@ import torch
 from tqdm.auto import tqdm
 
 from .core.cli import parse_key_values, run_tool, truthy
+from .core.errors import ConfigError
 from .core.io import atomic_write_text
 from .data.inputs import expand_inputs, read_input, recording_inputs
+from .data.labels import read_scan_labels
 from .data.recordings import is_recording
+from .data.sensors import make_sensor
 from .models.inference import load_predictor
 from .timeline import smooth, timeline_figure
 
 USAGE = __doc__.strip() + """
   optional: batch_size=16 precision=auto (bf16 where the processor does bf16 fast; bf16, 32)
+  labels=<csv>: the scans to score (input= may then be left out: the CSV's files); a row's
+  sensor column names its sensor preset; sensor=<preset> (hdl32e, hdl64e, vlp16, vlp32c,
+  os1-32, os1-64, os1-128) is the sensor of every input that the CSV does not name (default:
+  the checkpoint's own): its rings and field of view are read and resampled to the model's rows
   input may be or hold recordings (.pcap, .bag, ROS 2 bags): one row per rotation, <file>#<k>,
   of every every_n=1-th rotation, from a bag's topic= (its only PointCloud2 topic by default)
   a recording's rows carry their time, and its timeline figure is written beside out
@@ -32,15 +42,24 @@ USAGE = __doc__.strip() + """
 
 
 def predict(argv: list[str]) -> list[dict]:
-    args = parse_key_values(argv, ("ckpt", "input", "out"),
-                            {"batch_size": "16", "precision": "auto", "every_n": "1", "topic": None,
+    args = parse_key_values(argv, ("ckpt", "out"),
+                            {"input": None, "labels": None, "sensor": None, "batch_size": "16",
+                             "precision": "auto", "every_n": "1", "topic": None,
                              "trust_checkpoint": "false", "smooth": "none", "stickiness": "0.95",
                              "alpha": "0.3"},
                             USAGE)
+    if not args["input"] and not args["labels"]:
+        raise ConfigError(f"input= is required (or labels=<csv>, whose files are the input)\n{USAGE}")
+    labelled = {item.path: item for item in read_scan_labels(args["labels"])} if args["labels"] else {}
+    default_sensor = make_sensor(args["sensor"]) if args["sensor"] else None  # a bad name: now
     predictor, hp = load_predictor(args["ckpt"], args["precision"],
                                    truthy(args["trust_checkpoint"], "trust_checkpoint"))
     names = list(hp["class_names"])
-    files = expand_inputs(args["input"])
+    files = expand_inputs(args["input"]) if args["input"] else [i.shown for i in labelled.values()]
+
+    def sensor_of(path: Path):
+        item = labelled.get(Path(path).resolve())
+        return make_sensor(item.sensor) if item and item.sensor else default_sensor
     bs = int(args["batch_size"])
     method = args["smooth"]
     smooth(np.zeros((0, len(names))), method)  # a bad smooth= fails before any work
@@ -61,12 +80,14 @@ def predict(argv: list[str]) -> list[dict]:
     with ThreadPoolExecutor(max_workers=2) as pool, tqdm(desc="predict", unit="scan") as bar:
         for start in range(0, len(scans), bs):
             chunk = scans[start:start + bs]
-            classify([str(f) for f in chunk], torch.stack(list(pool.map(lambda f: read_input(f, hp), chunk))))
+            classify([str(f) for f in chunk],
+                     torch.stack(list(pool.map(lambda f: read_input(f, hp, sensor_of(f)), chunk))))
             bar.update(len(chunk))
         for recording in (f for f in files if is_recording(f)):  # one row per rotation: <file>#<k>
             first = len(rows)
             with _core_for_the_reader():
-                for batch in _recording_batches(recording, hp, int(args["every_n"]), args["topic"], bs):
+                for batch in _recording_batches(recording, hp, int(args["every_n"]), args["topic"], bs,
+                                                sensor_of(recording)):
                     classify(*batch)
                     bar.update(len(batch[0]))
             figures.append(_along_the_drive(recording, rows[first:], np.array(probs_of[first:]),
@@ -75,6 +96,8 @@ def predict(argv: list[str]) -> list[dict]:
     drop = {k for k, wanted in (("time", bool(figures)), ("category_smoothed", method != "none"))
             if not wanted}
     rows = [{k: v for k, v in r.items() if k not in drop} for r in rows]
+    if labelled:
+        rows = _scored(rows, labelled, names)
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=list(rows[0]))
     w.writeheader()
@@ -83,6 +106,38 @@ def predict(argv: list[str]) -> list[dict]:
     print(f"wrote {len(rows)} predictions to {args['out']}"
           + (f"; timelines: {', '.join(str(f) for f in figures)}" if figures else ""))
     return rows
+
+
+def _scored(rows: list[dict], labelled: dict, names: list[str]) -> list[dict]:
+    """Each row with its ``label`` and ``correct`` (empty where the labels CSV does not name
+    the file; a recording's rotations take the recording's label); prints the accuracy, the
+    mean probability of the true class and the confusion matrix (rows: true category)."""
+    out, k = [], len(names)
+    confusion = np.zeros((k, k), int)
+    p_true = []
+    for r in rows:
+        item = labelled.get(Path(r["file"].split("#")[0]).resolve())
+        scored = {key: v for key, v in r.items() if not key.startswith("p_")}
+        scored["label"] = item.category if item else ""
+        scored["correct"] = "" if item is None else int(r["category"] == item.category)
+        out.append({**scored, **{key: v for key, v in r.items() if key.startswith("p_")}})
+        if item is not None:
+            confusion[names.index(item.category), names.index(r["category"])] += 1
+            p_true.append(r[f"p_{item.category}"])
+    n = int(confusion.sum())
+    if not n:
+        print("labels: none of the inputs is in the labels CSV")
+        return out
+    print(f"labelled scans: {n} of {len(rows)}; accuracy {np.trace(confusion)}/{n} "
+          f"({100 * np.trace(confusion) / n:.1f} %); mean p(true) {np.mean(p_true):.3f}")
+    width = max(len(c) for c in names)
+    short = [c.replace("parking_", "p_")[:6] for c in names]
+    print(f"confusion (rows: true, columns: predicted)\n{'':{width}} "
+          + " ".join(f"{c:>6}" for c in short))
+    for c, row in zip(names, confusion):
+        if row.sum():
+            print(f"{c:{width}} " + " ".join(f"{v:6d}" for v in row))
+    return out
 
 
 def _along_the_drive(recording: Path, rows: list[dict], probs: np.ndarray, names: list[str],
@@ -116,14 +171,15 @@ class _RecordingBatches(torch.utils.data.IterableDataset):
     it as itself (a DataLoader worker's own errors come back re-typed, traceback in the
     message)."""
 
-    def __init__(self, path: Path, hp: dict, every_n: int, topic: str | None, bs: int):
+    def __init__(self, path: Path, hp: dict, every_n: int, topic: str | None, bs: int, sensor=None):
         super().__init__()
         self.path, self.hp, self.every_n, self.topic, self.bs = path, hp, every_n, topic, bs
+        self.sensor = sensor
 
     def __iter__(self):
         batch = []
         try:
-            for item in recording_inputs(self.path, self.hp, self.every_n, self.topic):
+            for item in recording_inputs(self.path, self.hp, self.every_n, self.topic, self.sensor):
                 batch.append(item)
                 if len(batch) == self.bs:
                     yield _stacked(batch)
@@ -134,12 +190,13 @@ class _RecordingBatches(torch.utils.data.IterableDataset):
             yield exc
 
 
-def _recording_batches(path: Path, hp: dict, every_n: int, topic: str | None, bs: int):
+def _recording_batches(path: Path, hp: dict, every_n: int, topic: str | None, bs: int,
+                       sensor=None):
     """Batches of a recording read in one worker process, a few batches ahead: decoding and
     projection (Python and NumPy, GIL-bound) run beside the forward passes instead of taking
     turns with them (the bench's stream here, in one session: 102-106 rotations/s with a
     reader thread, 138 with this process)."""
-    loader = torch.utils.data.DataLoader(_RecordingBatches(path, hp, every_n, topic, bs),
+    loader = torch.utils.data.DataLoader(_RecordingBatches(path, hp, every_n, topic, bs, sensor),
                                          batch_size=None, num_workers=1, prefetch_factor=4,
                                          collate_fn=_as_is)
     for item in loader:

@@ -107,10 +107,11 @@ def read_input(path: str | Path, hp: dict, sensor: Sensor | None = None) -> torc
     return model_input(pano, has_reflectance, hp, path)
 
 
-def recording_inputs(path: Path, hp: dict, every_n: int = 1, topic: str | None = None):
+def recording_inputs(path: Path, hp: dict, every_n: int = 1, topic: str | None = None,
+                     sensor: Sensor | None = None):
     """(name, model input, time in seconds) of every ``every_n``-th rotation of a recording:
-    ``<path>#<k>``."""
-    sensor = make_sensor(hp.get("input_sensor"))
+    ``<path>#<k>``, projected with ``sensor`` (default: the checkpoint's)."""
+    sensor = make_sensor(sensor or hp.get("input_sensor"))
     recording = read_sequence(path, topic, every_n, hp.get("input_intensity_scale", "auto"),
                               sensor.n_rings)
     for scan in recording:
