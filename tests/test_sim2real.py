@@ -103,3 +103,169 @@ def test_each_scan_is_read_with_the_sensor_its_row_names(tmp_path):
     as32 = read_input(kitti, hp, make_sensor("hdl32e"))[0].numpy()
     # read as an HDL-32E, the rows above the HDL-64E's top beam (+2 deg) are empty
     assert (as32[:6] > 0).mean() < 0.05 and (as64[:6] > 0).mean() > 0.8
+
+
+# ------------------------------------------------------------------ domain randomisation
+
+
+def _batch():
+    import torch
+
+    g = torch.Generator().manual_seed(0)
+    x = torch.rand(8, 2, 32, 384, generator=g) * 0.5 + 0.1  # every pixel a return
+    return x
+
+
+def test_augmentation_is_off_when_off_and_each_option_changes_only_what_it_names():
+    import torch
+
+    from mpo_lightning.data.augment import check_augment, domain_randomize
+
+    x = _batch()
+    off = check_augment({"depth_scale": None, "bottom_rows": 0, "top_rows": 0, "intensity_gain": None})
+    assert off == {} and torch.equal(domain_randomize(x, off, 0, 1), x)
+    g = torch.Generator().manual_seed(1)
+    # the scene's scale: depth times s, reflectance kept, ranges past the maximum gone
+    y = domain_randomize(x, check_augment({"depth_scale": [1.5, 3.0]}), 0, 1, g)
+    s = y[:, 0] / x[:, 0]
+    kept = y[:, 0] > 0
+    per_scan = torch.stack([s[i][kept[i]].mean() for i in range(8)])
+    assert (per_scan > 1.49).all() and (per_scan < 3.01).all() and per_scan.std() > 0.05
+    assert torch.allclose(s[kept], per_scan.repeat_interleave(kept.sum((1, 2))), rtol=1e-5)
+    assert torch.equal(y[:, 1][kept], x[:, 1][kept]) and (y[~kept[:, None].expand_as(y)] == 0).all()
+    assert not kept.all() and ((x[:, 0] * per_scan[:, None, None])[~kept] > 1 - 1e-5).all()
+    # rows: 0..k at the bottom or top return nothing, the rest untouched
+    for key, rows in (("bottom_rows", slice(28, 32)), ("top_rows", slice(0, 4))):
+        y = domain_randomize(x, check_augment({key: 4}), 0, 1, g)
+        blank = (y == 0).all(1).all(-1)  # (N, H): rows empty in both channels
+        keep = torch.ones(32, dtype=torch.bool)
+        keep[rows] = False
+        assert not blank[:, keep].any() and torch.equal(y[:, :, keep], x[:, :, keep])
+        n_blank = blank.sum(1)
+        assert n_blank.max() <= 4 and len(set(n_blank.tolist())) > 1
+    # intensity gain: the reflectance channel only, clipped at 1
+    y = domain_randomize(x, check_augment({"intensity_gain": [2.0, 4.0]}), 0, 1, g)
+    assert torch.equal(y[:, 0], x[:, 0]) and (y[:, 1] >= x[:, 1]).all() and y[:, 1].max() <= 1
+    # a depth-only batch has no reflectance channel to scale
+    d = x[:, :1]
+    assert torch.equal(domain_randomize(d, check_augment({"intensity_gain": [2.0, 4.0]}), 0, None), d)
+
+
+@pytest.mark.parametrize("spec, match", [
+    ({"depth_scale": [2.0, 1.0]}, "data.augment.depth_scale"),
+    ({"bottom_rows": -1}, "data.augment.bottom_rows"),
+    ({"flip_rows": 2}, "data.augment.flip_rows: no such option"),
+])
+def test_a_bad_augmentation_is_refused_naming_its_key(spec, match):
+    from mpo_lightning.data.augment import check_augment
+
+    with pytest.raises(ConfigError, match=match):
+        check_augment(spec)
+
+
+def test_simulator_randomisation_is_off_when_off_and_changes_what_it_names():
+    from mpo_lightning.data.cache import synthetic_fingerprint
+    from mpo_lightning.data.projection import HDL32E, to_panorama
+    from mpo_lightning.data.synthetic.simulator import check_randomize, scan_setting, simulate_scan
+
+    off = check_randomize({"mount_height": None, "roof_rings": None, "sensors": None})
+    assert off == {} and scan_setting(off, "urban", 0, 3, 0, HDL32E) == (HDL32E, 1.9, 1)
+    assert synthetic_fingerprint("tiny", 0, HDL32E, off) == synthetic_fingerprint("tiny", 0, HDL32E)
+    on = check_randomize({"roof_rings": [0, 0]})
+    assert synthetic_fingerprint("tiny", 0, HDL32E, on) != synthetic_fingerprint("tiny", 0, HDL32E)
+    default = to_panorama(simulate_scan("coast", 0, 0), HDL32E)[0]
+    assert (default[31] == 0).all()  # the roof hides the lowest ring
+    no_roof = to_panorama(simulate_scan("coast", 0, 0, roof_rings=0), HDL32E)[0]
+    three = to_panorama(simulate_scan("coast", 0, 0, roof_rings=3), HDL32E)[0]
+    assert (no_roof[31] > 0).mean() > 0.9 and (three[29:] == 0).all() and (three[28] > 0).mean() > 0.9
+    assert np.array_equal(no_roof[:31], default[:31])  # the roof changes nothing else
+    # the mount height: the flat ground of the lower rows is as much nearer as the sensor lower
+    low = to_panorama(simulate_scan("coast", 0, 0, height=0.95), HDL32E)[0]
+    ratio = np.median(low[24:31][low[24:31] > 0]) / np.median(default[24:31][default[24:31] > 0])
+    assert ratio == pytest.approx(0.5, abs=0.05)
+    # a scan's own sensor: an HDL-64E's 64 rings over +2 .. -24.3 deg, projected on that view
+    spec = check_randomize({"sensors": ["hdl64e"], "mount_height": [1.0, 2.0], "roof_rings": [0, 2]})
+    sensor, height, rings = scan_setting(spec, "urban", 0, 3, 0, HDL32E)
+    assert (sensor.name, sensor.n_rings, sensor.height, sensor.width) == ("hdl64e", 64, 32, 384)
+    assert 1.0 <= height <= 2.0 and rings in (0, 1, 2)
+    assert scan_setting(spec, "urban", 0, 3, 0, HDL32E) == (sensor, height, rings)  # a scan's own
+    points = simulate_scan("urban", 0, 3, sensor=sensor, height=height, roof_rings=rings)
+    elevation = np.degrees(np.arcsin(points[:, 2] / np.linalg.norm(points[:, :3], axis=1)))
+    assert elevation.max() < 2.6 and elevation.min() > -25.0
+    with pytest.raises(ConfigError, match="data.randomize.sensors: hdl99 is not a preset"):
+        check_randomize({"sensors": ["hdl99"]})
+    with pytest.raises(ConfigError, match="data.randomize.mount_height"):
+        check_randomize({"mount_height": [3.0, 1.0]})
+
+
+# ------------------------------------------------------------------ adaptation without labels
+
+
+def test_adapt_bn_changes_batch_norm_statistics_and_nothing_else():
+    import torch
+
+    from mpo_lightning.models import create
+    from mpo_lightning.models.adapt import adapt_batchnorm
+
+    torch.manual_seed(0)
+    net = create("vgg", width=0.125).eval()
+    scans = torch.rand(10, 1, 32, 384) * 0.3
+    adapted = adapt_batchnorm(net, scans)
+    before, after = net.state_dict(), adapted.state_dict()
+    changed = {k for k in before if not torch.equal(before[k], after[k])}
+    bn2d = {n for n, m in net.named_modules() if isinstance(m, torch.nn.BatchNorm2d)}
+    assert changed == {f"{n}.{s}" for n in bn2d for s in ("running_mean", "running_var")}
+    # the first layer's statistics are its inputs' (conv1's outputs over every pixel of every scan)
+    with torch.no_grad():
+        c1 = net.features.conv1[0](scans)
+    bn1 = adapted.features.conv1[1]
+    torch.testing.assert_close(bn1.running_mean, c1.mean((0, 2, 3)), rtol=1e-4, atol=1e-6)
+    torch.testing.assert_close(bn1.running_var, c1.var((0, 2, 3)), rtol=1e-3, atol=1e-7)
+    # layer by layer: conv2's statistics are of what the adapted conv1 block gives
+    with torch.no_grad():
+        c2 = adapted.features.conv2[0](adapted.features.pool1(adapted.features.conv1(scans)))
+    torch.testing.assert_close(adapted.features.conv2[1].running_mean, c2.mean((0, 2, 3)),
+                               rtol=1e-4, atol=1e-6)
+    assert not adapted.training and net.training is False  # the original is untouched
+    all_layers = adapt_batchnorm(net, scans, "all").state_dict()
+    assert not torch.equal(all_layers["fc1.1.running_mean"], before["fc1.1.running_mean"])
+
+
+def test_predict_adapt_bn_reads_no_label(labelled, tmp_path, capsys):
+    """The same predictions whatever the labels CSV says: adaptation sees the scans only."""
+    (tmp_path / "wrong.csv").write_text("file,category\n" + "".join(
+        f"{labelled}/scans/{c}.pcd,{CATEGORIES[(i + 1) % 6]}\n" for i, c in enumerate(CATEGORIES)))
+    rows = {}
+    for name, labels in (("right", labelled / "labels.csv"), ("wrong", tmp_path / "wrong.csv")):
+        rows[name] = _predict(f"labels={labels}", "adapt=bn", f"adapt_on={labelled / 'scans'}",
+                              f"out={tmp_path / name}.csv")
+    strip = [[r[k] for k in r if k.startswith("p_")] for r in rows["right"]]
+    assert strip == [[r[k] for k in r if k.startswith("p_")] for r in rows["wrong"]]
+    plain = _predict(f"labels={labelled / 'labels.csv'}", f"out={tmp_path / 'plain.csv'}")
+    assert strip != [[r[k] for k in r if k.startswith("p_")] for r in plain]  # it did adapt
+    out = capsys.readouterr().out
+    assert "re-estimated on 6 unlabelled scans of" in out
+    _predict(f"labels={labelled / 'labels.csv'}", "adapt=bn", f"out={tmp_path / 't.csv'}")
+    assert "transductive" in capsys.readouterr().out
+
+
+@pytest.mark.e2e
+def test_a_randomised_run_trains_tests_and_its_checkpoint_loads(cache_dir, tmp_path):
+    """Through the entry point: the randomised simulator's own cache, the augmented batches,
+    and a checkpoint whose data hyper-parameters hold lists (loaded by the safe unpickler)."""
+    import json
+
+    from mpo_lightning.models.checkpoints import read_checkpoint
+    from mpo_lightning.train import train
+    from tests.helpers import NO_TEST_FIGURES, tiny_config
+
+    train(tiny_config("data.augment.depth_scale=[0.8,1.25]", "data.augment.bottom_rows=2",
+                      "data.randomize.roof_rings=[0,2]", *NO_TEST_FIGURES, cache_dir=tmp_path / "cache",
+                      output_root=tmp_path))
+    run = tmp_path / "default" / "vgg" / "depth" / "fold=0"
+    m = json.loads((run / "metrics.json").read_text())
+    assert m["n_test"] == 24 and m["config"]["data"]["randomize"]["roof_rings"] == [0, 2]
+    caches = sorted(p.name for p in (tmp_path / "cache").iterdir() if p.is_dir())
+    assert len(caches) == 1 and caches[0].startswith("synthetic-tiny-seed0-r")  # not the default one
+    hp = read_checkpoint(run / "checkpoints" / "best.ckpt")["datamodule_hyper_parameters"]
+    assert list(hp["augment"]["depth_scale"]) == [0.8, 1.25]

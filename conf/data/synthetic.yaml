@@ -14,8 +14,23 @@ val_fraction: 0.1
 split_seed: ${seed}
 flip: true
 shift: true
+# Sim-to-real domain randomisation of the training batches (on the device, per scan; null: off;
+# README, "Sim-to-real"): depth_scale [lo, hi] (the scene's scale), bottom_rows / top_rows k
+# (0..k rows return nothing), intensity_gain [lo, hi] (the reflectance channel's gain).
+augment:
+  depth_scale: null
+  bottom_rows: 0
+  top_rows: 0
+  intensity_gain: null
 workers: 0               # processes for simulation / ingest; 0 = one per core
 on_bad_scan: raise       # raise | skip
 category_dirs: {}
-sensor: ${sensor}        # the sensor config group (conf/sensor), or a preset name: data.sensor=vlp16
+sensor: ${sensor}
+# Sim-to-real domain randomisation of the simulated sensor, per scan (null: the HDL-32E on a car
+# roof; its own cache): mount_height [lo, hi] metres, roof_rings [lo, hi] of the lowest rings the
+# vehicle hides, sensors [presets] (each scan simulated with one, projected as a real scan of it).
+randomize:
+  mount_height: null
+  roof_rings: null
+  sensors: null        # the sensor config group (conf/sensor), or a preset name: data.sensor=vlp16
 on_device: true          # keep the fold on the training device (GPU) and slice batches there

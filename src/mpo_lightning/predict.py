@@ -33,6 +33,10 @@ USAGE = __doc__.strip() + """
   sensor column names its sensor preset; sensor=<preset> (hdl32e, hdl64e, vlp16, vlp32c,
   os1-32, os1-64, os1-128) is the sensor of every input that the CSV does not name (default:
   the checkpoint's own): its rings and field of view are read and resampled to the model's rows
+  adapt=bn: batch norm's statistics re-estimated, layer by layer, on the unlabelled scans of
+  adapt_on=<file, dir, glob or recording> (default: the inputs themselves, which is
+  transductive and said so) before predicting; adapt_layers=conv (the batch norms after a
+  convolution) or all (fc1's too, one value per scan: needs many scans). No label is read.
   input may be or hold recordings (.pcap, .bag, ROS 2 bags): one row per rotation, <file>#<k>,
   of every every_n=1-th rotation, from a bag's topic= (its only PointCloud2 topic by default)
   a recording's rows carry their time, and its timeline figure is written beside out
@@ -43,7 +47,8 @@ USAGE = __doc__.strip() + """
 
 def predict(argv: list[str]) -> list[dict]:
     args = parse_key_values(argv, ("ckpt", "out"),
-                            {"input": None, "labels": None, "sensor": None, "batch_size": "16",
+                            {"input": None, "labels": None, "sensor": None, "adapt": "none",
+                             "adapt_on": None, "adapt_layers": "conv", "batch_size": "16",
                              "precision": "auto", "every_n": "1", "topic": None,
                              "trust_checkpoint": "false", "smooth": "none", "stickiness": "0.95",
                              "alpha": "0.3"},
@@ -52,14 +57,16 @@ def predict(argv: list[str]) -> list[dict]:
         raise ConfigError(f"input= is required (or labels=<csv>, whose files are the input)\n{USAGE}")
     labelled = {item.path: item for item in read_scan_labels(args["labels"])} if args["labels"] else {}
     default_sensor = make_sensor(args["sensor"]) if args["sensor"] else None  # a bad name: now
-    predictor, hp = load_predictor(args["ckpt"], args["precision"],
-                                   truthy(args["trust_checkpoint"], "trust_checkpoint"))
-    names = list(hp["class_names"])
     files = expand_inputs(args["input"]) if args["input"] else [i.shown for i in labelled.values()]
 
     def sensor_of(path: Path):
         item = labelled.get(Path(path).resolve())
         return make_sensor(item.sensor) if item and item.sensor else default_sensor
+
+    adapt = _adaptation(args, files, sensor_of)
+    predictor, hp = load_predictor(args["ckpt"], args["precision"],
+                                   truthy(args["trust_checkpoint"], "trust_checkpoint"), adapt)
+    names = list(hp["class_names"])
     bs = int(args["batch_size"])
     method = args["smooth"]
     smooth(np.zeros((0, len(names))), method)  # a bad smooth= fails before any work
@@ -106,6 +113,35 @@ def predict(argv: list[str]) -> list[dict]:
     print(f"wrote {len(rows)} predictions to {args['out']}"
           + (f"; timelines: {', '.join(str(f) for f in figures)}" if figures else ""))
     return rows
+
+
+def _adaptation(args: dict, files: list[Path], sensor_of):
+    """``adapt=``'s ``(net, hp) -> net``, or None: batch norm re-estimated on ``adapt_on``'s
+    scans (or the inputs'), each read as an input is, every rotation of a recording."""
+    if args["adapt"] == "none":
+        return None
+    if args["adapt"] != "bn":
+        raise ConfigError(f"adapt={args['adapt']}: none or bn")
+    if args["adapt_layers"] not in ("conv", "all"):
+        raise ConfigError(f"adapt_layers={args['adapt_layers']}: conv or all")
+    from .models.adapt import adapt_batchnorm
+
+    source = expand_inputs(args["adapt_on"]) if args["adapt_on"] else files
+
+    def adapt(net, hp):
+        scans = []
+        for f in source:
+            if is_recording(f):
+                scans += [x for _, x, _ in recording_inputs(f, hp, int(args["every_n"]), args["topic"],
+                                                             sensor_of(f))]
+            else:
+                scans.append(read_input(f, hp, sensor_of(f)))
+        where = args["adapt_on"] or "the inputs themselves (transductive: the scans under test)"
+        print(f"adapt=bn: batch norm ({args['adapt_layers']} layers) re-estimated on {len(scans)} "
+              f"unlabelled scans of {where}")
+        return adapt_batchnorm(net, torch.stack(scans), args["adapt_layers"])
+
+    return adapt
 
 
 def _scored(rows: list[dict], labelled: dict, names: list[str]) -> list[dict]:

@@ -22,3 +22,70 @@ def random_flip_shift(x: torch.Tensor, flip_p: float = 0.5, shift: bool = True,
     shifts = (torch.randint(0, width, (n,), device=x.device, generator=generator) if shift
               else torch.zeros(n, dtype=torch.long, device=x.device))
     return flip_and_shift(x, flips, shifts)
+
+
+# Sim-to-real: what the simulator cannot know about a real sensor and place, varied per scan
+# so that a real scan looks like one more sample (domain randomisation, Tobin et al. 2017).
+AUGMENT_KEYS = ("depth_scale", "bottom_rows", "top_rows", "intensity_gain")
+
+
+def check_augment(spec: dict | None) -> dict:
+    """``data.augment`` as a dict of its known keys (absent or null: off), each checked."""
+    from ..core.errors import ConfigError
+
+    spec = {k: v for k, v in dict(spec or {}).items() if v not in (None, 0, False)}
+    unknown = sorted(set(spec) - set(AUGMENT_KEYS))
+    if unknown:
+        raise ConfigError(f"data.augment.{unknown[0]}: no such option ({', '.join(AUGMENT_KEYS)})")
+    for key in ("depth_scale", "intensity_gain"):
+        if key in spec:
+            lo, hi = (float(v) for v in spec[key])
+            if not 0 < lo <= hi:
+                raise ConfigError(f"data.augment.{key}={spec[key]}: [lo, hi] with 0 < lo <= hi")
+            spec[key] = (lo, hi)
+    for key in ("bottom_rows", "top_rows"):
+        if key in spec and int(spec[key]) < 0:
+            raise ConfigError(f"data.augment.{key}={spec[key]}: a number of rows >= 0")
+    return spec
+
+
+def _log_uniform(n: int, lo: float, hi: float, device, generator) -> torch.Tensor:
+    import math
+
+    u = torch.rand(n, device=device, generator=generator)
+    return torch.exp(math.log(lo) + u * (math.log(hi) - math.log(lo)))
+
+
+def domain_randomize(x: torch.Tensor, spec: dict, depth: int | None, reflectance: int | None,
+                     generator: torch.Generator | None = None) -> torch.Tensor:
+    """Per scan of a (N, C, H, W) batch, each option of :func:`check_augment`'s ``spec``:
+
+    - ``depth_scale: [lo, hi]``: the scene's scale, every range times s (log-uniform); a
+      range pushed past the maximum returns nothing (0 in every channel), as a real one;
+    - ``bottom_rows: k``, ``top_rows: k``: 0..k rows at the bottom (the vehicle's body) or
+      the top (a sensor that sees less upwards) return nothing;
+    - ``intensity_gain: [lo, hi]``: the reflectance channel times g (log-uniform), clipped at 1.
+
+    ``depth`` and ``reflectance``: their channels in ``x`` (None: not there)."""
+    if not spec:
+        return x
+    n, _, h, _ = x.shape
+    dev = x.device
+    x = x.clone()
+    keep = torch.ones(n, 1, h, x.shape[-1], dtype=torch.bool, device=dev)
+    if "depth_scale" in spec and depth is not None:
+        s = _log_uniform(n, *spec["depth_scale"], dev, generator).to(x.dtype)
+        scaled = x[:, depth] * s[:, None, None]
+        keep &= (scaled <= 1.0)[:, None]
+        x[:, depth] = scaled
+    rows = torch.arange(h, device=dev)
+    if spec.get("bottom_rows"):
+        k = torch.randint(0, int(spec["bottom_rows"]) + 1, (n,), device=dev, generator=generator)
+        keep &= (rows[None, :] < h - k[:, None])[:, None, :, None]
+    if spec.get("top_rows"):
+        k = torch.randint(0, int(spec["top_rows"]) + 1, (n,), device=dev, generator=generator)
+        keep &= (rows[None, :] >= k[:, None])[:, None, :, None]
+    if "intensity_gain" in spec and reflectance is not None:
+        g = _log_uniform(n, *spec["intensity_gain"], dev, generator).to(x.dtype)
+        x[:, reflectance] = (x[:, reflectance] * g[:, None, None]).clamp_max(1.0)
+    return x * keep

@@ -186,38 +186,46 @@ def _scan_bytes(sensor: Sensor) -> int:
 # ---------------------------------------------------------------- synthetic MPO
 
 
-def _simulate_set(category: str, set_index: int, n: int, seed: int, sensor: Sensor):
-    from .synthetic.simulator import simulate_scan
+def _simulate_set(category: str, set_index: int, n: int, seed: int, sensor: Sensor,
+                  randomize: dict | None = None):
+    from .synthetic.simulator import scan_setting, simulate_scan
 
     out = np.empty((n, 2, sensor.height, sensor.width), np.float16)
-    for i in range(n):
-        out[i] = to_panorama(simulate_scan(category, set_index, i, seed, sensor), sensor)
+    for i in range(n):  # each scan with its own sensor, mount and roof under data.randomize
+        scan_sensor, height, rings = scan_setting(randomize or {}, category, set_index, i, seed, sensor)
+        points = simulate_scan(category, set_index, i, seed, scan_sensor, height, rings)
+        out[i] = to_panorama(points, scan_sensor)
     return out, [(category, set_index, i, f"synthetic:{category}/{set_index}/{i}", 1)
                  for i in range(n)], {}
 
 
-def synthetic_fingerprint(preset: str, seed: int = 0, sensor: Sensor = HDL32E) -> str:
+def synthetic_fingerprint(preset: str, seed: int = 0, sensor: Sensor = HDL32E,
+                          randomize: dict | None = None) -> str:
     """What identifies a synthetic cache's content (checkpoints record it too)."""
-    from .synthetic.simulator import SIM_VERSION
+    from .synthetic.simulator import SIM_VERSION, check_randomize
 
-    return _fingerprint({"v": CACHE_VERSION, "sim": SIM_VERSION, "preset": preset, "seed": seed,
-                         "sensor": asdict(sensor)})
+    what = {"v": CACHE_VERSION, "sim": SIM_VERSION, "preset": preset, "seed": seed,
+            "sensor": asdict(sensor)}
+    if randomize := check_randomize(randomize):  # off: the fingerprint of before it existed
+        what["randomize"] = randomize
+    return _fingerprint(what)
 
 
 def build_synthetic(path: Path, preset: str = "small", seed: int = 0, sensor: Sensor = HDL32E,
-                    workers: int = 0) -> Path:
+                    workers: int = 0, randomize: dict | None = None) -> Path:
     """The embedded synthetic MPO, simulated straight into a cache (reused when current)."""
-    from .synthetic.simulator import scans_per_set
+    from .synthetic.simulator import check_randomize, scans_per_set
 
     counts = scans_per_set(preset)
-    fingerprint = synthetic_fingerprint(preset, seed, sensor)
+    randomize = check_randomize(randomize)
+    fingerprint = synthetic_fingerprint(preset, seed, sensor, randomize)
     path = Path(path)
     if _is_current(path, fingerprint):
         return path
     with _building(path):
         if _is_current(path, fingerprint):  # built by the process we waited for
             return path
-        jobs = [(c, s, int(counts[ci, s]), seed, sensor)
+        jobs = [(c, s, int(counts[ci, s]), seed, sensor, randomize)
                 for ci, c in enumerate(CATEGORIES) for s in range(counts.shape[1])]
         log.info("simulating the synthetic MPO (%s, %d scans) into %s", preset, counts.sum(), path)
         results = run_resumable(path, fingerprint, _simulate_set, jobs, [j[2] for j in jobs],
@@ -225,7 +233,7 @@ def build_synthetic(path: Path, preset: str = "small", seed: int = 0, sensor: Se
                                 f"synthetic MPO ({preset})")
         rows = [row for r in results for row in r[1]]
         meta = {"fingerprint": fingerprint, "kind": "synthetic", "preset": preset, "seed": seed,
-                "sensor": asdict(sensor), "n": len(rows)}
+                "sensor": asdict(sensor), "randomize": randomize, "n": len(rows)}
         return _write_cache(path, [r[0] for r in results], rows, meta)
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import json
 import logging
 from pathlib import Path
 
@@ -20,7 +21,7 @@ from torch.utils.data import (
 
 from .. import CATEGORIES, MODALITIES
 from ..core.errors import ConfigError, ScanError
-from .augment import random_flip_shift
+from .augment import check_augment, domain_randomize, random_flip_shift
 from .cache import (
     build_synthetic,
     cache_without_source,
@@ -34,6 +35,7 @@ from .folds import fold_split
 from .inputs import CHANNELS
 from .io import check_intensity_scale
 from .sensors import make_sensor
+from .synthetic.simulator import check_randomize
 
 log = logging.getLogger(__name__)
 
@@ -81,7 +83,8 @@ class MPODataModule(L.LightningDataModule):
                  flip: bool = True, shift: bool = True, workers: int = 0,
                  on_bad_scan: str = "raise", category_dirs: dict | None = None,
                  sensor: dict | str | None = None, on_device: bool = True,
-                 intensity_scale: float | str = "auto", every_n: int = 1, topic: str | None = None):
+                 intensity_scale: float | str = "auto", every_n: int = 1, topic: str | None = None,
+                 augment: dict | None = None, randomize: dict | None = None):
         super().__init__()
         if modality not in MODALITIES:
             raise ConfigError(f"data.modality={modality!r}: choose one of {', '.join(MODALITIES)}")
@@ -100,6 +103,10 @@ class MPODataModule(L.LightningDataModule):
         self.reading = {"intensity_scale": intensity_scale, "every_n": int(every_n), "topic": topic}
         self.modality = modality
         self.in_channels = len(CHANNELS[modality])
+        self.augment = check_augment(augment)
+        self.randomize = check_randomize(randomize)
+        if self.randomize and source != "synthetic":
+            raise ConfigError("data.randomize varies the simulator: it needs data.source=synthetic")
         self.class_names = list(CATEGORIES)
         self.cache_path: Path | None = None
         self.channels_last = False  # set by the entry point with perf.channels_last
@@ -108,7 +115,10 @@ class MPODataModule(L.LightningDataModule):
     def _cache_path(self) -> Path:
         h = self.hparams
         if h.source == "synthetic":
-            return Path(h.cache_dir) / f"synthetic-{h.preset}-seed{h.sim_seed}"
+            tag = ""
+            if self.randomize:  # its own cache beside the default one
+                tag = "-r" + hashlib.sha1(json.dumps(self.randomize, sort_keys=True).encode()).hexdigest()[:8]
+            return Path(h.cache_dir) / f"synthetic-{h.preset}-seed{h.sim_seed}{tag}"
         key = hashlib.sha1(str(Path(h.root).resolve()).encode()).hexdigest()[:8]
         return Path(h.cache_dir) / f"{Path(h.root).resolve().name}-{key}"
 
@@ -116,7 +126,7 @@ class MPODataModule(L.LightningDataModule):
         h = self.hparams
         if h.source == "synthetic":
             self.cache_path = build_synthetic(self._cache_path(), h.preset, h.sim_seed, self.sensor,
-                                              h.workers)
+                                              h.workers, self.randomize)
         elif self._source_gone():
             self.cache_path = self._cache_path()
         else:
@@ -143,7 +153,7 @@ class MPODataModule(L.LightningDataModule):
         """The content's fingerprint without building anything (the cache records the same)."""
         h = self.hparams
         if h.source == "synthetic":
-            return synthetic_fingerprint(h.preset, h.sim_seed, self.sensor)
+            return synthetic_fingerprint(h.preset, h.sim_seed, self.sensor, self.randomize)
         if self._source_gone():
             return self._orphan_meta["fingerprint"]
         return scans_fingerprint(Path(h.root), self._listing(), self.sensor, h.on_bad_scan,
@@ -209,6 +219,9 @@ class MPODataModule(L.LightningDataModule):
         x, y = batch
         if self.trainer is not None and self.trainer.training:
             x = random_flip_shift(x, 0.5 if self.hparams.flip else 0.0, self.hparams.shift)
+            channels = CHANNELS[self.modality]
+            x = domain_randomize(x, self.augment, *(channels.index(c) if c in channels else None
+                                                     for c in (0, 1)))
         if self.channels_last:
             x = x.contiguous(memory_format=torch.channels_last)
         return x, y

@@ -26,7 +26,8 @@ log = logging.getLogger(__name__)
 # Lightning saves as OmegaConf containers. Data classes only: unpickling them runs no code.
 SAFE_GLOBALS = [DictConfig, ListConfig, ContainerMetadata, Metadata, AnyNode, StringNode,
                 IntegerNode, FloatNode, BooleanNode, BytesNode, PathNode, typing.Any, dict,
-                collections.defaultdict]
+                collections.defaultdict,
+                list, int, float, str, bool]  # the element types a ListConfig's metadata names
 
 
 @contextlib.contextmanager

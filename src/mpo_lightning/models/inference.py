@@ -110,13 +110,20 @@ def probabilities(out: torch.Tensor, model_name: str) -> torch.Tensor:
     return out.float().exp() if model_spec(model_name).log_probs else out.float().softmax(-1)
 
 
-def load_predictor(model: str | Path, precision: str = "auto", trust: bool = False):
+def load_predictor(model: str | Path, precision: str = "auto", trust: bool = False, adapt=None):
     """``(x -> class probabilities, hyper-parameters)`` of a checkpoint, made ready for
-    inference, or of an exported ``.onnx`` model run by ONNX Runtime (fp32)."""
+    inference, or of an exported ``.onnx`` model run by ONNX Runtime (fp32). ``adapt``:
+    ``(net, hp) -> net``, applied to the checkpoint's network before it is made ready
+    (batch norm's statistics re-estimated: :mod:`mpo_lightning.models.adapt`)."""
     if str(model).endswith(".onnx"):
+        if adapt is not None:
+            raise ConfigError(f"ckpt={model}: adapt= re-estimates batch norm, which an exported "
+                              "model has folded into its weights: give the checkpoint")
         return onnx_predictor(Path(model))
     dtype = inference_dtype(precision)
     net, hp = load_model(model, trust)
+    if adapt is not None:
+        net = adapt(net, hp)
     net = prepare_for_inference(net, dtype)
     return (lambda x: probabilities(forward(net, x), hp["model_name"])), hp
 

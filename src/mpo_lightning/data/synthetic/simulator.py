@@ -55,6 +55,62 @@ INTENSITY = {"gain": 0.9, "near": 5.0, "power": 1.5, "speckle": 0.4, "floor": 1.
 PRESETS = {"tiny": 4, "quick": 20, "small": 30, "full": None}
 
 
+# Sim-to-real domain randomisation of the simulated sensor (``data.randomize``), per scan:
+# what the simulator cannot know of a real one. Absent or null: the HDL-32E on a car roof.
+RANDOMIZE_KEYS = ("mount_height", "roof_rings", "sensors")
+
+
+def check_randomize(spec: dict | None) -> dict:
+    """``data.randomize`` as a dict of its set keys, each checked: ``mount_height: [lo, hi]``
+    metres above the road (uniform), ``roof_rings: [lo, hi]`` of the lowest rings the vehicle
+    hides (0: a handheld or a robot's mast; 1: a car roof, as the default), ``sensors``: a
+    list of presets, one drawn per scan and projected onto 32 x 384 as a real scan of it is."""
+    from ...core.errors import ConfigError
+    from ..sensors import SENSORS
+
+    spec = {k: v for k, v in dict(spec or {}).items() if v is not None}
+    unknown = sorted(set(spec) - set(RANDOMIZE_KEYS))
+    if unknown:
+        raise ConfigError(f"data.randomize.{unknown[0]}: no such option ({', '.join(RANDOMIZE_KEYS)})")
+    out = {}
+    if "mount_height" in spec:
+        lo, hi = (float(v) for v in spec["mount_height"])
+        if not 0.2 <= lo <= hi <= 5:
+            raise ConfigError(f"data.randomize.mount_height={spec['mount_height']}: [lo, hi] metres, "
+                              "0.2 <= lo <= hi <= 5")
+        out["mount_height"] = [lo, hi]
+    if "roof_rings" in spec:
+        lo, hi = (int(v) for v in spec["roof_rings"])
+        if not 0 <= lo <= hi <= 8:
+            raise ConfigError(f"data.randomize.roof_rings={spec['roof_rings']}: [lo, hi], 0 <= lo <= hi <= 8")
+        out["roof_rings"] = [lo, hi]
+    if "sensors" in spec:
+        names = [str(n) for n in spec["sensors"]]
+        bad = [n for n in names if n not in SENSORS]
+        if bad or not names:
+            raise ConfigError(f"data.randomize.sensors: {bad[0] if bad else 'empty'} is not a preset "
+                              f"({', '.join(SENSORS)})")
+        out["sensors"] = names
+    return out
+
+
+def scan_setting(spec: dict, category: str, set_index: int, scan_index: int, seed: int,
+                 sensor: Sensor) -> tuple[Sensor, float, int]:
+    """The sensor, mount height and hidden rings of one scan under ``spec``
+    (:func:`check_randomize`), drawn from the scan's own generator: the same scan the same."""
+    from ..sensors import SENSORS
+
+    if not spec:
+        return sensor, SENSOR_HEIGHT, 1
+    rng = np.random.default_rng([seed, CATEGORIES.index(category), set_index, 4, scan_index])
+    if "sensors" in spec:  # the preset's beams and firings, the output grid the model's
+        chosen = SENSORS[spec["sensors"][int(rng.integers(len(spec["sensors"])))]]
+        sensor = Sensor(**{**chosen.__dict__, "height": sensor.height, "width": sensor.width})
+    height = float(rng.uniform(*spec["mount_height"])) if "mount_height" in spec else SENSOR_HEIGHT
+    rings = int(rng.integers(spec["roof_rings"][0], spec["roof_rings"][1] + 1)) if "roof_rings" in spec else 1
+    return sensor, height, rings
+
+
 def scans_per_set(preset: str) -> np.ndarray:
     """(6, 10) scan counts of a size preset: ``tiny``, ``small`` or ``full`` (the paper's)."""
     if preset not in PRESETS:
@@ -86,15 +142,17 @@ def _scene(category: str, set_index: int, seed: int) -> _Scene:
     return _Scene(raycaster, materials, area.x_range, area.lane)
 
 
-@lru_cache(maxsize=4)
-def _rays(sensor: Sensor, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+@lru_cache(maxsize=8)
+def _rays(sensor: Sensor, seed: int, roof_rings: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Beam directions (sensor frame, with this unit's per-laser elevation offsets), the range
     at which the vehicle blocks each, and the per-laser range bias of this simulated unit."""
     offsets = np.random.default_rng([seed, 98]).normal(0, BEAM_OFFSET_SIGMA, sensor.n_rings)
     d = beam_directions(sensor, elevation_offsets=offsets)
-    # The mount hides the lowest beam: it meets the vehicle closer than the minimum range.
+    # The mount hides the lowest beams (one on a roof): they meet the vehicle closer than the
+    # minimum range.
     t_roof = np.full(len(d), np.inf, np.float32)
-    t_roof[-sensor.n_columns:] = 0.8 * sensor.min_range
+    if roof_rings:
+        t_roof[-roof_rings * sensor.n_columns:] = 0.8 * sensor.min_range
     bias = np.random.default_rng([seed, 99]).normal(0, LASER_BIAS_SIGMA, sensor.n_rings)
     return d, t_roof, np.repeat(bias, sensor.n_columns).astype(np.float32)
 
@@ -129,9 +187,12 @@ def _intensity_model(reflectivity, cos_incidence, t, rng, gain, near, power, spe
 
 
 def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
-                  sensor: Sensor = HDL32E) -> np.ndarray:
+                  sensor: Sensor = HDL32E, height: float = SENSOR_HEIGHT,
+                  roof_rings: int = 1) -> np.ndarray:
     """One simulated scan of ``category``'s area ``set_index``: float32 (N, 4) points
-    (x, y, z in the sensor frame, metres; intensity 0-255). Deterministic in its arguments."""
+    (x, y, z in the sensor frame, metres; intensity 0-255), from a sensor ``height`` metres
+    above the road whose lowest ``roof_rings`` rings the vehicle hides. Deterministic in its
+    arguments."""
     if category not in BUILDERS:
         from ...core.errors import ConfigError
 
@@ -139,7 +200,7 @@ def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
     scene = _scene(category, int(set_index), int(seed))
     rng = np.random.default_rng([seed, CATEGORIES.index(category), set_index, 2, scan_index])
     x, y, yaw = _pose(scene, rng, scan_index)
-    d, t_roof, bias = _rays(sensor, int(seed))
+    d, t_roof, bias = _rays(sensor, int(seed), int(roof_rings))
     # the rays leave a tilted sensor; the points are measured in its own frame (d * t)
     mount = np.random.default_rng([seed, CATEGORIES.index(category), set_index, 3]).normal(
         0, MOUNT_TILT_SIGMA, 2)
@@ -147,7 +208,7 @@ def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
 
     c, s = np.cos(yaw), np.sin(yaw)
     world = np.empty((len(d), 6), np.float32)
-    world[:, 0], world[:, 1], world[:, 2] = x, y, SENSOR_HEIGHT
+    world[:, 0], world[:, 1], world[:, 2] = x, y, height
     # Sensor frame to world: +y ahead of the vehicle (yaw 0 drives along +x).
     world[:, 3] = c * tilted[:, 1] + s * tilted[:, 0]
     world[:, 4] = s * tilted[:, 1] - c * tilted[:, 0]
