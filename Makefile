@@ -16,7 +16,7 @@ REPRO      = $(PY) -m mpo_lightning.reproduce --outputs $(OUTPUTS) --data $(DATA
              $(if $(FOLDS),--folds $(FOLDS))
 
 .DEFAULT_GOAL := help
-.PHONY: help install test train tensorboard lint clean bench reproduce-table3 reproduce-unimodal reproduce-figures keep-results rekey-runs real-pictures drive-timeline
+.PHONY: help install test train tensorboard lint clean bench reproduce-table3 reproduce-unimodal reproduce-figures keep-results rekey-runs real-pictures drive-timeline sim2real
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z0-9_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-16s %s\n", $$1, $$2}'
@@ -60,6 +60,10 @@ rekey-runs:  ## make the config keys of OUTPUTS' runs written before 2026-12-17 
 	$(PY) -m mpo_lightning.runs.ledger --rekey $(OUTPUTS)
 
 SHARED ?= ../shared
+EVAL   ?= $(SHARED)/real_places.csv
+sim2real:  ## the recommended simulator-only model, trained from nothing into OUTPUTS=dir, scored on EVAL=<labels csv> (default ../shared/real_places.csv)
+	$(PY) -m mpo_lightning.sim2real --outputs $(OUTPUTS) --eval $(EVAL)
+
 real-pictures:  ## docs/real/*.png: inspect's pictures of the real scans in $(SHARED)/real, beside simulated ones
 	@for pair in nuscenes_n015_lidar_top.pcd.bin:urban hdl32e_road.pcap:residential \
 	  kitti_seq00_000000.bin:residential hdl32e_indoor.pcd:parking_in sparse_mpo_depth_sample.npy:urban; do \

@@ -40,11 +40,14 @@ def test_every_model_config_builds_its_model(name):
 @pytest.mark.parametrize("name", options("experiment"))
 def test_every_experiment_profile_composes(name):
     cfg = composed(f"experiment={name}")
-    assert cfg.experiment_name == name and cfg.data.preset in ("tiny", "quick", "full")
+    assert cfg.experiment_name == name and cfg.data.preset in ("tiny", "quick", "small", "full")
     assert cfg.run_dir.startswith(f"outputs/{name}/vgg/depth/fold=0")
     if name == "paper":  # the paper's protocol: early stopping, only a safety cap on epochs
         assert cfg.callbacks.early_stopping.patience == 10 and cfg.trainer.max_epochs >= 100
         assert cfg.model.width == 1.0 and cfg.optim.lr == 1e-4
+    if name == "sim2real":  # the quick recipe at full width, the simulated sensor randomised
+        assert cfg.model.width == 1.0 and cfg.optim.schedule == "cosine" and cfg.data.val_split == "none"
+        assert set(cfg.data.randomize.sensors) == {"hdl32e", "hdl64e", "vlp32c", "os1-64"}
 
 
 @pytest.mark.parametrize("name", options("data"))

@@ -229,6 +229,12 @@ def test_adapt_bn_changes_batch_norm_statistics_and_nothing_else():
     assert not adapted.training and net.training is False  # the original is untouched
     all_layers = adapt_batchnorm(net, scans, "all").state_dict()
     assert not torch.equal(all_layers["fc1.1.running_mean"], before["fc1.1.running_mean"])
+    # the first k: the shallow layers only, the rest as trained
+    first2 = adapt_batchnorm(net, scans, 2).state_dict()
+    changed = {k.rsplit(".", 1)[0] for k in before if not torch.equal(before[k], first2[k])}
+    assert changed == {"features.conv1.1", "features.conv2.1"}
+    torch.testing.assert_close(first2["features.conv2.1.running_mean"],
+                               after["features.conv2.1.running_mean"])
 
 
 def test_predict_adapt_bn_reads_no_label(labelled, tmp_path, capsys):
@@ -249,8 +255,16 @@ def test_predict_adapt_bn_reads_no_label(labelled, tmp_path, capsys):
     assert "transductive" in capsys.readouterr().out
 
 
+RANDOMISED = ("data.randomize.roof_rings=[0,2]",)  # one randomised tiny cache for the module's runs
+
+
+@pytest.fixture(scope="module")
+def randomised_cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("randomised-cache")
+
+
 @pytest.mark.e2e
-def test_a_randomised_run_trains_tests_and_its_checkpoint_loads(cache_dir, tmp_path):
+def test_a_randomised_run_trains_tests_and_its_checkpoint_loads(randomised_cache, tmp_path):
     """Through the entry point: the randomised simulator's own cache, the augmented batches,
     and a checkpoint whose data hyper-parameters hold lists (loaded by the safe unpickler)."""
     import json
@@ -260,12 +274,36 @@ def test_a_randomised_run_trains_tests_and_its_checkpoint_loads(cache_dir, tmp_p
     from tests.helpers import NO_TEST_FIGURES, tiny_config
 
     train(tiny_config("data.augment.depth_scale=[0.8,1.25]", "data.augment.bottom_rows=2",
-                      "data.randomize.roof_rings=[0,2]", *NO_TEST_FIGURES, cache_dir=tmp_path / "cache",
-                      output_root=tmp_path))
+                      *RANDOMISED, *NO_TEST_FIGURES, cache_dir=randomised_cache, output_root=tmp_path))
     run = tmp_path / "default" / "vgg" / "depth" / "fold=0"
     m = json.loads((run / "metrics.json").read_text())
     assert m["n_test"] == 24 and m["config"]["data"]["randomize"]["roof_rings"] == [0, 2]
-    caches = sorted(p.name for p in (tmp_path / "cache").iterdir() if p.is_dir())
+    caches = sorted(p.name for p in randomised_cache.iterdir() if p.is_dir())
     assert len(caches) == 1 and caches[0].startswith("synthetic-tiny-seed0-r")  # not the default one
     hp = read_checkpoint(run / "checkpoints" / "best.ckpt")["datamodule_hyper_parameters"]
     assert list(hp["augment"]["depth_scale"]) == [0.8, 1.25]
+
+
+@pytest.mark.e2e
+def test_sim2real_trains_from_nothing_scores_the_labelled_scans_and_writes_its_files(
+        randomised_cache, labelled, tmp_path, capsys):
+    from mpo_lightning import sim2real
+    from tests.helpers import NO_TEST_FIGURES
+
+    out = tmp_path / "out"
+    args = ["--outputs", str(out), "--eval", str(labelled / "labels.csv"), "--", "data.preset=tiny",
+            "model_width=0.125", "trainer.max_epochs=1", f"paths.cache_dir={randomised_cache}",
+            "data.randomize.sensors=null", "data.randomize.mount_height=null", *RANDOMISED,
+            *NO_TEST_FIGURES]
+    assert sim2real.main(args) == 0
+    folder = out / "sim2real"
+    assert (folder / "model.ckpt").stat().st_size > 10000
+    rows = list(csv.DictReader((folder / "eval.csv").open()))
+    assert len(rows) == 6 and all(r["correct"] == str(int(r["category"] == r["label"])) for r in rows)
+    table = (folder / "table.md").read_text()
+    assert table in capsys.readouterr().out and table.count("| `") == 6 and "mean p(true)" in table
+    # a bad labels CSV is refused before any training
+    (tmp_path / "bad.csv").write_text("file,category\nnone.pcd,coast\n")
+    with pytest.raises(ScanError, match="bad.csv:2: none.pcd not found"):
+        sim2real.main(["--outputs", str(tmp_path / "o2"), "--eval", str(tmp_path / "bad.csv")])
+    assert not (tmp_path / "o2").exists()

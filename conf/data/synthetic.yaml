@@ -25,12 +25,14 @@ augment:
 workers: 0               # processes for simulation / ingest; 0 = one per core
 on_bad_scan: raise       # raise | skip
 category_dirs: {}
-sensor: ${sensor}
+sensor: ${sensor}        # the sensor config group (conf/sensor), or a preset name: data.sensor=vlp16
 # Sim-to-real domain randomisation of the simulated sensor, per scan (null: the HDL-32E on a car
 # roof; its own cache): mount_height [lo, hi] metres, roof_rings [lo, hi] of the lowest rings the
-# vehicle hides, sensors [presets] (each scan simulated with one, projected as a real scan of it).
+# vehicle hides, sensors [presets] (each scan simulated with one, projected as a real scan of it),
+# rotation_hz [lo, hi] (the spin rate: firings per turn).
 randomize:
   mount_height: null
   roof_rings: null
-  sensors: null        # the sensor config group (conf/sensor), or a preset name: data.sensor=vlp16
+  sensors: null
+  rotation_hz: null
 on_device: true          # keep the fold on the training device (GPU) and slice batches there

@@ -36,7 +36,8 @@ USAGE = __doc__.strip() + """
   adapt=bn: batch norm's statistics re-estimated, layer by layer, on the unlabelled scans of
   adapt_on=<file, dir, glob or recording> (default: the inputs themselves, which is
   transductive and said so) before predicting; adapt_layers=conv (the batch norms after a
-  convolution) or all (fc1's too, one value per scan: needs many scans). No label is read.
+  convolution), all (fc1's too, one value per scan: needs many scans) or k (the first k after
+  a convolution: the sensor's statistics, not the place's). No label is read.
   input may be or hold recordings (.pcap, .bag, ROS 2 bags): one row per rotation, <file>#<k>,
   of every every_n=1-th rotation, from a bag's topic= (its only PointCloud2 topic by default)
   a recording's rows carry their time, and its timeline figure is written beside out
@@ -122,8 +123,9 @@ def _adaptation(args: dict, files: list[Path], sensor_of):
         return None
     if args["adapt"] != "bn":
         raise ConfigError(f"adapt={args['adapt']}: none or bn")
-    if args["adapt_layers"] not in ("conv", "all"):
-        raise ConfigError(f"adapt_layers={args['adapt_layers']}: conv or all")
+    layers = args["adapt_layers"]
+    if layers not in ("conv", "all") and not layers.isdigit():
+        raise ConfigError(f"adapt_layers={layers}: conv, all or a number k (the first k)")
     from .models.adapt import adapt_batchnorm
 
     source = expand_inputs(args["adapt_on"]) if args["adapt_on"] else files
@@ -139,7 +141,7 @@ def _adaptation(args: dict, files: list[Path], sensor_of):
         where = args["adapt_on"] or "the inputs themselves (transductive: the scans under test)"
         print(f"adapt=bn: batch norm ({args['adapt_layers']} layers) re-estimated on {len(scans)} "
               f"unlabelled scans of {where}")
-        return adapt_batchnorm(net, torch.stack(scans), args["adapt_layers"])
+        return adapt_batchnorm(net, torch.stack(scans), layers if not layers.isdigit() else int(layers))
 
     return adapt
 

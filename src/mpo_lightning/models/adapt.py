@@ -14,16 +14,24 @@ from torch import nn
 BN = (nn.BatchNorm1d, nn.BatchNorm2d)
 
 
-def batchnorm_layers(net: nn.Module, which: str = "conv") -> list[nn.modules.batchnorm._BatchNorm]:
+def batchnorm_layers(net: nn.Module, which: str | int = "conv") -> list[nn.modules.batchnorm._BatchNorm]:
     """The batch norms to adapt, in forward order: ``conv`` (those after a convolution: their
-    statistics pool every pixel of every scan, so a handful of scans suffices) or ``all``
-    (fc1's too, one value per scan)."""
+    statistics pool every pixel of every scan, so a handful of scans suffices), ``all`` (fc1's
+    too, one value per scan), or an integer k: the first k after a convolution (the shallow
+    layers, whose statistics are the sensor's and the scene's texture rather than the place)."""
+    if which not in ("conv", "all"):
+        k = int(which)
+        if k < 1:
+            from ..core.errors import ConfigError
+
+            raise ConfigError(f"adapt_layers={which}: conv, all or a number of layers >= 1")
+        return batchnorm_layers(net, "conv")[:k]
     kinds = (nn.BatchNorm2d,) if which == "conv" else BN
     return [m for m in net.modules() if isinstance(m, kinds) and m.track_running_stats]
 
 
 @torch.no_grad()
-def adapt_batchnorm(net: nn.Module, scans: torch.Tensor, which: str = "conv",
+def adapt_batchnorm(net: nn.Module, scans: torch.Tensor, which: str | int = "conv",
                     batch: int = 64) -> nn.Module:
     """A copy of ``net`` (eval mode) whose batch norms' running statistics are those of
     ``scans`` (N, C, H, W), layer by layer in forward order."""

@@ -155,18 +155,22 @@ def wall_line(p: MeshParts, rng, y, height, material="wall", thickness=0.15, gap
 
 
 def buildings(p: MeshParts, rng, y_front, depth, height, length, gap, side, glass=0.0,
-              material="wall", x0=-60.0, x1=LENGTH + 60.0, roofs=False):
-    """A row of blocks whose faces stand at |y| = y_front on one side (side = +1 or -1)."""
+              material="wall", x0=-60.0, x1=LENGTH + 60.0, roofs=False, exclude=()):
+    """A row of blocks whose faces stand at |y| = y_front on one side (side = +1 or -1);
+    none overlaps an ``exclude`` interval of x (a cross street)."""
     centers, sizes, mats, x = [], [], [], x0
     while x < x1:
         ln = rng.uniform(*length)
         d = rng.uniform(*depth)
         h = rng.uniform(*height)
         setback = rng.uniform(*y_front)
-        centers.append((x + ln / 2, side * (setback + d / 2), 0.0))
-        sizes.append((ln, d, h))
-        mats.append(M["glass"] if rng.random() < glass else M[material])
+        if not any(x < b and x + ln > a for a, b in exclude):
+            centers.append((x + ln / 2, side * (setback + d / 2), 0.0))
+            sizes.append((ln, d, h))
+            mats.append(M["glass"] if rng.random() < glass else M[material])
         x += ln + rng.uniform(*gap)
+    if not centers:
+        return
     centers, sizes, mats = np.array(centers), np.array(sizes), np.array(mats)
     for m in np.unique(mats):
         sel = mats == m
@@ -230,11 +234,18 @@ def forest(rng) -> Area:
     return Area(p, (40.0, LENGTH - 40.0), 0.8)
 
 
+def _log_uniform(rng, lo: float, hi: float) -> float:
+    return float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
+
+
 def parking_in(rng) -> Area:
     p = MeshParts()
-    length = rng.uniform(70.0, 160.0)
-    half_w = rng.uniform(15.0, 35.0)
-    height = rng.uniform(2.3, 3.0)
+    # v6: from a basement garage of a few bays to a deck (log-uniform: as many small as large;
+    # v5 drew 70-160 x 30-70 m decks only, and a real indoor scan with walls 5 m away read as
+    # urban)
+    length = _log_uniform(rng, 25.0, 160.0)
+    half_w = _log_uniform(rng, 6.0, 35.0)
+    height = rng.uniform(2.2, 3.2)
     p.add(*quad(-FAR, LENGTH + FAR, -FAR, FAR, 0.0), M["slab"])
     p.add(*quad(-5, length + 5, -half_w - 1, half_w + 1, height), M["slab"])
     open_side = rng.random() < 0.5  # half-open decks see the street on one side
@@ -333,22 +344,31 @@ def residential(rng) -> Area:
 
 def urban(rng) -> Area:
     p = MeshParts()
-    road = rng.uniform(3.5, 11.0)
-    walk = rng.uniform(2.5, 5.0)
+    # v6: up to a boulevard (3 lanes each way) with wide walks; v5's widest was 11 + 5 m
+    road = rng.uniform(3.5, 12.0)
+    walk = rng.uniform(2.5, 8.0)
     ground(p, road, "concrete", road="asphalt")
     lane_marks(p, rng, 0.0)
     lane_marks(p, rng, road / 2)
     low, high = sorted(rng.uniform(5.0, 60.0, 2))  # low-rise streets look residential
     glass = rng.uniform(0.15, 0.7)
+    # v6: cross streets every block, where the view opens (v5's rows of buildings were unbroken,
+    # and a real street with far views at an intersection read as forest). Blocks down the
+    # cross streets, 20-70 m out, darkened urban's intensity to 0.55-0.7 of the real streets'.
+    cross = [(c - w / 2, c + w / 2) for c, w in zip(_row(rng, 0, LENGTH, rng.uniform(60, 160), 15),
+                                                  rng.uniform(12.0, 30.0, 8))]
     for side in (-1, 1):
         buildings(p, rng, (road + walk, road + walk + 2.0), (15, 30), (low, high + 8.0),
-                  (10, 40), (0.0, 3.0), side, glass=glass, material="concrete")
+                  (10, 40), (0.0, 3.0), side, glass=glass, material="concrete", exclude=cross)
     px = _row(rng, 0, LENGTH, rng.uniform(15, 30), 2)
     for side in (-1, 1):
         poles(p, rng, px, np.full(len(px), side * (road + 0.5)), height=(6, 10), sign=0.5)
-    if rng.random() < 0.5:
-        x = _row(rng, 0, LENGTH, rng.uniform(8, 15), 1)
-        trees(p, rng, x, rng.choice([-1, 1], len(x)) * (road + 1.5), trunk=(2, 4), crown=(1, 2.5))
+    if rng.random() < 0.6:  # v6: street trees in rows along both kerbs, canopies over the walk
+        spacing, keep = rng.uniform(8.0, 18.0), rng.uniform(0.5, 1.0)
+        for side in (-1, 1):
+            x = _row(rng, 0, LENGTH, spacing, 1.5, keep)
+            trees(p, rng, x, np.full(len(x), side * (road + rng.uniform(1.0, 2.0))), trunk=(2.5, 6.0),
+                  crown=(1.5, 4.0))
     n = rng.poisson(LENGTH / rng.uniform(6, 20))
     cars(p, rng, rng.uniform(0, LENGTH, n), rng.uniform(-road + 1, road - 1, n))
     n = rng.poisson(LENGTH / rng.uniform(3, 15))

@@ -46,7 +46,7 @@ PAPER_COUNTS = np.array([
     [674, 787, 667, 724, 563, 973, 717, 720, 977, 662],
     [490, 572, 587, 487, 410, 566, 712, 565, 606, 739],
 ])
-SIM_VERSION = 5  # bump when the scenes or the sensor model change: caches rebuild
+SIM_VERSION = 6  # bump when the scenes or the sensor model change: caches rebuild
 # The intensity model (return_intensity), fitted by a grid search to the real HDL-32E scans of
 # ../shared/real/ (intensity / 255 over a panorama's returns: median, 90th and 99th
 # percentiles of the nuScenes and pcap streets for urban, residential and parking_out, of the
@@ -57,14 +57,16 @@ PRESETS = {"tiny": 4, "quick": 20, "small": 30, "full": None}
 
 # Sim-to-real domain randomisation of the simulated sensor (``data.randomize``), per scan:
 # what the simulator cannot know of a real one. Absent or null: the HDL-32E on a car roof.
-RANDOMIZE_KEYS = ("mount_height", "roof_rings", "sensors")
+RANDOMIZE_KEYS = ("mount_height", "roof_rings", "sensors", "rotation_hz")
 
 
 def check_randomize(spec: dict | None) -> dict:
     """``data.randomize`` as a dict of its set keys, each checked: ``mount_height: [lo, hi]``
     metres above the road (uniform), ``roof_rings: [lo, hi]`` of the lowest rings the vehicle
     hides (0: a handheld or a robot's mast; 1: a car roof, as the default), ``sensors``: a
-    list of presets, one drawn per scan and projected onto 32 x 384 as a real scan of it is."""
+    list of presets, one drawn per scan and projected onto 32 x 384 as a real scan of it is;
+    ``rotation_hz: [lo, hi]``: the spin rate (uniform), which sets the firings per turn (the
+    presets' are at 10 Hz; nuScenes' HDL-32E spins at 20: 1,084 firings)."""
     from ...core.errors import ConfigError
     from ..sensors import SENSORS
 
@@ -84,6 +86,12 @@ def check_randomize(spec: dict | None) -> dict:
         if not 0 <= lo <= hi <= 8:
             raise ConfigError(f"data.randomize.roof_rings={spec['roof_rings']}: [lo, hi], 0 <= lo <= hi <= 8")
         out["roof_rings"] = [lo, hi]
+    if "rotation_hz" in spec:
+        lo, hi = (float(v) for v in spec["rotation_hz"])
+        if not 2 <= lo <= hi <= 30:
+            raise ConfigError(f"data.randomize.rotation_hz={spec['rotation_hz']}: [lo, hi], "
+                              "2 <= lo <= hi <= 30")
+        out["rotation_hz"] = [lo, hi]
     if "sensors" in spec:
         names = [str(n) for n in spec["sensors"]]
         bad = [n for n in names if n not in SENSORS]
@@ -106,6 +114,9 @@ def scan_setting(spec: dict, category: str, set_index: int, scan_index: int, see
     if "sensors" in spec:  # the preset's beams and firings, the output grid the model's
         chosen = SENSORS[spec["sensors"][int(rng.integers(len(spec["sensors"])))]]
         sensor = Sensor(**{**chosen.__dict__, "height": sensor.height, "width": sensor.width})
+    if "rotation_hz" in spec:  # the same beams, more or fewer firings a turn
+        hz = float(rng.uniform(*spec["rotation_hz"]))
+        sensor = Sensor(**{**sensor.__dict__, "n_columns": int(round(sensor.n_columns * 10.0 / hz))})
     height = float(rng.uniform(*spec["mount_height"])) if "mount_height" in spec else SENSOR_HEIGHT
     rings = int(rng.integers(spec["roof_rings"][0], spec["roof_rings"][1] + 1)) if "roof_rings" in spec else 1
     return sensor, height, rings
@@ -188,11 +199,12 @@ def _intensity_model(reflectivity, cos_incidence, t, rng, gain, near, power, spe
 
 def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
                   sensor: Sensor = HDL32E, height: float = SENSOR_HEIGHT,
-                  roof_rings: int = 1) -> np.ndarray:
+                  roof_rings: int = 1, with_rays: bool = False):
     """One simulated scan of ``category``'s area ``set_index``: float32 (N, 4) points
     (x, y, z in the sensor frame, metres; intensity 0-255), from a sensor ``height`` metres
     above the road whose lowest ``roof_rings`` rings the vehicle hides. Deterministic in its
-    arguments."""
+    arguments. ``with_rays``: also each point's ray, ``ring * n_columns + firing`` (ring 0 the
+    top beam), as a real scan's ring and firing fields say them."""
     if category not in BUILDERS:
         from ...core.errors import ConfigError
 
@@ -234,6 +246,8 @@ def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
     points = np.empty((int(keep.sum()), 4), np.float32)
     points[:, :3] = d[hit][keep] * t[keep, None]
     points[:, 3] = intensity[keep]
+    if with_rays:
+        return points, np.flatnonzero(hit)[keep]
     return points
 
 

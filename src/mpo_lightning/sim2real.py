@@ -1,0 +1,98 @@
+"""``python -m mpo_lightning.sim2real --outputs DIR [--eval CSV] [-- OVERRIDES]``: the README's
+recommended simulator-only model (``conf/experiment/sim2real.yaml``), trained from nothing on
+the embedded world, then scored on labelled real scans (default ``../shared/real_places.csv``)
+with the recommended ``predict`` options. Writes ``DIR/sim2real/model.ckpt``,
+``DIR/sim2real/eval.csv`` (predict's CSV with ``label`` and ``correct``) and
+``DIR/sim2real/table.md``, and prints the table. A finished training run is skipped (as
+``train`` skips it), so running it again only scores."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+from .core.cli import run_tool
+from .core.errors import ConfigError
+from .core.io import atomic_write_text
+
+DEFAULT_EVAL = Path("../shared/real_places.csv")  # beside the checkout, as the README lays it out
+PROFILE = "sim2real"  # conf/experiment/sim2real.yaml
+# how the recommended model is used on real scans (predict's options)
+PREDICT = ["precision=32"]
+
+
+def train_overrides(outputs: Path, extra: list[str]) -> list[str]:
+    return [f"experiment={PROFILE}", f"experiment_name={PROFILE}", f"paths.output_root={outputs}",
+            *extra]
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    extra = argv[argv.index("--") + 1:] if "--" in argv else []
+    argv = argv[: argv.index("--")] if "--" in argv else argv
+    ap = argparse.ArgumentParser(prog="python -m mpo_lightning.sim2real", description=__doc__)
+    ap.add_argument("--outputs", type=Path, required=True, help="where the run and its results go")
+    ap.add_argument("--eval", type=Path, default=DEFAULT_EVAL,
+                    help="labelled real scans: file,category[,sensor] (paths relative to it)")
+    args = ap.parse_args(argv)
+    if not args.eval.is_file():
+        raise ConfigError(f"--eval {args.eval}: no such labels CSV")
+    from .data.labels import read_scan_labels
+
+    read_scan_labels(args.eval)  # a bad row: refused before an hour of training
+    from .runs.config import compose_train
+
+    overrides = train_overrides(args.outputs, extra)
+    cfg = compose_train(overrides)
+    run_dir = Path(cfg.run_dir)
+    cmd = [sys.executable, "-m", "mpo_lightning.train", *overrides]
+    print("$", " ".join(cmd[1:]), flush=True)
+    if subprocess.call(cmd):
+        print(f"training failed: see {run_dir / 'error.txt'}", file=sys.stderr)
+        return 1
+    out = args.outputs / PROFILE
+    out.mkdir(parents=True, exist_ok=True)
+    model = out / "model.ckpt"
+    tmp = model.with_name(".model.ckpt.tmp")
+    shutil.copyfile(run_dir / "checkpoints" / "best.ckpt", tmp)
+    tmp.replace(model)
+    from .predict import predict
+
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        rows = predict([f"ckpt={model}", f"labels={args.eval}", f"out={out / 'eval.csv'}", *PREDICT])
+    table = to_markdown(rows, args.eval, run_dir, printed.getvalue())
+    atomic_write_text(out / "table.md", table)
+    print(table)
+    return 0
+
+
+def to_markdown(rows: list[dict], eval_csv: Path, run_dir: Path, printed: str) -> str:
+    """Each labelled scan's prediction, then predict's summary (accuracy, mean p(true),
+    confusion) and the synthetic test accuracy of the same model."""
+    import json
+
+    m = json.loads((run_dir / "metrics.json").read_text())
+    lines = [f"### Sim-to-real: the `{PROFILE}` profile's model on `{eval_csv.name}`", "",
+             f"Synthetic test accuracy (fold {m['fold']}): {m['total']:.2f} %. Predict options: "
+             f"`{' '.join(PREDICT)}`.", "",
+             "| scan | true | predicted | p(true) |", "|---|---|---|---|"]
+    for r in rows:
+        if r["label"]:
+            lines.append(f"| `{Path(r['file']).name}` | {r['label']} | {r['category']} | "
+                         f"{float(r['p_' + r['label']]):.2f} |")
+    summary = [line for line in printed.splitlines() if not line.startswith("wrote ")]
+    return "\n".join(lines + ["", "```", *summary, "```", ""])
+
+
+def cli() -> None:
+    run_tool(main)
+
+
+if __name__ == "__main__":
+    cli()
