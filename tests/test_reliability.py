@@ -33,6 +33,11 @@ def test_finished_run_is_skipped(cache_dir, tmp_path, caplog):
     # a changed config is not "the same run": it trains again
     assert not run("optim.lr=0.001").get("skipped")
     assert json.loads(metrics.read_text())["config"]["optim"]["lr"] == 0.001
+    # nor is the same config on other data (a simulator version, a scan folder that changed)
+    m = json.loads(metrics.read_text())
+    metrics.write_text(json.dumps({**m, "data_fingerprint": "another-simulator"}))
+    assert not run("optim.lr=0.001").get("skipped")
+    assert json.loads(metrics.read_text())["data_fingerprint"] == m["data_fingerprint"]
 
 
 def test_same_seed_same_metrics(cache_dir, tmp_path):

@@ -11,6 +11,7 @@ does not stop the others, and its folds show in the table as missing."""
 from __future__ import annotations
 
 import argparse
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -25,13 +26,27 @@ def plan(table: str, common: list[str], folds: list[int], extra: list[str],
     """Every run of the table: its overrides, config, whether it is already finished, and
     ``twin``: the run directory of the same run finished under a sibling experiment (another
     table's folder of the same profile), whose config differs only by that name."""
+    from hydra.utils import instantiate
+    from omegaconf import OmegaConf
+
     from .runs.config import compose_train
     from .runs.resume import config_keys, finished_metrics
     from .runs.status import sweep_runs
 
+    fingerprints: dict[str, str] = {}  # one per data config: a scan folder is listed once
+
+    def fingerprint(cfg) -> str:
+        data = OmegaConf.to_container(cfg.data, resolve=True)
+        key = json.dumps({k: v for k, v in data.items() if k not in ("fold", "modality")},
+                         sort_keys=True, default=str)
+        if key not in fingerprints:
+            fingerprints[key] = instantiate(cfg.data).fingerprint()
+        return fingerprints[key]
+
     def finished(overrides: list[str]):
         cfg = compose_train(overrides)
-        return cfg, finished_metrics(Path(cfg.run_dir), config_keys(cfg)) is not None
+        done = finished_metrics(Path(cfg.run_dir), config_keys(cfg), fingerprint(cfg))
+        return cfg, done is not None
 
     runs = []
     for sweep in load_table(table)["sweeps"]:

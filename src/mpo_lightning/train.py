@@ -82,7 +82,9 @@ def train(cfg: DictConfig) -> dict:
     run_dir = Path(cfg.run_dir)
     keys, resumable = config_keys(cfg), config_keys(cfg, resumable=True)  # (key, legacy key)
     key = keys[0]
-    done = finished_metrics(run_dir, keys)
+    datamodule = instantiate(cfg.data)
+    data_fingerprint = datamodule.fingerprint()  # without building anything
+    done = finished_metrics(run_dir, keys, data_fingerprint)
     if done is not None:
         log.info("skipping: %s exists for this config (delete it to run again)",
                  run_dir / "metrics.json")
@@ -93,8 +95,6 @@ def train(cfg: DictConfig) -> dict:
     model_kwargs = {k: v for k, v in OmegaConf.to_container(cfg.model, resolve=True).items()
                     if k != "name"}
     in_channels = len(CHANNELS.get(cfg.data.modality, [0]))
-    datamodule = instantiate(cfg.data)
-    data_fingerprint = datamodule.fingerprint()
     trust = bool(cfg.get("trust_checkpoint", False))
     for spec in (model_kwargs.get("members") or {}).values():  # members must match fold and data
         spec.update(fold=int(cfg.fold), data_fingerprint=data_fingerprint, trust=trust)

@@ -58,14 +58,20 @@ def config_keys(cfg: DictConfig, resumable: bool = False) -> tuple[str, str]:
     return config_key(cfg, resumable), config_key(cfg, resumable, legacy=True)
 
 
-def finished_metrics(run_dir: Path, key: str | tuple[str, ...]) -> dict | None:
+def finished_metrics(run_dir: Path, key: str | tuple[str, ...], fingerprint: str | None = None
+                     ) -> dict | None:
     """The run's ``metrics.json`` when it was written for this config key (one of these
-    keys), else None."""
+    keys) and, where ``fingerprint`` is given, on that data (the data's content: a simulator
+    version or a scan folder that changed under the same config is other data), else None."""
     try:
         old = json.loads((Path(run_dir) / "metrics.json").read_text())
     except (OSError, ValueError):
         return None
-    return old if old.get("config_key") in ((key,) if isinstance(key, str) else key) else None
+    if old.get("config_key") not in ((key,) if isinstance(key, str) else key):
+        return None
+    if fingerprint and old.get("data_fingerprint") not in (None, fingerprint):
+        return None
+    return old
 
 
 def damaged_aside(path: Path, trust: bool = False) -> bool:
