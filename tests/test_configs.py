@@ -112,3 +112,17 @@ def test_tables_name_registered_models_and_sweep_them_first(table):
     assert rows - swept <= {"spin_image_rbf_svm", "gist_rbf_svm", "lbp_rbf_svm"}
     for name in swept:
         model_spec(name)  # raises for an unknown model
+
+
+def test_a_tool_given_a_bad_override_refuses_it_in_one_line():
+    """``sim2real``, ``reproduce`` and ``baselines`` compose the train config as train does; a
+    key the config lacks is one line naming it, not a traceback."""
+    from mpo_lightning.core.errors import ConfigError
+    from mpo_lightning.data.synthetic.simulator import RANDOMIZE_KEYS
+    from mpo_lightning.runs.config import compose_train
+
+    with pytest.raises(ConfigError, match=r"^Could not override 'data.randomize.nope'\. To append") as e:
+        compose_train(["data.randomize.nope=1"])
+    assert "\n" not in str(e.value)
+    # every simulator randomisation is a key of the data config, null (off) by default
+    assert dict(compose_train([]).data.randomize) == {k: None for k in RANDOMIZE_KEYS}

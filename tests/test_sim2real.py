@@ -169,7 +169,7 @@ def test_simulator_randomisation_is_off_when_off_and_changes_what_it_names():
     from mpo_lightning.data.synthetic.simulator import check_randomize, scan_setting, simulate_scan
 
     off = check_randomize({"mount_height": None, "roof_rings": None, "sensors": None})
-    assert off == {} and scan_setting(off, "urban", 0, 3, 0, HDL32E) == (HDL32E, 1.9, 1)
+    assert off == {} and scan_setting(off, "urban", 0, 3, 0, HDL32E) == (HDL32E, 1.9, 1, {})
     assert synthetic_fingerprint("tiny", 0, HDL32E, off) == synthetic_fingerprint("tiny", 0, HDL32E)
     on = check_randomize({"roof_rings": [0, 0]})
     assert synthetic_fingerprint("tiny", 0, HDL32E, on) != synthetic_fingerprint("tiny", 0, HDL32E)
@@ -185,10 +185,10 @@ def test_simulator_randomisation_is_off_when_off_and_changes_what_it_names():
     assert ratio == pytest.approx(0.5, abs=0.05)
     # a scan's own sensor: an HDL-64E's 64 rings over +2 .. -24.3 deg, projected on that view
     spec = check_randomize({"sensors": ["hdl64e"], "mount_height": [1.0, 2.0], "roof_rings": [0, 2]})
-    sensor, height, rings = scan_setting(spec, "urban", 0, 3, 0, HDL32E)
+    sensor, height, rings, intensity = scan_setting(spec, "urban", 0, 3, 0, HDL32E)
     assert (sensor.name, sensor.n_rings, sensor.height, sensor.width) == ("hdl64e", 64, 32, 384)
-    assert 1.0 <= height <= 2.0 and rings in (0, 1, 2)
-    assert scan_setting(spec, "urban", 0, 3, 0, HDL32E) == (sensor, height, rings)  # a scan's own
+    assert 1.0 <= height <= 2.0 and rings in (0, 1, 2) and intensity == {}
+    assert scan_setting(spec, "urban", 0, 3, 0, HDL32E) == (sensor, height, rings, {})  # a scan's own
     points = simulate_scan("urban", 0, 3, sensor=sensor, height=height, roof_rings=rings)
     elevation = np.degrees(np.arcsin(points[:, 2] / np.linalg.norm(points[:, :3], axis=1)))
     assert elevation.max() < 2.6 and elevation.min() > -25.0
@@ -196,6 +196,43 @@ def test_simulator_randomisation_is_off_when_off_and_changes_what_it_names():
         check_randomize({"sensors": ["hdl99"]})
     with pytest.raises(ConfigError, match="data.randomize.mount_height"):
         check_randomize({"mount_height": [3.0, 1.0]})
+
+
+def test_intensity_randomisation_changes_only_the_intensities_it_names():
+    """``falloff``: the power of the range fall-off (0: level with range, as real scans are);
+    ``laser_gain``: each ring's own gain. Ranges stay the same, as do the returns the model
+    keeps (bar the weak ones it drops)."""
+    from mpo_lightning.data.projection import HDL32E
+    from mpo_lightning.data.synthetic.simulator import check_randomize, scan_setting, simulate_scan
+
+    def by_range(points):
+        r = np.linalg.norm(points[:, :3], axis=1)
+        return [float(np.median(points[(r >= a) & (r < b), 3])) for a, b in ((5, 8), (20, 40))]
+
+    spec = check_randomize({"falloff": [0.0, 0.0], "laser_gain": 0.3})
+    _, _, _, model = scan_setting(spec, "residential", 0, 2, 0, HDL32E)
+    assert model["power"] == 0.0 and model["laser_gains"].shape == (32,)
+    default, rays = simulate_scan("residential", 0, 2, with_rays=True)
+    level, level_rays = simulate_scan("residential", 0, 2, with_rays=True, intensity={"power": 0.0})
+    near, far = by_range(default)
+    near0, far0 = by_range(level)
+    # past 5 m the default falls as (5 / r) ** 1.5: ~0.1 of it at 20-40 m; level, it stays
+    assert far / near < 0.3 and far0 / near0 > 0.6
+    both = np.intersect1d(rays, level_rays)
+    np.testing.assert_array_equal(default[np.searchsorted(rays, both), :3],
+                                  level[np.searchsorted(level_rays, both), :3])
+    # per-laser gains: one ring x 3, the others x 1 -> that ring's intensities x ~3, others equal
+    gains = np.ones(32)
+    gains[20] = 3.0
+    lit, lit_rays = simulate_scan("residential", 0, 2, with_rays=True, intensity={"laser_gains": gains})
+    both = np.intersect1d(rays, lit_rays)
+    a, b = default[np.searchsorted(rays, both), 3], lit[np.searchsorted(lit_rays, both), 3]
+    ring = both // HDL32E.n_columns
+    np.testing.assert_array_equal(a[ring != 20], b[ring != 20])
+    assert np.median(b[(ring == 20) & (a > 5)] / a[(ring == 20) & (a > 5)]) == pytest.approx(3.0, rel=0.05)
+    for bad, key in (({"falloff": [2, 1]}, "falloff"), ({"laser_gain": 0}, "laser_gain")):
+        with pytest.raises(ConfigError, match=f"data.randomize.{key}"):
+            check_randomize(bad)
 
 
 # ------------------------------------------------------------------ adaptation without labels

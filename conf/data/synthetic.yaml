@@ -6,6 +6,7 @@ preset: small            # tiny (4 scans per set) | quick (20) | small (30) | fu
 sim_seed: 0
 cache_dir: ${paths.cache_dir}
 modality: depth          # depth | reflectance | both
+reflectance: raw        # raw (intensity / full scale) | rank (each scan's own ranks of its returns, in (0, 1): one scale for every sensor)
 fold: ${fold}
 batch_size: 64           # the paper's
 eval_batch_size: 256
@@ -29,10 +30,13 @@ sensor: ${sensor}        # the sensor config group (conf/sensor), or a preset na
 # Sim-to-real domain randomisation of the simulated sensor, per scan (null: the HDL-32E on a car
 # roof; its own cache): mount_height [lo, hi] metres, roof_rings [lo, hi] of the lowest rings the
 # vehicle hides, sensors [presets] (each scan simulated with one, projected as a real scan of it),
-# rotation_hz [lo, hi] (the spin rate: firings per turn).
+# rotation_hz [lo, hi] (the spin rate: firings per turn), falloff [lo, hi] (the power of the
+# intensity's fall-off with range; the default's 1.5), laser_gain sigma (each laser's own gain).
 randomize:
   mount_height: null
   roof_rings: null
   sensors: null
   rotation_hz: null
+  falloff: null
+  laser_gain: null
 on_device: true          # keep the fold on the training device (GPU) and slice batches there

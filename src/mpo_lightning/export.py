@@ -57,7 +57,9 @@ def metadata(hp: dict) -> dict[str, str]:
     sensor = make_sensor(hp.get("input_sensor"))
     names = ["depth", "reflectance"]
     scale = {"depth": f"range / {sensor.max_range:g} m", "reflectance":
-             f"intensity (0-255) / {sensor.max_intensity:g}"}
+             f"intensity (0-255) / {sensor.max_intensity:g}"
+             if hp.get("input_reflectance", "raw") == "raw" else
+             "the intensity's rank among the scan's returns, in (0, 1)"}
     channels = [names[c] for c in CHANNELS[hp.get("modality") or "depth"]]
     return {"class_names": json.dumps(list(hp["class_names"])),
             "input_layout": json.dumps({"name": "panorama", "dtype": "float32",
@@ -68,7 +70,8 @@ def metadata(hp: dict) -> dict[str, str]:
             "output": "probabilities: N x 6, in class_names' order",
             "model_name": str(hp["model_name"]), "modality": str(hp.get("modality") or "depth"),
             "sensor": json.dumps(hp.get("input_sensor")),
-            "intensity_scale": json.dumps(hp.get("input_intensity_scale", "auto"))}
+            "intensity_scale": json.dumps(hp.get("input_intensity_scale", "auto")),
+            "reflectance": str(hp.get("input_reflectance", "raw"))}
 
 
 def check_inputs(hp: dict, real_dir: Path | None = None) -> tuple[torch.Tensor, list[str]]:

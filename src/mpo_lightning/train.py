@@ -111,7 +111,8 @@ def train(cfg: DictConfig) -> dict:
                              in_channels=in_channels, model_kwargs=model_kwargs,
                              fold=int(cfg.fold), data_fingerprint=data_fingerprint,
                              input_sensor=asdict(datamodule.sensor),
-                             input_intensity_scale=datamodule.reading["intensity_scale"])
+                             input_intensity_scale=datamodule.reading["intensity_scale"],
+                             input_reflectance=datamodule.reflectance)
     # what metrics.json needs always runs; Grad-CAM, rotation and the rest come from the config
     callbacks = [ConfusionMatrix(), GateWeights(), FitStart(), PreviousCheckpoint(resumable[0]),
                  BatchNormWarmStart(),

@@ -32,7 +32,7 @@ from .cache import (
     synthetic_fingerprint,
 )
 from .folds import fold_split
-from .inputs import CHANNELS
+from .inputs import CHANNELS, check_reflectance, rank_reflectance
 from .io import check_intensity_scale
 from .sensors import make_sensor
 from .synthetic.simulator import check_randomize
@@ -84,7 +84,8 @@ class MPODataModule(L.LightningDataModule):
                  on_bad_scan: str = "raise", category_dirs: dict | None = None,
                  sensor: dict | str | None = None, on_device: bool = True,
                  intensity_scale: float | str = "auto", every_n: int = 1, topic: str | None = None,
-                 augment: dict | None = None, randomize: dict | None = None):
+                 augment: dict | None = None, randomize: dict | None = None,
+                 reflectance: str = "raw"):
         super().__init__()
         if modality not in MODALITIES:
             raise ConfigError(f"data.modality={modality!r}: choose one of {', '.join(MODALITIES)}")
@@ -104,6 +105,10 @@ class MPODataModule(L.LightningDataModule):
         self.modality = modality
         self.in_channels = len(CHANNELS[modality])
         self.augment = check_augment(augment)
+        self.reflectance = check_reflectance(reflectance)
+        if self.reflectance == "rank" and self.augment.get("intensity_gain"):
+            raise ConfigError("data.augment.intensity_gain scales raw reflectance: a rank "
+                              "(data.reflectance=rank) does not change under a gain")
         self.randomize = check_randomize(randomize)
         if self.randomize and source != "synthetic":
             raise ConfigError("data.randomize varies the simulator: it needs data.source=synthetic")
@@ -179,7 +184,10 @@ class MPODataModule(L.LightningDataModule):
                             f"needs reflectance ({len(missing)} scans lack it; use data.modality=depth)")
         split = fold_split(cache.category, cache.set, h.fold, h.val_split, h.val_fraction,
                            h.split_seed)
-        x = torch.from_numpy(np.ascontiguousarray(cache.panoramas[:, CHANNELS[self.modality]]))
+        panoramas = cache.panoramas
+        if self.reflectance == "rank" and 1 in CHANNELS[self.modality]:
+            panoramas = rank_reflectance(panoramas)  # as model_input does for a real scan
+        x = torch.from_numpy(np.ascontiguousarray(panoramas[:, CHANNELS[self.modality]]))
         y = torch.from_numpy(cache.category)
         self.counts = {k: len(v) for k, v in split.items()}
         log.info("fold %d (%s): train %d, val %d, test %d scans", h.fold, self.modality,

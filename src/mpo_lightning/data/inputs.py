@@ -18,6 +18,7 @@ from .recordings import RECORDING_SUFFIXES, is_recording, read_sequence
 from .sensors import make_sensor
 
 CHANNELS = {"depth": [0], "reflectance": [1], "both": [0, 1]}
+REFLECTANCE = ("raw", "rank")  # data.reflectance: as the sensor reports it, or its per-scan rank
 log = logging.getLogger(__name__)
 _TOLD: set = set()  # (firings, columns) already logged by this process
 
@@ -121,11 +122,43 @@ def recording_inputs(path: Path, hp: dict, every_n: int = 1, topic: str | None =
 
 
 def model_input(pano: np.ndarray, has_reflectance: bool, hp: dict, path) -> torch.Tensor:
+    """A (2, H, W) panorama as the checkpoint's input: its channels, and its reflectance on
+    the scale it was trained on (``input_reflectance``)."""
     channels = CHANNELS[hp.get("modality") or "depth"]
     if 1 in channels and not has_reflectance:
         raise ScanError(f"{path}: has no reflectance, but the model was trained on "
                         f"{hp.get('modality')}")
+    if 1 in channels and check_reflectance(hp.get("input_reflectance", "raw")) == "rank":
+        pano = rank_reflectance(pano[None])[0]
     return torch.from_numpy(np.ascontiguousarray(pano[channels]))
+
+
+def check_reflectance(mode: str) -> str:
+    if mode not in REFLECTANCE:
+        raise ConfigError(f"data.reflectance={mode!r}: choose {' or '.join(REFLECTANCE)}")
+    return mode
+
+
+def rank_reflectance(panos: np.ndarray, chunk: int = 256) -> np.ndarray:
+    """(N, 2, H, W) panoramas with each scan's reflectance replaced by its rank among that
+    scan's returns, in (0, 1): the fraction of returns darker than it (ties count half), so
+    that a KITTI remission (median 0.30), an HDL-32E's raw strength (median ~0.03) and the
+    simulator's meet on one scale. No-return pixels (depth 0) stay 0. One sort per chunk of
+    scans: each scan's values are offset by 4 x its index, so that they sort apart."""
+    out = np.array(panos, dtype=np.float32, copy=True)
+    for start in range(0, len(out), chunk):
+        depth, refl = out[start:start + chunk, 0], out[start:start + chunk, 1]
+        n, hw = len(depth), depth[0].size
+        returns = depth.reshape(n, hw) > 0
+        offset = 4.0 * np.arange(n)[:, None]
+        keys = np.where(returns, offset + np.clip(refl.reshape(n, hw), 0, 1), offset + 3.0)
+        ordered = np.sort(keys, axis=None)
+        below = np.searchsorted(ordered, keys, "left") + np.searchsorted(ordered, keys, "right")
+        first = np.searchsorted(ordered, offset, "left")  # where each scan's keys begin
+        counts = np.maximum(returns.sum(1, keepdims=True), 1)
+        ranks = (below - 2 * first) / (2.0 * counts)
+        refl[...] = np.where(returns, ranks, 0.0).reshape(refl.shape)
+    return out.astype(panos.dtype, copy=False)
 
 
 def expand_inputs(spec: str) -> list[Path]:

@@ -141,7 +141,8 @@ def onnx_predictor(path: Path):
         meta = session.get_modelmeta().custom_metadata_map
         hp = {"class_names": json.loads(meta["class_names"]), "model_name": meta["model_name"],
               "modality": meta["modality"], "input_sensor": json.loads(meta["sensor"]),
-              "input_intensity_scale": json.loads(meta["intensity_scale"])}
+              "input_intensity_scale": json.loads(meta["intensity_scale"]),
+              "input_reflectance": meta.get("reflectance", "raw")}  # older exports: raw
     except KeyError as exc:
         raise ConfigError(f"{path}: not exported by mpo_lightning.export (no {exc} in its "
                           "metadata)") from None

@@ -27,10 +27,10 @@ class PlaceClassifier(L.LightningModule):
                  modality: str = "", in_channels: int = 1, model_kwargs: dict | None = None,
                  fold: int | None = None,
                  data_fingerprint: str = "", input_sensor: dict | None = None,
-                 input_intensity_scale: float | str = "auto"):
+                 input_intensity_scale: float | str = "auto", input_reflectance: str = "raw"):
         # fold and data_fingerprint travel in the checkpoint: a fusion refuses a member trained
         # on another fold (whose training set held this fold's test set) or other data. The
-        # sensor and intensity scale do too: predict projects new scans as training did.
+        # sensor, intensity scale and reflectance scale do too: predict projects new scans as training did.
         super().__init__()
         if schedule not in SCHEDULES:
             raise ConfigError(f"optim.schedule={schedule!r}: expected one of {', '.join(SCHEDULES)}")

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
+from ..core.errors import ConfigError
 from ..core.hardware import default_deterministic, default_precision
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -19,14 +20,19 @@ OmegaConf.register_new_resolver("mpo_cuda", lambda: __import__("torch").cuda.is_
 
 
 def compose_train(overrides: list[str] | None = None) -> DictConfig:
-    """``conf/train.yaml`` with ``overrides``, as ``python -m mpo_lightning.train`` sees it."""
+    """``conf/train.yaml`` with ``overrides``, as ``python -m mpo_lightning.train`` sees it; a
+    bad override is a :class:`ConfigError` of one line (Hydra's message, as train prints it)."""
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
+    from hydra.errors import HydraException
 
-    if GlobalHydra.instance().is_initialized():
-        return compose("train", overrides=list(overrides or []))
-    with initialize_config_dir(str(CONF), version_base="1.3"):
-        return compose("train", overrides=list(overrides or []))
+    try:
+        if GlobalHydra.instance().is_initialized():
+            return compose("train", overrides=list(overrides or []))
+        with initialize_config_dir(str(CONF), version_base="1.3"):
+            return compose("train", overrides=list(overrides or []))
+    except HydraException as exc:
+        raise ConfigError(" ".join(str(exc).split())) from None
 
 
 def datamodule(cfg: DictConfig):

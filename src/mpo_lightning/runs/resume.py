@@ -16,6 +16,12 @@ from omegaconf import DictConfig, OmegaConf, open_dict, read_write
 log = logging.getLogger(__name__)
 
 
+# Options added after runs were kept in the ledger, with their off value: a run that leaves them
+# off keys as it did before they existed, so that it still counts as done.
+LATER_OPTIONS = (("data", "reflectance", "raw"), ("data", "randomize", "falloff", None),
+                 ("data", "randomize", "laser_gain", None))
+
+
 def config_key(cfg: DictConfig, resumable: bool = False, legacy: bool = False) -> str:
     """What decides a run's result: the resolved config without paths, worker counts and the
     profiles' per-model lookups (``*_by_model``: what they pick is in the resolved fields).
@@ -38,6 +44,12 @@ def config_key(cfg: DictConfig, resumable: bool = False, legacy: bool = False) -
         c.pop(k)
     for k in ("cache_dir", "workers", "on_device"):
         c.get("data", {}).pop(k, None)
+    for *parents, k, off in LATER_OPTIONS:  # at their off value: the key of before they existed
+        node = c
+        for p in parents:
+            node = node.get(p) or {}
+        if k in node and node[k] == off:
+            node.pop(k)
     c.get("trainer", {}).pop("benchmark", None)
     return hashlib.sha1(json.dumps(c, sort_keys=True, default=str).encode()).hexdigest()[:16]
 

@@ -57,7 +57,7 @@ PRESETS = {"tiny": 4, "quick": 20, "small": 30, "full": None}
 
 # Sim-to-real domain randomisation of the simulated sensor (``data.randomize``), per scan:
 # what the simulator cannot know of a real one. Absent or null: the HDL-32E on a car roof.
-RANDOMIZE_KEYS = ("mount_height", "roof_rings", "sensors", "rotation_hz")
+RANDOMIZE_KEYS = ("mount_height", "roof_rings", "sensors", "rotation_hz", "falloff", "laser_gain")
 
 
 def check_randomize(spec: dict | None) -> dict:
@@ -66,7 +66,11 @@ def check_randomize(spec: dict | None) -> dict:
     hides (0: a handheld or a robot's mast; 1: a car roof, as the default), ``sensors``: a
     list of presets, one drawn per scan and projected onto 32 x 384 as a real scan of it is;
     ``rotation_hz: [lo, hi]``: the spin rate (uniform), which sets the firings per turn (the
-    presets' are at 10 Hz; nuScenes' HDL-32E spins at 20: 1,084 firings)."""
+    presets' are at 10 Hz; nuScenes' HDL-32E spins at 20: 1,084 firings); ``falloff: [lo, hi]``:
+    the power of the intensity's fall-off with range past 5 m (uniform; the default's 1.5,
+    while real Velodyne and KITTI intensities keep about level from 3 to 30 m);
+    ``laser_gain: sigma``: each laser's own gain, log-normal per scan (a real unit's lasers
+    differ: rows of a real panorama stand out brighter or darker than their neighbours)."""
     from ...core.errors import ConfigError
     from ..sensors import SENSORS
 
@@ -92,6 +96,16 @@ def check_randomize(spec: dict | None) -> dict:
             raise ConfigError(f"data.randomize.rotation_hz={spec['rotation_hz']}: [lo, hi], "
                               "2 <= lo <= hi <= 30")
         out["rotation_hz"] = [lo, hi]
+    if "falloff" in spec:
+        lo, hi = (float(v) for v in spec["falloff"])
+        if not 0 <= lo <= hi <= 4:
+            raise ConfigError(f"data.randomize.falloff={spec['falloff']}: [lo, hi], 0 <= lo <= hi <= 4")
+        out["falloff"] = [lo, hi]
+    if "laser_gain" in spec:
+        sigma = float(spec["laser_gain"])
+        if not 0 < sigma <= 1:
+            raise ConfigError(f"data.randomize.laser_gain={spec['laser_gain']}: a log-normal sigma in (0, 1]")
+        out["laser_gain"] = sigma
     if "sensors" in spec:
         names = [str(n) for n in spec["sensors"]]
         bad = [n for n in names if n not in SENSORS]
@@ -103,13 +117,14 @@ def check_randomize(spec: dict | None) -> dict:
 
 
 def scan_setting(spec: dict, category: str, set_index: int, scan_index: int, seed: int,
-                 sensor: Sensor) -> tuple[Sensor, float, int]:
-    """The sensor, mount height and hidden rings of one scan under ``spec``
-    (:func:`check_randomize`), drawn from the scan's own generator: the same scan the same."""
+                 sensor: Sensor) -> tuple[Sensor, float, int, dict]:
+    """The sensor, mount height, hidden rings and intensity model (:func:`simulate_scan`'s
+    ``intensity``) of one scan under ``spec`` (:func:`check_randomize`), drawn from the scan's
+    own generator: the same scan the same."""
     from ..sensors import SENSORS
 
     if not spec:
-        return sensor, SENSOR_HEIGHT, 1
+        return sensor, SENSOR_HEIGHT, 1, {}
     rng = np.random.default_rng([seed, CATEGORIES.index(category), set_index, 4, scan_index])
     if "sensors" in spec:  # the preset's beams and firings, the output grid the model's
         chosen = SENSORS[spec["sensors"][int(rng.integers(len(spec["sensors"])))]]
@@ -119,7 +134,12 @@ def scan_setting(spec: dict, category: str, set_index: int, scan_index: int, see
         sensor = Sensor(**{**sensor.__dict__, "n_columns": int(round(sensor.n_columns * 10.0 / hz))})
     height = float(rng.uniform(*spec["mount_height"])) if "mount_height" in spec else SENSOR_HEIGHT
     rings = int(rng.integers(spec["roof_rings"][0], spec["roof_rings"][1] + 1)) if "roof_rings" in spec else 1
-    return sensor, height, rings
+    intensity = {}
+    if "falloff" in spec:
+        intensity["power"] = float(rng.uniform(*spec["falloff"]))
+    if "laser_gain" in spec:
+        intensity["laser_gains"] = np.exp(rng.normal(0, spec["laser_gain"], sensor.n_rings))
+    return sensor, height, rings, intensity
 
 
 def scans_per_set(preset: str) -> np.ndarray:
@@ -182,10 +202,12 @@ def _pose(scene: _Scene, rng: np.random.Generator, scan_index: int) -> tuple[flo
 
 
 def return_intensity(reflectivity: np.ndarray, cos_incidence: np.ndarray, t: np.ndarray,
-                     rng: np.random.Generator) -> np.ndarray:
+                     rng: np.random.Generator, power: float | None = None) -> np.ndarray:
     """Intensity 0-255 of returns: the material's reflectivity, the incidence, a range
-    fall-off, speckle, and the receiver's quantisation."""
-    return _intensity_model(reflectivity, cos_incidence, t, rng, **INTENSITY)
+    fall-off (``power``: its exponent, default ``INTENSITY``'s), speckle, and the receiver's
+    quantisation."""
+    model = INTENSITY if power is None else {**INTENSITY, "power": power}
+    return _intensity_model(reflectivity, cos_incidence, t, rng, **model)
 
 
 def _intensity_model(reflectivity, cos_incidence, t, rng, gain, near, power, speckle, floor):
@@ -199,12 +221,14 @@ def _intensity_model(reflectivity, cos_incidence, t, rng, gain, near, power, spe
 
 def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
                   sensor: Sensor = HDL32E, height: float = SENSOR_HEIGHT,
-                  roof_rings: int = 1, with_rays: bool = False):
+                  roof_rings: int = 1, with_rays: bool = False, intensity: dict | None = None):
     """One simulated scan of ``category``'s area ``set_index``: float32 (N, 4) points
     (x, y, z in the sensor frame, metres; intensity 0-255), from a sensor ``height`` metres
     above the road whose lowest ``roof_rings`` rings the vehicle hides. Deterministic in its
     arguments. ``with_rays``: also each point's ray, ``ring * n_columns + firing`` (ring 0 the
-    top beam), as a real scan's ring and firing fields say them."""
+    top beam), as a real scan's ring and firing fields say them. ``intensity``: the
+    randomised intensity model of :func:`scan_setting` (``power``: the fall-off's exponent;
+    ``laser_gains``: one gain per ring)."""
     if category not in BUILDERS:
         from ...core.errors import ConfigError
 
@@ -236,7 +260,11 @@ def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
     cos_inc = np.where(roof, np.abs(d[:, 2]), cos_inc)
     hit = np.isfinite(t) & (t < sensor.max_range)
     t = t[hit] + bias[hit] + rng.normal(0, RANGE_SIGMA, int(hit.sum())).astype(np.float32)
-    intensity = return_intensity(reflect[hit], cos_inc[hit], t, rng)
+    model = intensity or {}
+    intensity = return_intensity(reflect[hit], cos_inc[hit], t, rng, model.get("power"))
+    if "laser_gains" in model:  # rays are ring-major: ring * n_columns + firing
+        ring = np.flatnonzero(hit) // sensor.n_columns
+        intensity = np.clip(np.rint(intensity * model["laser_gains"][ring]), 0, 255)
     # lost returns: at random, by material (glass, foliage), and the weaker and farther the more
     lost = (BASE_DROP + np.where(hit_scene[hit], DROP[material[hit]], 0.0)
             + WEAK_DROP * np.exp(-intensity / WEAK_COUNTS)
