@@ -56,3 +56,60 @@ def test_a_mismatching_export_is_refused_and_not_written(tmp_path, monkeypatch):
         export(net, {"model_name": "vgg", "class_names": list(CATEGORIES), "modality": modality},
                tmp_path / "m.onnx")
     assert not list(tmp_path.iterdir())
+
+
+FIXTURE = __import__("pathlib").Path(__file__).parent / "fixtures" / "vgg_w0.0625_e9bf703.ckpt"
+
+
+def test_int8_export_agrees_with_fp32_on_held_out_scans_and_predict_reads_it(cache_dir, tmp_path,
+                                                                              capsys):
+    """``quantize=int8 calib=<cache>``: calibrated on the fold's training scans, checked on its
+    test scans (the same category as fp32 on >= 99 %), int8 weights, and read by predict as any
+    exported model."""
+    from mpo_lightning.data.datamodule import MPODataModule
+    from mpo_lightning.export import main
+    from mpo_lightning.predict import predict
+
+    cache = cache_dir / "synthetic-tiny-seed0"
+    fp32, int8 = tmp_path / "m32.onnx", tmp_path / "m8.onnx"
+    assert main([f"ckpt={FIXTURE}", f"out={fp32}"]) == 0
+    assert main([f"ckpt={FIXTURE}", f"out={int8}", "quantize=int8", f"calib={cache}", "calib_n=64"]) == 0
+    said = capsys.readouterr().out
+    assert "int8, calibrated on 64 training scans" in said and "checked on its 24 test scans" in said
+    meta = {p.key: p.value for p in onnx.load(str(int8)).metadata_props}
+    assert meta["precision"] == "int8" and json.loads(meta["class_names"]) == list(CATEGORIES)
+    assert {n.op_type for n in onnx.load(str(int8)).graph.node} >= {"QuantizeLinear", "DequantizeLinear"}
+    # an independent check on the same held-out scans: fold 0's test split of the tiny cache
+    dm = MPODataModule(preset="tiny", cache_dir=str(cache_dir), fold=0, val_split="random")
+    dm.setup()
+    x = dm.tensors("test")[0].float().numpy()
+    p32, p8 = (ort.InferenceSession(str(f), providers=["CPUExecutionProvider"]).run(None, {"panorama": x})[0]
+               for f in (fp32, int8))
+    assert (p32.argmax(1) == p8.argmax(1)).mean() >= 0.99 and np.abs(p32 - p8).max() < 0.2
+    assert not np.array_equal(p32, p8)  # it is another model, not a copy of the fp32 one
+    from mpo_lightning.data.synthetic.generate import write_pcd
+    from mpo_lightning.data.synthetic.simulator import simulate_scan
+
+    scan = tmp_path / "scan.pcd"
+    write_pcd(scan, simulate_scan("forest", 0, 1))
+    rows = {f.name: predict([f"ckpt={f}", f"input={scan}", f"out={tmp_path / (f.stem + '.csv')}"])[0]
+            for f in (fp32, int8)}
+    assert rows["m8.onnx"]["category"] == rows["m32.onnx"]["category"]
+
+
+def test_an_int8_export_that_disagrees_is_refused_and_nothing_is_written(cache_dir, tmp_path,
+                                                                         monkeypatch):
+    from mpo_lightning import quantize
+    from mpo_lightning.core.errors import ConfigError
+    from mpo_lightning.export import main
+
+    monkeypatch.setattr(quantize, "AGREEMENT", 1.01)  # more than any model can agree
+    with pytest.raises(ExportError, match=r"m8.onnx: int8 picks fp32's category on only .* of 24 held-out"):
+        main([f"ckpt={FIXTURE}", f"out={tmp_path / 'm8.onnx'}", "quantize=int8",
+              f"calib={cache_dir / 'synthetic-tiny-seed0'}", "calib_n=16"])
+    assert list(tmp_path.iterdir()) == []  # no model, no temporary file
+    # the default calibration is the checkpoint's own training cache: not on this machine
+    with pytest.raises(ConfigError, match="calib=: the checkpoint's training cache .* is not on this machine"):
+        main([f"ckpt={FIXTURE}", f"out={tmp_path / 'm8.onnx'}", "quantize=int8"])
+    with pytest.raises(ConfigError, match="quantize=int4: none or int8"):
+        main([f"ckpt={FIXTURE}", f"out={tmp_path / 'm8.onnx'}", "quantize=int4"])

@@ -429,8 +429,9 @@ def bench_stream(copies: int = 200, shared: str | None = None) -> dict:
 
 
 def bench_onnx() -> dict:
-    """Full-width ``vgg`` at batch 1 in ONNX Runtime (fp32, the exported file) beside PyTorch
-    (fp32, and the weights predict uses here), same untrained weights, one scan's panorama."""
+    """Full-width ``vgg`` at batch 1 in ONNX Runtime (fp32, the exported file, and int8 as
+    ``export quantize=int8`` writes it) beside PyTorch (fp32, and the weights predict uses
+    here), same untrained weights, one scan's panorama; and both ONNX models at batch 16."""
     import tempfile
 
     import onnxruntime as ort
@@ -439,6 +440,7 @@ def bench_onnx() -> dict:
     from .export import export
     from .models import create
     from .models.inference import forward, inference_dtype, prepare_for_inference
+    from .quantize import quantize_int8
 
     torch_net = create("vgg").eval()
     with tempfile.TemporaryDirectory() as tmp:
@@ -447,7 +449,14 @@ def bench_onnx() -> dict:
                path, check=False)
         session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
         x = np.random.default_rng(0).random((1, 1, 32, 384), np.float32)
+        batch = np.random.default_rng(1).random((16, 1, 32, 384), np.float32)
         onnx_s = _best_of(lambda: session.run(None, {"panorama": x}), 5, 20)
+        onnx_batch_s = _best_of(lambda: session.run(None, {"panorama": batch}), 3, 5)
+        int8 = Path(tmp) / "vgg_int8.onnx"  # export quantize=int8's recipe, timing only
+        quantize_int8(path, int8, np.random.default_rng(2).random((32, 1, 32, 384), np.float32))
+        session8 = ort.InferenceSession(str(int8), providers=["CPUExecutionProvider"])
+        int8_s = _best_of(lambda: session8.run(None, {"panorama": x}), 5, 20)
+        int8_batch_s = _best_of(lambda: session8.run(None, {"panorama": batch}), 3, 5)
     import torch
 
     xt = torch.from_numpy(x)
@@ -456,7 +465,10 @@ def bench_onnx() -> dict:
     fp32_s = _best_of(lambda: forward(fp32_net, xt), 5, 20)
     fast_s = _best_of(lambda: forward(fast, xt), 5, 20)
     return {"onnx_latency_ms": onnx_s * 1e3, "torch_fp32_latency_ms": fp32_s * 1e3,
-            "torch_predict_latency_ms": fast_s * 1e3, "onnx_over_torch_fp32": onnx_s / fp32_s}
+            "torch_predict_latency_ms": fast_s * 1e3, "onnx_over_torch_fp32": onnx_s / fp32_s,
+            "onnx_int8_latency_ms": int8_s * 1e3, "onnx_int8_speedup": onnx_s / int8_s,
+            "onnx_fp32_batch16_scans_per_s": 16 / onnx_batch_s,
+            "onnx_int8_batch16_scans_per_s": 16 / int8_batch_s}
 
 
 def bench_precision(ckpt: str | None = None, per_category: int = 15) -> dict:
@@ -484,6 +496,64 @@ def bench_precision(ckpt: str | None = None, per_category: int = 15) -> dict:
             "precision_max_prob_diff": float((probs[torch.float32] - probs[torch.bfloat16]).abs().max())}
 
 
+def bench_deploy(ckpt: str | None = None) -> dict:
+    """A trained checkpoint (``--ckpt``) as each runtime would deploy it: PyTorch fp32 and
+    predict's own weights (bf16 where fast), ONNX Runtime fp32 and int8 (``export
+    quantize=int8``, calibrated on the checkpoint's training cache): latency at batch 1,
+    scans/s at batch 16, accuracy on its fold's test split, and int8's agreement with fp32.
+    Needs the checkpoint's training cache on this machine."""
+    import tempfile
+
+    import onnxruntime as ort
+    import torch
+
+    from .export import export
+    from .models.inference import (forward, inference_dtype, load_model, prepare_for_inference,
+                                   probabilities)
+    from .models.checkpoints import read_checkpoint
+    from .quantize import agreement, calibration_scans
+
+    if not ckpt:
+        print("deploy: skipped (give --ckpt <best.ckpt> of a trained model)")
+        return {}
+    net, hp = load_model(ckpt)
+    calib, test, _ = calibration_scans(ckpt, hp, None, 256)
+    from .data.datamodule import MPODataModule
+
+    dm = MPODataModule(**read_checkpoint(ckpt)["datamodule_hyper_parameters"])
+    dm.cache_path = dm._cache_path()
+    dm.setup()
+    y = dm.tensors("test")[1].numpy()
+    one, sixteen = test[:1], test[:16]
+    out = {"deploy_test_scans": float(len(test))}
+
+    def measure(name, run):
+        out[f"deploy_{name}_latency_ms"] = _best_of(lambda: run(one), 5, 20) * 1e3
+        out[f"deploy_{name}_batch16_scans_per_s"] = 16 / _best_of(lambda: run(sixteen), 3, 5)
+        probs = np.concatenate([run(test[i:i + 64]) for i in range(0, len(test), 64)])
+        out[f"deploy_{name}_test_accuracy"] = float((probs.argmax(1) == y).mean() * 100)
+
+    for name, dtype in (("torch_fp32", torch.float32), ("torch_predict", inference_dtype("auto"))):
+        prepared = prepare_for_inference(net, dtype)
+        measure(name, lambda x, m=prepared: probabilities(forward(m, torch.from_numpy(x)),
+                                                          hp["model_name"]).numpy())
+    with tempfile.TemporaryDirectory() as tmp:
+        fp32, int8 = Path(tmp) / "m.onnx", Path(tmp) / "m8.onnx"
+        export(net, hp, fp32)
+        export(net, hp, int8, int8=(calib, test, "bench"))
+        for name, path in (("onnx_fp32", fp32), ("onnx_int8", int8)):
+            session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+            measure(name, lambda x, s=session: s.run(None, {"panorama": x})[0])
+        agree = agreement(fp32, int8, test)
+    out["deploy_int8_same_category"] = agree["same_category"]
+    out["deploy_int8_max_prob_diff"] = agree["max_prob_diff"]
+    out["deploy_int8_accuracy_loss_points"] = (out["deploy_onnx_fp32_test_accuracy"]
+                                               - out["deploy_onnx_int8_test_accuracy"])
+    out["deploy_int8_speedup_vs_onnx_fp32"] = (out["deploy_onnx_fp32_latency_ms"]
+                                               / out["deploy_onnx_int8_latency_ms"])
+    return out
+
+
 GOALS = {
     "projection_ms_per_scan": ("<=", 1.0),
     "projection_speedup_vs_loop": (">=", 200.0),
@@ -499,14 +569,16 @@ GOALS = {
     "nuscenes_read_ms": ("<=", 1.0),
     "pcap_rotations_per_s": (">=", 100.0),
     "bag_scans_per_s": (">=", 200.0),
-    "figure_data_share_vgg": ("<=", 1 / 3),  # of a quick run: the figures' data, written at test
+    "figure_data_share_vgg": ("<=", 1 / 3),
+    "deploy_int8_same_category": (">=", 0.99),
+    "deploy_int8_accuracy_loss_points": ("<=", 1.0),  # of a quick run: the figures' data, written at test
 }
 BENCHES = {"projection": bench_projection, "simulator": bench_simulator, "cache": bench_cache,
            "predict": bench_predict, "training": bench_training, "callbacks": bench_callbacks,
            "figure_data": bench_figure_data,
            "channels_last": bench_channels_last, "gist": bench_gist, "precision": bench_precision,
            "readers": bench_readers, "checksum": bench_checksum, "onnx": bench_onnx,
-           "stream": bench_stream}
+           "stream": bench_stream, "deploy": bench_deploy}
 
 
 def _machine() -> dict:
@@ -545,14 +617,15 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m mpo_lightning.bench", description=__doc__)
     ap.add_argument("--json", help="write the figures here")
     ap.add_argument("--only", nargs="*", choices=list(BENCHES), help="run only these")
-    ap.add_argument("--ckpt", help="a trained checkpoint, for the precision figures")
+    ap.add_argument("--ckpt", help="a trained checkpoint, for the precision and deploy figures")
     args = ap.parse_args(argv)
     results: dict = _machine()
     ok = _print(results)
     names = args.only or list(BENCHES)
     for i, name in enumerate(names, 1):  # printed as each finishes: the whole set takes minutes
         print(f"# [{i}/{len(names)}] {name}", flush=True)
-        figures = bench_precision(args.ckpt) if name == "precision" else BENCHES[name]()
+        figures = (BENCHES[name](args.ckpt) if name in ("precision", "deploy")
+                   else BENCHES[name]())
         ok &= _print(figures)
         results.update(figures)
     if args.json:

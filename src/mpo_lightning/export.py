@@ -7,6 +7,11 @@ scale it was trained with. On export the model is run in ONNX Runtime against Py
 real Sparse MPO panorama (where ``../shared/real`` or $MPO_SHARED_DIR/real has it) and on a
 simulated scan of every category: the probabilities must agree within 1e-4, or nothing is
 written.
+
+``quantize=int8`` writes the model quantized for CPUs without fast bf16 (ONNX Runtime static
+quantization: int8 weights per channel, uint8 activations calibrated on ``calib=``, by default
+the checkpoint's own training cache). It is checked against its fp32 export on held-out scans
+(the cache's test split): the same category on at least 99 % of them, or nothing is written.
 """
 
 from __future__ import annotations
@@ -27,7 +32,9 @@ log = logging.getLogger(__name__)
 
 USAGE = __doc__.strip() + """
   optional: opset=18 check=true trust_checkpoint=false (true: unpickle a checkpoint that wants
-  more than our own types, which runs its code)"""
+  more than our own types, which runs its code)
+  quantize=none|int8 calib=<cache folder, or scan files: a file, folder or glob> (default: the
+  checkpoint's training cache) calib_n=256 (calibration scans)"""
 TOLERANCE = 1e-4
 REAL_PANORAMA = "sparse_mpo_depth_sample.npy"
 
@@ -103,9 +110,11 @@ def check_inputs(hp: dict, real_dir: Path | None = None) -> tuple[torch.Tensor, 
 
 
 def export(net: nn.Module, hp: dict, out: Path, opset: int = 18, check: bool = True,
-           real_dir: Path | None = None) -> dict:
+           real_dir: Path | None = None, int8: tuple | None = None) -> dict:
     """Write ``net`` (a checkpoint's network, :func:`load_checkpoint_model`) to ``out``;
-    returns what the check measured."""
+    returns what the check measured. ``int8``: (calibration panoramas, held-out panoramas,
+    what they are) of :func:`mpo_lightning.quantize.calibration_scans`: the model is written
+    quantized, once it agrees with its fp32 export on the held-out ones."""
     import onnx
 
     from .models.registry import model_spec
@@ -115,15 +124,14 @@ def export(net: nn.Module, hp: dict, out: Path, opset: int = 18, check: bool = T
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
+    qtmp = out.with_name(f".{out.name}.int8-{os.getpid()}")
     try:
         torch.onnx.export(model, (x[:2],), tmp, input_names=["panorama"],
                           output_names=["probabilities"], opset_version=opset, dynamo=True,
                           dynamic_shapes=({0: torch.export.Dim("batch")},), verbose=False,
                           external_data=False)  # one file to copy onto the robot
         proto = onnx.load(str(tmp))
-        for key, value in metadata(hp).items():
-            entry = proto.metadata_props.add()
-            entry.key, entry.value = key, value
+        _with_metadata(proto, {**metadata(hp), "precision": "fp32"})
         onnx.save(proto, str(tmp))
         report = {"checked_on": names, "max_abs_diff": None}
         if check:
@@ -131,11 +139,34 @@ def export(net: nn.Module, hp: dict, out: Path, opset: int = 18, check: bool = T
             if not diff <= TOLERANCE:
                 raise ExportError(f"{out}: ONNX Runtime's probabilities differ from PyTorch's by "
                                   f"{diff:.2e} (> {TOLERANCE:g}) on {len(names)} scans; not written")
-        os.replace(tmp, out)
+        if int8 is not None:
+            from .quantize import AGREEMENT, agreement, quantize_int8
+
+            calib, held_out, what = int8
+            quantize_int8(tmp, qtmp, calib)
+            report["int8"] = agree = {**agreement(tmp, qtmp, held_out), "calibration": what}
+            if agree["same_category"] < AGREEMENT:
+                raise ExportError(f"{out}: int8 picks fp32's category on only "
+                                  f"{agree['same_category']:.1%} of {agree['n']} held-out scans "
+                                  f"(< {AGREEMENT:.0%}); not written")
+            proto = onnx.load(str(qtmp))
+            _with_metadata(proto, {**metadata(hp), "precision": "int8", "calibration": what})
+            onnx.save(proto, str(qtmp))
+            os.replace(qtmp, out)
+        else:
+            os.replace(tmp, out)
     finally:
         tmp.unlink(missing_ok=True)
+        qtmp.unlink(missing_ok=True)
     report["ops"] = sorted({n.op_type for n in proto.graph.node})
     return report
+
+
+def _with_metadata(proto, meta: dict[str, str]) -> None:
+    del proto.metadata_props[:]
+    for key, value in meta.items():
+        entry = proto.metadata_props.add()
+        entry.key, entry.value = key, value
 
 
 def compare(model: nn.Module, path: Path, x: torch.Tensor) -> float:
@@ -157,15 +188,29 @@ def main(argv: list[str] | None = None) -> int:
     from .models.inference import load_model
 
     args = parse_key_values(sys.argv[1:] if argv is None else argv, ("ckpt", "out"),
-                            {"opset": "18", "check": "true", "trust_checkpoint": "false"}, USAGE)
+                            {"opset": "18", "check": "true", "trust_checkpoint": "false",
+                             "quantize": "none", "calib": None, "calib_n": "256"}, USAGE)
     if not str(args["out"]).endswith(".onnx"):
         raise ConfigError(f"out={args['out']}: an .onnx file")
-    net, hp = load_model(args["ckpt"], truthy(args["trust_checkpoint"], "trust_checkpoint"))
-    report = export(net, hp, Path(args["out"]), int(args["opset"]), truthy(args["check"], "check"))
+    if args["quantize"] not in ("none", "int8"):
+        raise ConfigError(f"quantize={args['quantize']}: none or int8")
+    trust = truthy(args["trust_checkpoint"], "trust_checkpoint")
+    net, hp = load_model(args["ckpt"], trust)
+    int8 = None
+    if args["quantize"] == "int8":
+        from .quantize import calibration_scans
+
+        int8 = calibration_scans(args["ckpt"], hp, args["calib"], int(args["calib_n"]), trust)
+    report = export(net, hp, Path(args["out"]), int(args["opset"]), truthy(args["check"], "check"),
+                    int8=int8)
     checked = (f"checked in ONNX Runtime on {len(report['checked_on'])} scans: probabilities "
                f"within {report['max_abs_diff']:.1e} of PyTorch's" if report["max_abs_diff"] is not None
                else "not checked (check=false)")
     print(f"{args['out']}: {hp['model_name']} on {hp.get('modality')}, {checked}")
+    if int8 is not None:
+        a = report["int8"]
+        print(f"  int8, calibrated on {a['calibration']}: fp32's category on {a['same_category']:.1%} "
+              f"of {a['n']}, probabilities within {a['max_prob_diff']:.3f} (mean {a['mean_prob_diff']:.4f})")
     return 0
 
 

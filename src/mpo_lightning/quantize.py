@@ -1,0 +1,97 @@
+"""int8 for CPUs without fast bf16: an exported ONNX model quantized statically in ONNX Runtime
+(QDQ, weights per channel, activations calibrated on training scans), and checked against its
+fp32 export on held-out scans: the same category on at least ``AGREEMENT`` of them."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from .core.errors import ConfigError
+
+log = logging.getLogger(__name__)
+AGREEMENT = 0.99  # of the held-out scans on which int8 must pick fp32's category
+
+
+def calibration_scans(ckpt: str | Path, hp: dict, calib: str | None, n: int, trust: bool = False
+                      ) -> tuple[np.ndarray, np.ndarray, str]:
+    """(calibration panoramas, held-out panoramas for the agreement check, what they are).
+    ``calib``: a cache folder (its training split calibrates, its test split checks: the
+    checkpoint's fold), scan files (a file, folder or glob; they calibrate, and the check runs
+    on them), or None: the checkpoint's own training cache, where it is on this machine."""
+    from .data.datamodule import MPODataModule
+    from .models.checkpoints import read_checkpoint
+
+    dmhp = dict(read_checkpoint(ckpt, trust).get("datamodule_hyper_parameters") or {})
+    if calib is None or (Path(calib) / "meta.json").is_file():
+        if not dmhp:
+            raise ConfigError(f"ckpt={ckpt}: records no training data; give calib=<scans>")
+        dm = MPODataModule(**dmhp)
+        dm.cache_path = Path(calib) if calib else dm._cache_path()
+        if not (dm.cache_path / "meta.json").is_file():
+            raise ConfigError(f"calib=: the checkpoint's training cache {dm.cache_path} is not on "
+                              "this machine; give calib=<cache folder> or calib=<scan files>")
+        dm.setup()
+        train, test = (dm.tensors(s)[0].float().numpy() for s in ("train", "test"))
+        pick = np.random.default_rng(0).permutation(len(train))[:n]
+        return train[np.sort(pick)], test, (f"{len(pick)} training scans of {dm.cache_path}, checked "
+                                            f"on its {len(test)} test scans (fold {dmhp.get('fold')})")
+    from .data.inputs import expand_inputs, read_input
+
+    files = expand_inputs(calib)
+    files = [files[i] for i in np.linspace(0, len(files) - 1, min(n, len(files))).astype(int)]
+    x = np.stack([read_input(f, hp).float().numpy() for f in files])
+    return x, x, f"{len(x)} scans of {calib}, checked on the same scans"
+
+
+def quantize_int8(fp32: Path, out: Path, calib: np.ndarray, batch: int = 16) -> None:
+    """``fp32`` (an exported model) as int8 at ``out``: QDQ, per-channel int8 weights,
+    uint8 activations with ranges from ``calib``."""
+    from onnxruntime.quantization import (CalibrationDataReader, CalibrationMethod, QuantFormat,
+                                          QuantType, quantize_static)
+    from onnxruntime.quantization.shape_inference import quant_pre_process
+
+    class Batches(CalibrationDataReader):
+        def __init__(self):
+            self.start = 0
+
+        def get_next(self):
+            if self.start >= len(calib):
+                return None
+            self.start += batch
+            return {"panorama": calib[self.start - batch:self.start]}
+
+    pre = out.with_name(out.name + ".pre")
+    # shape inference and graph fusions first, as ONNX Runtime advises for static quantization;
+    # the calibration prints progress lines to stdout, kept out of export's own output
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):
+            quant_pre_process(str(fp32), str(pre))
+            # activation ranges at the 99.999th percentile: on the sim2real model, fp32's
+            # category on 180 of 180 test scans (MinMax or entropy: 179; convolutions alone: 177)
+            quantize_static(str(pre), str(out), Batches(), quant_format=QuantFormat.QDQ,
+                            per_channel=True, activation_type=QuantType.QUInt8,
+                            weight_type=QuantType.QInt8, calibrate_method=CalibrationMethod.Percentile,
+                            extra_options={"CalibPercentile": 99.999})
+    finally:
+        pre.unlink(missing_ok=True)
+
+
+def agreement(fp32: Path, int8: Path, x: np.ndarray, batch: int = 64) -> dict:
+    """How int8 compares with fp32 on ``x``: the share of the same category, and the largest
+    and mean difference of the probabilities."""
+    import onnxruntime as ort
+
+    def probs(path):
+        session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+        return np.concatenate([session.run(None, {"panorama": x[i:i + batch]})[0]
+                               for i in range(0, len(x), batch)])
+
+    a, b = probs(fp32), probs(int8)
+    diff = np.abs(a - b)
+    return {"n": len(x), "same_category": float((a.argmax(1) == b.argmax(1)).mean()),
+            "max_prob_diff": float(diff.max()), "mean_prob_diff": float(diff.mean())}
