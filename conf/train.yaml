@@ -19,6 +19,8 @@ optimized_metric: null    # what a sweeper optimises (returned by the task): a m
 fold: 0
 seed: 0
 trust_checkpoint: false   # true: unpickle resume / member checkpoints the unsafe way (only for files you trust)
+init_from: null           # a checkpoint of ours whose weights this run starts from (same model, width, channels)
+freeze: null              # features: only the fully connected head trains (convolutions and their batch norms kept)
 run_dir: ${paths.output_root}/${experiment_name}/${model.name}/${data.modality}/fold=${fold}
 
 # Speed knobs (see the README's performance section). Grad-CAM always runs in fp32 on the

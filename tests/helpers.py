@@ -43,3 +43,28 @@ def beam_grid_points(ranges=10.0, intensity=100.0) -> np.ndarray:
     d = beam_directions()
     r = np.broadcast_to(np.asarray(ranges, np.float32), (len(d),))[:, None]
     return np.column_stack([d * r, np.full(len(d), intensity)]).astype(np.float32)
+
+
+class FirstBatchLoss:
+    """A Lightning callback (``+callbacks.first._target_=tests.helpers.FirstBatchLoss``) that
+    keeps the first training batch and the model's loss on it, in eval mode (no dropout, running
+    statistics), before any step: what a run starts from."""
+
+    seen: dict = {}
+
+    def __new__(cls):
+        import lightning as L
+        import torch
+        import torch.nn.functional as F
+
+        class _Callback(L.Callback):
+            def on_train_batch_start(self, trainer, pl_module, batch, batch_idx):
+                if trainer.global_step == 0 and "loss" not in cls.seen:
+                    x, y = batch
+                    pl_module.eval()
+                    with torch.no_grad():
+                        cls.seen.update(x=x.detach().clone(), y=y.clone(),
+                                        loss=float(F.cross_entropy(pl_module(x).float(), y)))
+                    pl_module.train()
+
+        return _Callback()

@@ -496,6 +496,63 @@ def bench_precision(ckpt: str | None = None, per_category: int = 15) -> dict:
             "precision_max_prob_diff": float((probs[torch.float32] - probs[torch.bfloat16]).abs().max())}
 
 
+def _gemm_per_s(dtype, n: int = 2048) -> float:
+    """This machine's own GEMM rate (multiply-adds x 2 per second) at ``dtype``, all threads:
+    the peak that the model's figures are a fraction of."""
+    import torch
+
+    if dtype == torch.int8:
+        a = torch.randint(-128, 127, (n, n), dtype=torch.int8)
+        b = torch.randint(-128, 127, (n, n), dtype=torch.int8)
+        mm = lambda: torch._int_mm(a, b)  # noqa: E731  (oneDNN's u8s8 / s8s8 kernel)
+    else:
+        a, b = torch.randn(n, n, dtype=dtype), torch.randn(n, n, dtype=dtype)
+        mm = lambda: torch.mm(a, b)  # noqa: E731
+    return 2 * n ** 3 / _best_of(mm, 3, 5)
+
+
+def bench_peak(batch: int = 64) -> dict:
+    """Full-width ``vgg`` as a fraction of this machine's own GEMM peak: GFLOP per image from
+    torch's FlopCounter (forward; forward + backward for a training step) x images/s ÷ the
+    fp32 (and bf16, int8 where fast) GEMM rate measured here. The "close to the limit" figures
+    of a CPU without fast bf16 hold, or not, on any machine."""
+    import torch
+    import torch.nn.functional as F
+    from torch.utils.flop_counter import FlopCounterMode
+
+    from .core.hardware import cpu_has_fast_bf16
+    from .models import create
+    from .models.inference import forward, prepare_for_inference
+    from .models.timing import bare_loop_images_per_s
+
+    net = create("vgg")
+    x1 = torch.zeros(1, 1, 32, 384)
+    with FlopCounterMode(display=False) as fwd:
+        net.eval()(x1)
+    net.train()
+    with FlopCounterMode(display=False) as train:
+        F.cross_entropy(net(torch.zeros(2, 1, 32, 384)), torch.zeros(2, dtype=torch.long)).backward()
+    gflop_fwd, gflop_train = fwd.get_total_flops() / 1e9, train.get_total_flops() / 2e9
+    peak = {"fp32": _gemm_per_s(torch.float32) / 1e9}
+    if cpu_has_fast_bf16():
+        peak["bf16"] = _gemm_per_s(torch.bfloat16) / 1e9
+    peak["int8"] = _gemm_per_s(torch.int8) / 1e9
+    prepared = prepare_for_inference(net)
+    b16 = torch.rand(16, 1, 32, 384)
+    infer1 = 1 / _best_of(lambda: forward(prepared, x1), 5, 20)
+    infer16 = 16 / _best_of(lambda: forward(prepared, b16), 3, 5)
+    data = torch.rand(512, 1, 32, 384)
+    labels = torch.randint(0, 6, (512,))
+    train_rate = bare_loop_images_per_s(create("vgg"), data, labels, batch, 8, False)
+    out = {"vgg_gflop_per_image_forward": gflop_fwd, "vgg_gflop_per_image_train_step": gflop_train,
+           **{f"gemm_peak_gflop_per_s_{k}": v for k, v in peak.items()},
+           "vgg_fp32_inference_b1_share_of_peak": gflop_fwd * infer1 / peak["fp32"],
+           "vgg_fp32_inference_b16_share_of_peak": gflop_fwd * infer16 / peak["fp32"],
+           "vgg_fp32_train_share_of_peak": gflop_train * train_rate / peak["fp32"],
+           "vgg_fp32_inference_ceiling_scans_per_s": peak["fp32"] / gflop_fwd}
+    return out
+
+
 def bench_deploy(ckpt: str | None = None) -> dict:
     """A trained checkpoint (``--ckpt``) as each runtime would deploy it: PyTorch fp32 and
     predict's own weights (bf16 where fast), ONNX Runtime fp32 and int8 (``export
@@ -578,7 +635,7 @@ BENCHES = {"projection": bench_projection, "simulator": bench_simulator, "cache"
            "figure_data": bench_figure_data,
            "channels_last": bench_channels_last, "gist": bench_gist, "precision": bench_precision,
            "readers": bench_readers, "checksum": bench_checksum, "onnx": bench_onnx,
-           "stream": bench_stream, "deploy": bench_deploy}
+           "stream": bench_stream, "deploy": bench_deploy, "peak": bench_peak}
 
 
 def _machine() -> dict:

@@ -80,6 +80,16 @@ def train(cfg: DictConfig) -> dict:
 
     _quiet_lightning_console()
     run_dir = Path(cfg.run_dir)
+    parent = None
+    if cfg.get("init_from"):  # its path and key are part of this run's key: read it first
+        from omegaconf import open_dict
+
+        from .models.parents import read_parent
+
+        parent = read_parent(cfg.init_from, bool(cfg.get("trust_checkpoint", False)))
+        with open_dict(cfg):
+            cfg.init_from = parent["path"]
+            cfg.init_from_key = parent["config_key"]
     keys, resumable = config_keys(cfg), config_keys(cfg, resumable=True)  # (key, legacy key)
     key = keys[0]
     datamodule = instantiate(cfg.data)
@@ -100,6 +110,11 @@ def train(cfg: DictConfig) -> dict:
         spec.update(fold=int(cfg.fold), data_fingerprint=data_fingerprint, trust=trust)
     net = create(cfg.model.name, in_channels=in_channels, num_classes=len(CATEGORIES),
                  **model_kwargs)
+    if parent is not None:
+        from .models.parents import load_parent
+
+        load_parent(net, parent, cfg.model.name, model_kwargs.get("width"), in_channels)
+        log.info("starting from %s (its key %s)", parent["path"], parent["config_key"])
     perf = cfg.get("perf") or {}
     if use_channels_last(net, perf.get("channels_last", "auto")):
         net = net.to(memory_format=torch.channels_last)
@@ -112,7 +127,7 @@ def train(cfg: DictConfig) -> dict:
                              fold=int(cfg.fold), data_fingerprint=data_fingerprint,
                              input_sensor=asdict(datamodule.sensor),
                              input_intensity_scale=datamodule.reading["intensity_scale"],
-                             input_reflectance=datamodule.reflectance)
+                             input_reflectance=datamodule.reflectance, freeze=cfg.get("freeze"))
     # what metrics.json needs always runs; Grad-CAM, rotation and the rest come from the config
     callbacks = [ConfusionMatrix(), GateWeights(), FitStart(), PreviousCheckpoint(resumable[0]),
                  BatchNormWarmStart(),
@@ -163,6 +178,7 @@ def train(cfg: DictConfig) -> dict:
         "data_fingerprint": data_fingerprint,
         "wall_s": round(time.time() - start, 2),
         "config_key": key,
+        "init_from": None if parent is None else {k: parent[k] for k in ("path", "config_key")},
         "config": OmegaConf.to_container(cfg, resolve=True),
     }
     if trainer.is_global_zero:  # under DDP every rank runs this function

@@ -27,7 +27,8 @@ class PlaceClassifier(L.LightningModule):
                  modality: str = "", in_channels: int = 1, model_kwargs: dict | None = None,
                  fold: int | None = None,
                  data_fingerprint: str = "", input_sensor: dict | None = None,
-                 input_intensity_scale: float | str = "auto", input_reflectance: str = "raw"):
+                 input_intensity_scale: float | str = "auto", input_reflectance: str = "raw",
+                 freeze: str | None = None):
         # fold and data_fingerprint travel in the checkpoint: a fusion refuses a member trained
         # on another fold (whose training set held this fold's test set) or other data. The
         # sensor, intensity scale and reflectance scale do too: predict projects new scans as training did.
@@ -36,6 +37,9 @@ class PlaceClassifier(L.LightningModule):
             raise ConfigError(f"optim.schedule={schedule!r}: expected one of {', '.join(SCHEDULES)}")
         self.save_hyperparameters(ignore=["net"])
         self.net = net
+        from .parents import frozen_features
+
+        self._frozen_norms = frozen_features(net, freeze)  # freeze=features: held in eval mode
         self.class_names = list(class_names or CATEGORIES)
         for stage in STAGES:  # train_acc, val_acc, test_acc
             setattr(self, f"{stage}_acc", MulticlassAccuracy(len(self.class_names), average="micro",
@@ -43,6 +47,12 @@ class PlaceClassifier(L.LightningModule):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(x)
+
+    def train(self, mode: bool = True):
+        super().train(mode)
+        for norm in getattr(self, "_frozen_norms", ()):  # frozen features keep their statistics
+            norm.eval()
+        return self
 
     def _step(self, batch, stage: str) -> dict:
         x, y = batch
