@@ -52,10 +52,12 @@ def test_every_experiment_profile_composes(name):
 
 @pytest.mark.parametrize("name", options("data"))
 def test_every_data_config_instantiates_a_datamodule(name, tmp_path):
-    cfg = composed(f"data={name}", f"paths.cache_dir={tmp_path}", *(
-        [f"data.root={tmp_path}"] if name == "mpo_sparse" else []))
+    needs = {"mpo_sparse": [f"data.root={tmp_path}"], "recordings": [f"data.labels={tmp_path}/l.csv"]}
+    cfg = composed(f"data={name}", f"paths.cache_dir={tmp_path}", *needs.get(name, []))
     dm = instantiate(cfg.data)
-    assert dm.hparams.cache_dir == str(tmp_path) and dm.hparams.val_split == "set"
+    # labelled spans are few sets: no whole one to spare for validation
+    assert dm.hparams.cache_dir == str(tmp_path)
+    assert dm.hparams.val_split == ("none" if name == "recordings" else "set")
 
 
 @pytest.mark.parametrize("name", options("trainer"))

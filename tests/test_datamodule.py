@@ -35,3 +35,15 @@ def test_depth_and_reflectance_are_different_channels(cache_dir):
 def test_bad_modality():
     with pytest.raises(ConfigError, match="data.modality"):
         MPODataModule(modality="rgb")
+
+
+def test_no_training_batch_holds_a_single_scan(cache_dir):
+    """fc1's BatchNorm1d cannot train on one scan: a lone last batch waits for the next epoch
+    (a small labelled set hits this: 5 scans in batches of 4); a last batch of two is kept."""
+    for bs, sizes in ((191, [191]), (190, [190, 2])):
+        dm = MPODataModule(preset="tiny", cache_dir=str(cache_dir), batch_size=bs)
+        dm.prepare_data()
+        dm.setup()
+        assert dm.counts["train"] == 192
+        assert [len(y) for _, y in dm.train_dataloader()] == sizes
+    assert [len(y) for _, y in dm.test_dataloader()] == [24]  # evaluation keeps every scan

@@ -109,7 +109,7 @@ def test_an_int8_export_that_disagrees_is_refused_and_nothing_is_written(cache_d
               f"calib={cache_dir / 'synthetic-tiny-seed0'}", "calib_n=16"])
     assert list(tmp_path.iterdir()) == []  # no model, no temporary file
     # the default calibration is the checkpoint's own training cache: not on this machine
-    with pytest.raises(ConfigError, match="calib=: the checkpoint's training cache .* is not on this machine"):
+    with pytest.raises(ConfigError, match="calib=: the checkpoint's training cache .* is not on this"):
         main([f"ckpt={FIXTURE}", f"out={tmp_path / 'm8.onnx'}", "quantize=int8"])
     with pytest.raises(ConfigError, match="quantize=int4: none or int8"):
         main([f"ckpt={FIXTURE}", f"out={tmp_path / 'm8.onnx'}", "quantize=int4"])

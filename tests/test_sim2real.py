@@ -146,6 +146,14 @@ def test_augmentation_is_off_when_off_and_each_option_changes_only_what_it_names
     # intensity gain: the reflectance channel only, clipped at 1
     y = domain_randomize(x, check_augment({"intensity_gain": [2.0, 4.0]}), 0, 1, g)
     assert torch.equal(y[:, 0], x[:, 0]) and (y[:, 1] >= x[:, 1]).all() and y[:, 1].max() <= 1
+    # range cut: returns beyond c (per scan, of the maximum range) lost in both channels
+    y = domain_randomize(x, check_augment({"range_cut": [0.2, 0.5]}), 0, 1, g)
+    lost = (y == 0).all(1)
+    assert torch.equal(y[~lost[:, None].expand_as(y)], x[~lost[:, None].expand_as(x)])
+    far = torch.stack([x[i, 0][lost[i]].min() for i in range(8)])  # each scan's cut
+    near = torch.stack([x[i, 0][~lost[i]].max() for i in range(8)])
+    assert (near < far).all() and (far > 0.2 - 1e-3).all() and (near < 0.5 + 1e-3).all()
+    assert far.std() > 0.02  # one cut per scan
     # a depth-only batch has no reflectance channel to scale
     d = x[:, :1]
     assert torch.equal(domain_randomize(d, check_augment({"intensity_gain": [2.0, 4.0]}), 0, None), d)
@@ -155,6 +163,7 @@ def test_augmentation_is_off_when_off_and_each_option_changes_only_what_it_names
     ({"depth_scale": [2.0, 1.0]}, "data.augment.depth_scale"),
     ({"bottom_rows": -1}, "data.augment.bottom_rows"),
     ({"flip_rows": 2}, "data.augment.flip_rows: no such option"),
+    ({"range_cut": [0.5, 1.5]}, "data.augment.range_cut=.*<= 1 \\(of the sensor's maximum range\\)"),
 ])
 def test_a_bad_augmentation_is_refused_naming_its_key(spec, match):
     from mpo_lightning.data.augment import check_augment

@@ -23,6 +23,7 @@ augment:
   bottom_rows: 0
   top_rows: 0
   intensity_gain: null
+  range_cut: null        # [lo, hi] of the sensor's maximum range: returns beyond it lost
 workers: 0               # processes for simulation / ingest; 0 = one per core
 on_bad_scan: raise       # raise | skip
 category_dirs: {}

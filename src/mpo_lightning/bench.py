@@ -565,9 +565,8 @@ def bench_deploy(ckpt: str | None = None) -> dict:
     import torch
 
     from .export import export
-    from .models.inference import (forward, inference_dtype, load_model, prepare_for_inference,
-                                   probabilities)
     from .models.checkpoints import read_checkpoint
+    from .models.inference import forward, inference_dtype, load_model, prepare_for_inference, probabilities
     from .quantize import agreement, calibration_scans
 
     if not ckpt:

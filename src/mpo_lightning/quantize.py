@@ -51,8 +51,13 @@ def calibration_scans(ckpt: str | Path, hp: dict, calib: str | None, n: int, tru
 def quantize_int8(fp32: Path, out: Path, calib: np.ndarray, batch: int = 16) -> None:
     """``fp32`` (an exported model) as int8 at ``out``: QDQ, per-channel int8 weights,
     uint8 activations with ranges from ``calib``."""
-    from onnxruntime.quantization import (CalibrationDataReader, CalibrationMethod, QuantFormat,
-                                          QuantType, quantize_static)
+    from onnxruntime.quantization import (
+        CalibrationDataReader,
+        CalibrationMethod,
+        QuantFormat,
+        QuantType,
+        quantize_static,
+    )
     from onnxruntime.quantization.shape_inference import quant_pre_process
 
     class Batches(CalibrationDataReader):

@@ -26,7 +26,7 @@ def random_flip_shift(x: torch.Tensor, flip_p: float = 0.5, shift: bool = True,
 
 # Sim-to-real: what the simulator cannot know about a real sensor and place, varied per scan
 # so that a real scan looks like one more sample (domain randomisation, Tobin et al. 2017).
-AUGMENT_KEYS = ("depth_scale", "bottom_rows", "top_rows", "intensity_gain")
+AUGMENT_KEYS = ("depth_scale", "bottom_rows", "top_rows", "intensity_gain", "range_cut")
 
 
 def check_augment(spec: dict | None) -> dict:
@@ -37,11 +37,12 @@ def check_augment(spec: dict | None) -> dict:
     unknown = sorted(set(spec) - set(AUGMENT_KEYS))
     if unknown:
         raise ConfigError(f"data.augment.{unknown[0]}: no such option ({', '.join(AUGMENT_KEYS)})")
-    for key in ("depth_scale", "intensity_gain"):
+    for key in ("depth_scale", "intensity_gain", "range_cut"):
         if key in spec:
             lo, hi = (float(v) for v in spec[key])
-            if not 0 < lo <= hi:
-                raise ConfigError(f"data.augment.{key}={spec[key]}: [lo, hi] with 0 < lo <= hi")
+            if not 0 < lo <= hi or (key == "range_cut" and hi > 1):
+                raise ConfigError(f"data.augment.{key}={spec[key]}: [lo, hi] with 0 < lo <= hi"
+                                  + (" <= 1 (of the sensor's maximum range)" if key == "range_cut" else ""))
             spec[key] = (lo, hi)
     for key in ("bottom_rows", "top_rows"):
         if key in spec and int(spec[key]) < 0:
@@ -64,7 +65,9 @@ def domain_randomize(x: torch.Tensor, spec: dict, depth: int | None, reflectance
       range pushed past the maximum returns nothing (0 in every channel), as a real one;
     - ``bottom_rows: k``, ``top_rows: k``: 0..k rows at the bottom (the vehicle's body) or
       the top (a sensor that sees less upwards) return nothing;
-    - ``intensity_gain: [lo, hi]``: the reflectance channel times g (log-uniform), clipped at 1.
+    - ``intensity_gain: [lo, hi]``: the reflectance channel times g (log-uniform), clipped at 1;
+    - ``range_cut: [lo, hi]``: returns beyond c of the sensor's maximum range are lost
+      (log-uniform c; a sensor that sees less far, or far surfaces too dark to return).
 
     ``depth`` and ``reflectance``: their channels in ``x`` (None: not there)."""
     if not spec:
@@ -78,6 +81,9 @@ def domain_randomize(x: torch.Tensor, spec: dict, depth: int | None, reflectance
         scaled = x[:, depth] * s[:, None, None]
         keep &= (scaled <= 1.0)[:, None]
         x[:, depth] = scaled
+    if "range_cut" in spec and depth is not None:
+        c = _log_uniform(n, *spec["range_cut"], dev, generator).to(x.dtype)
+        keep &= (x[:, depth] <= c[:, None, None])[:, None]
     rows = torch.arange(h, device=dev)
     if spec.get("bottom_rows"):
         k = torch.randint(0, int(spec["bottom_rows"]) + 1, (n,), device=dev, generator=generator)

@@ -361,8 +361,90 @@ def _ingest_recording(category: str, s: int, path: Path, sensor: Sensor, on_bad_
     return np.stack(panoramas), rows, {"bad": bad, "dropped": dropped, "notes": notes}
 
 
+def _ingest_spans(recording: Path, spans: list, sets: list[int], sensor: Sensor, reading: dict,
+                  labels: Path):
+    """One recording's rotations that fall in its labelled spans (every ``every_n``-th inside
+    each), as scans of the span's category and set; the rest skipped and counted."""
+    from .spans import SpanClock
+
+    clock = SpanClock(spans, recording, reading["every_n"])
+    scans = read_sequence(recording, reading["topic"], 1, reading["intensity_scale"], sensor.n_rings)
+    panoramas, rows, notes = [], [], Counter()
+    for k, scan in enumerate(scans):
+        if scan.timestamp is None:
+            raise DatasetError(f"{recording}: rotation {k} has no time stamp, which a span label needs")
+        i = clock.assign(scan.timestamp)
+        if i is None:
+            continue
+        panoramas.append(scan_panorama(scan, sensor, recording).astype(np.float16))
+        rows.append((spans[i].category, sets[i], k, f"{recording}#{k}", int(scan.has_intensity)))
+        notes[f"{scans.kind}: " + assumptions(scan, sensor)] += 1
+    clock.check(labels)
+    empty = np.empty((0, 2, sensor.height, sensor.width), np.float16)
+    return (np.stack(panoramas) if panoramas else empty), rows, {
+        "bad": [], "dropped": 0, "notes": notes, "outside": clock.outside,
+        "spans": {str(i): n for i, n in clock.kept.items()}}
+
+
 def _ingest_job(kind: str, *args):
-    return (_ingest_recording if kind == "recording" else _ingest_chunk)(*args)
+    return {"recording": _ingest_recording, "spans": _ingest_spans}.get(kind, _ingest_chunk)(*args)
+
+
+def spans_fingerprint(labels: Path, sensor: Sensor = HDL32E, reading: dict | None = None) -> str:
+    """What identifies a cache of labelled spans: the CSV's text, its recordings' files (names,
+    sizes, times), the sensor and how they are read."""
+    from .spans import read_span_labels
+
+    spans = read_span_labels(labels)
+    recordings = sorted({str(s.recording) for s in spans})
+    return _fingerprint({"v": CACHE_VERSION, "labels": Path(labels).read_text(),
+                         "listing": [(r, _listing_key(Path(r))) for r in recordings],
+                         "sensor": asdict(sensor), "reading": _reading(reading)})
+
+
+def ingest_spans(labels: Path, path: Path, sensor: Sensor = HDL32E, workers: int = 0,
+                 reading: dict | None = None) -> Path:
+    """The labelled spans of ``labels`` (:mod:`.spans`) as a cache at ``path`` (reused when
+    current), one job per recording; the log and ``meta.json`` say how many rotations each
+    span gave and how many fell outside every span."""
+    from .spans import read_span_labels, set_indices
+
+    labels, path, reading = Path(labels), Path(path), _reading(reading)
+    spans, fingerprint = read_span_labels(labels), spans_fingerprint(labels, sensor, reading)
+    if _is_current(path, fingerprint):
+        return path
+    sets = set_indices(spans)
+    recordings = list(dict.fromkeys(s.recording for s in spans))
+    with _building(path):
+        if _is_current(path, fingerprint):
+            return path
+        jobs = [("spans", r, spans, sets, sensor, reading, labels) for r in recordings]
+        sizes = [_rotations_estimate(r, reading["every_n"]) for r in recordings]
+        try:
+            results = run_resumable(path, fingerprint, _ingest_job, jobs, sizes, _scan_bytes(sensor),
+                                    workers or min(os.cpu_count() or 1, 8), f"ingesting {labels}")
+        except DatasetError:  # a span the recording does not hold: keep no empty build behind
+            work = partial_dir(path)
+            if work.is_dir() and not any(f.name != "build.json" for f in work.glob("*.json")):
+                shutil.rmtree(work)
+            raise
+        kept = {int(i): n for r in results for i, n in r[2]["spans"].items()}
+        outside = sum(r[2]["outside"] for r in results)
+        table = []
+        for i, (span, s) in enumerate(zip(spans, sets)):
+            table.append({"line": span.line, "recording": str(span.recording), "start": span.start,
+                          "end": span.end, "category": span.category, "set": span.set_name,
+                          "set_index": s, "rotations": kept.get(i, 0)})
+            log.info("%s:%d: %s %g-%g -> %s (set %s): %d rotations", labels, span.line,
+                     span.recording.name, span.start, span.end, span.category, span.set_name,
+                     kept.get(i, 0))
+        log.info("%s: %d rotations outside every span skipped", labels, outside)
+        rows = [row for r in results for row in r[1]]
+        notes = sum((Counter(r[2]["notes"]) for r in results), Counter())
+        meta = {"fingerprint": fingerprint, "kind": "spans", "root": str(labels), "n": len(rows),
+                "sensor": asdict(sensor), "reading": reading, "read_as": dict(notes),
+                "spans": table, "outside_spans": outside, "skipped": [], "nan_points_dropped": 0}
+        return _write_cache(path, [r[0] for r in results], rows, meta)
 
 
 def _listing_key(path: Path) -> list:

@@ -26,9 +26,11 @@ from .cache import (
     build_synthetic,
     cache_without_source,
     ingest,
+    ingest_spans,
     list_dataset,
     load_cache,
     scans_fingerprint,
+    spans_fingerprint,
     synthetic_fingerprint,
 )
 from .folds import fold_split
@@ -85,12 +87,14 @@ class MPODataModule(L.LightningDataModule):
                  sensor: dict | str | None = None, on_device: bool = True,
                  intensity_scale: float | str = "auto", every_n: int = 1, topic: str | None = None,
                  augment: dict | None = None, randomize: dict | None = None,
-                 reflectance: str = "raw"):
+                 reflectance: str = "raw", labels: str | None = None):
         super().__init__()
         if modality not in MODALITIES:
             raise ConfigError(f"data.modality={modality!r}: choose one of {', '.join(MODALITIES)}")
-        if source not in ("synthetic", "scans"):
-            raise ConfigError(f"data.source={source!r}: choose 'synthetic' or 'scans'")
+        if source not in ("synthetic", "scans", "recordings"):
+            raise ConfigError(f"data.source={source!r}: choose 'synthetic', 'scans' or 'recordings'")
+        if source == "recordings" and not labels:
+            raise ConfigError("data.labels is not set: a CSV of recording,start_s,end_s,category[,set]")
         if source == "scans" and not root:
             raise ConfigError("data.root is not set: point it at a Sparse MPO folder")
         if on_bad_scan not in ("raise", "skip"):
@@ -124,14 +128,18 @@ class MPODataModule(L.LightningDataModule):
             if self.randomize:  # its own cache beside the default one
                 tag = "-r" + hashlib.sha1(json.dumps(self.randomize, sort_keys=True).encode()).hexdigest()[:8]
             return Path(h.cache_dir) / f"synthetic-{h.preset}-seed{h.sim_seed}{tag}"
-        key = hashlib.sha1(str(Path(h.root).resolve()).encode()).hexdigest()[:8]
-        return Path(h.cache_dir) / f"{Path(h.root).resolve().name}-{key}"
+        source = Path(h.labels if h.source == "recordings" else h.root).resolve()
+        key = hashlib.sha1(str(source).encode()).hexdigest()[:8]
+        return Path(h.cache_dir) / f"{source.stem if h.source == 'recordings' else source.name}-{key}"
 
     def prepare_data(self) -> None:
         h = self.hparams
         if h.source == "synthetic":
             self.cache_path = build_synthetic(self._cache_path(), h.preset, h.sim_seed, self.sensor,
                                               h.workers, self.randomize)
+        elif h.source == "recordings":
+            self.cache_path = ingest_spans(Path(h.labels), self._cache_path(), self.sensor,
+                                           h.workers, self.reading)
         elif self._source_gone():
             self.cache_path = self._cache_path()
         else:
@@ -159,6 +167,8 @@ class MPODataModule(L.LightningDataModule):
         h = self.hparams
         if h.source == "synthetic":
             return synthetic_fingerprint(h.preset, h.sim_seed, self.sensor, self.randomize)
+        if h.source == "recordings":
+            return spans_fingerprint(Path(h.labels), self.sensor, self.reading)
         if self._source_gone():
             return self._orphan_meta["fingerprint"]
         return scans_fingerprint(Path(h.root), self._listing(), self.sensor, h.on_bad_scan,
@@ -212,7 +222,10 @@ class MPODataModule(L.LightningDataModule):
             shard = DistributedSampler(ds, world, rank, shuffle=True, seed=self.hparams.split_seed)
             return DataLoader(ds, sampler=_ShardedBatches(shard, bs, drop_last=False), batch_size=None)
         sampler = RandomSampler(ds) if train else SequentialSampler(ds)
-        return DataLoader(ds, sampler=BatchSampler(sampler, bs, drop_last=False), batch_size=None)
+        # a last training batch of one scan: batch norm cannot normalise it (fc1's BatchNorm1d
+        # raises), so that one scan, a different one each epoch, waits for the next
+        lone = train and len(ds) % bs == 1 and len(ds) > 1
+        return DataLoader(ds, sampler=BatchSampler(sampler, bs, drop_last=lone), batch_size=None)
 
     def train_dataloader(self):
         return self._loader("train", True)

@@ -19,7 +19,8 @@ log = logging.getLogger(__name__)
 # Options added after runs were kept in the ledger, with their off value: a run that leaves them
 # off keys as it did before they existed, so that it still counts as done.
 LATER_OPTIONS = (("data", "reflectance", "raw"), ("data", "randomize", "falloff", None),
-                 ("data", "randomize", "laser_gain", None), ("init_from", None), ("freeze", None))
+                 ("data", "randomize", "laser_gain", None), ("init_from", None), ("freeze", None),
+                 ("data", "augment", "range_cut", None))
 
 
 def config_key(cfg: DictConfig, resumable: bool = False, legacy: bool = False) -> str:

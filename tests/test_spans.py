@@ -1,0 +1,97 @@
+"""A robot's own drive labelled by time span (``data=recordings data.labels=<csv>``): spans
+become sets of their category, rotations outside every span are skipped and counted, a fold
+tests on whole spans, and a bad row is refused naming the CSV's line."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from mpo_lightning.core.errors import ConfigError, DatasetError
+from tests.conftest import REPO, real_file
+
+PARENT = REPO / "tests" / "fixtures" / "vgg_w0.0625_e9bf703.ckpt"  # a tiny simulator model
+# the shared pcap's five rotations (~0.086 s apart), twice: ten rotations over 0-0.77 s
+SPANS = ("drive.bag,0.05,0.25,coast\n"      # rotations 1, 2
+         "drive.bag,0.25,0.50,forest\n"     # 3, 4, 5
+         "drive.bag,0.50,0.80,coast\n")     # 6, 7, 8, 9; rotation 0 lies outside every span
+
+
+@pytest.fixture(scope="module")
+def drive(tmp_path_factory):
+    from mpo_lightning.data.recordings import read_sequence, write_bag
+
+    root = tmp_path_factory.mktemp("drive")
+    turns = list(read_sequence(real_file("hdl32e_road.pcap")))
+    t0, period = turns[0].timestamp, turns[1].timestamp - turns[0].timestamp
+    twice = [dataclasses.replace(s, timestamp=t0 + period * k) for k, s in enumerate(turns + turns)]
+    write_bag(root / "drive.bag", twice)
+    (root / "spans.csv").write_text("recording,start_s,end_s,category\n" + SPANS)
+    return root
+
+
+def test_each_span_is_a_set_of_its_category_and_the_rest_is_counted(drive, tmp_path):
+    from mpo_lightning.data.cache import load_cache
+    from mpo_lightning.data.datamodule import MPODataModule
+
+    dm = MPODataModule(source="recordings", labels=str(drive / "spans.csv"), cache_dir=str(tmp_path),
+                       val_split="none", fold=0, workers=1)
+    dm.prepare_data()
+    cache = load_cache(dm.cache_path)
+    meta = json.loads((dm.cache_path / "meta.json").read_text())
+    assert [s["rotations"] for s in meta["spans"]] == [2, 3, 4] and meta["outside_spans"] == 1
+    assert [(s["category"], s["set"], s["set_index"]) for s in meta["spans"]] == [
+        ("coast", "drive.bag#0", 0), ("forest", "drive.bag#1", 0), ("coast", "drive.bag#2", 1)]
+    names = np.array(["coast", "forest", "parking_in", "parking_out", "residential", "urban"])
+    got = sorted(zip(names[cache.category], cache.set, [s.rsplit("#", 1)[1] for s in cache.source]))
+    assert got == sorted([("coast", 0, "1"), ("coast", 0, "2"), ("forest", 0, "3"), ("forest", 0, "4"),
+                          ("forest", 0, "5"), *(("coast", 1, str(k)) for k in range(6, 10))])
+    dm.setup()
+    assert dm.counts == {"train": 4, "val": 0, "test": 5}  # fold 0: spans 0 and 1, whole
+
+
+@pytest.mark.e2e
+def test_a_two_fold_sweep_from_a_simulator_model_tests_whole_spans(drive, tmp_path):
+    from tests.helpers import NO_TEST_FIGURES, run_train
+
+    out = tmp_path / "runs"
+    out.mkdir()
+    r = run_train("fold=0,1", "data=recordings", f"data.labels={drive / 'spans.csv'}",
+                  f"init_from='{PARENT}'", "model_width=0.0625", "data.batch_size=4",
+                  *NO_TEST_FIGURES, cache_dir=tmp_path / "cache", output_root=out, multirun=True,
+                  timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    m = [json.loads((out / "default" / "vgg" / "depth" / f"fold={k}" / "metrics.json").read_text())
+         for k in (0, 1)]
+    assert [x["n_test"] for x in m] == [5, 4] and [x["n_train"] for x in m] == [4, 5]
+    # fold 0 tests the first coast span and the forest span, fold 1 the second coast span
+    assert [sum(row) for row in m[0]["confusion"]][:2] == [2, 3]
+    assert [sum(row) for row in m[1]["confusion"]][:2] == [4, 0]
+    assert all(x["init_from"]["path"] == str(PARENT.resolve()) for x in m)
+
+
+@pytest.mark.parametrize("rows, error, match", [
+    ("drive.bag,0.1,0.3,coast\ndrive.bag,0.2,0.4,forest\n", ConfigError,
+     r"spans.csv:3: overlaps the span of line 2 \(0.1-0.3 s\) in drive.bag"),
+    ("drive.bag,0.1,0.3,beach\n", ConfigError, r"spans.csv:2: category 'beach' is not one of"),
+    ("drive.bag,0.3,0.1,coast\n", ConfigError, r"spans.csv:2: the span ends \(0.1\) before it starts"),
+    ("nowhere.bag,0.1,0.3,coast\n", DatasetError, r"spans.csv:2: recording nowhere.bag not found"),
+    ("drive.bag,0.1,0.3,coast\ndrive.bag,5,9,urban\n", DatasetError,
+     r"spans.csv:3: the span 5-9 s holds no rotation of drive.bag, whose rotations run 0-0.77\d s"),
+])
+def test_a_bad_span_is_refused_naming_its_line(drive, tmp_path, rows, error, match):
+    from mpo_lightning.data.datamodule import MPODataModule
+
+    (drive / "bad").mkdir(exist_ok=True)
+    csv = drive / "bad" / "spans.csv"
+    csv.write_text("recording,start_s,end_s,category\n" + rows.replace("drive.bag", "../drive.bag")
+                   .replace("nowhere.bag", "../nowhere.bag"))
+    with pytest.raises(error, match=match.replace("drive.bag", r"(\.\./)?drive.bag")
+                       .replace("nowhere.bag", r"\.\./nowhere.bag")):
+        dm = MPODataModule(source="recordings", labels=str(csv), cache_dir=str(tmp_path), workers=1)
+        dm.prepare_data()
+    assert not any(p.name.endswith(".partial") or (p / "meta.json").exists()
+                   for p in tmp_path.iterdir())  # nothing half-written
