@@ -45,7 +45,8 @@ def test_a_child_starts_at_its_parents_loss_and_freeze_keeps_every_convolution(p
         theirs = float(F.cross_entropy(pnet.eval()(seen["x"].float()), seen["y"]))
     assert seen["loss"] == pytest.approx(theirs, abs=1e-5)
     # after training: every convolution and its batch norm as the parent had them; the head moved
-    cnet, hp = load_checkpoint_model(m["best_checkpoint"])
+    assert m["best_checkpoint"] == "checkpoints/best.ckpt"  # relative to the run folder
+    cnet, hp = load_checkpoint_model(tmp_path.joinpath(*RUN[:3], "fold=1", m["best_checkpoint"]))
     child, mother = cnet.state_dict(), pnet.state_dict()
     convs = [k for k in mother if k.startswith("features.")]
     assert convs and all(torch.equal(child[k], mother[k]) for k in convs)

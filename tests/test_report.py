@@ -172,8 +172,8 @@ def test_reproduce_plans_runs_and_tabulates_one_fold(table3_tiny, monkeypatch, c
                            [0], args[split + 1:], ("table3_quick",))
     assert sum(r["done"] for r in again) == 1 and sum(r["twin"] is not None for r in again) == 1
     m = json.loads((target / "metrics.json").read_text())
-    assert m["reused_from"] == str(twins[0]["twin"]) and Path(m["best_checkpoint"]).is_relative_to(target)
-    assert Path(m["best_checkpoint"]).is_file()
+    assert m["reused_from"] == str(twins[0]["twin"]) and not Path(m["best_checkpoint"]).is_absolute()
+    assert (target / m["best_checkpoint"]).is_file()
     twin_m = json.loads((twins[0]["twin"] / "metrics.json").read_text())
     assert twin_m["config_key"] != m["config_key"] and "reused_from" not in twin_m  # not written through
     # only the checkpoints are shared; a log is appended to, a lock locks its inode

@@ -95,9 +95,9 @@ def adopt_twin(run: dict) -> None:
     shutil.copytree(twin, partial, copy_function=link_checkpoints,
                     ignore=shutil.ignore_patterns(LOCK, HOLDER))
     metrics = json.loads((twin / "metrics.json").read_text())
-    best = metrics.get("best_checkpoint")
-    if best and Path(best).is_relative_to(twin):
-        metrics["best_checkpoint"] = str(target / Path(best).relative_to(twin))
+    best = metrics.get("best_checkpoint")  # relative to the run folder (older runs: absolute)
+    if best and Path(best).is_absolute() and Path(best).is_relative_to(twin):
+        metrics["best_checkpoint"] = str(Path(best).relative_to(twin))
     metrics.update(config_key=config_key(run["cfg"]), reused_from=str(twin))
     atomic_write_json(partial / "metrics.json", metrics)
     partial.rename(target)

@@ -59,6 +59,16 @@ def without_validation(cfg: DictConfig) -> None:
              "all %s epochs, testing the last epoch's weights", cfg.trainer.max_epochs)
 
 
+def _within(path: str | None, run_dir: Path) -> str | None:
+    """``path`` relative to the run's folder where it lies inside it (as best.ckpt does)."""
+    if not path:
+        return path
+    try:
+        return str(Path(path).resolve().relative_to(run_dir.resolve()))
+    except ValueError:
+        return str(path)
+
+
 def train(cfg: DictConfig) -> dict:
     import lightning as L
     import torch
@@ -171,7 +181,7 @@ def train(cfg: DictConfig) -> dict:
         "n_train": datamodule.counts["train"],
         "n_val": datamodule.counts["val"],
         "epochs": int(trainer.current_epoch),
-        "best_checkpoint": best,
+        "best_checkpoint": _within(best, run_dir),  # relative: a moved folder stays right
         "tested_weights": tested,
         "best_val_loss": None if best_val_loss is None else float(best_val_loss),
         "precision": str(trainer.precision),
