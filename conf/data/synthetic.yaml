@@ -40,4 +40,8 @@ randomize:
   rotation_hz: null
   falloff: null
   laser_gain: null
+# Unlabelled real scans of the target sensor (files, folders, globs or recordings; null: off):
+# each training step adds target_weight x CORAL between their fc1 features and the batch's.
+target: null
+target_weight: 1.0
 on_device: true          # keep the fold on the training device (GPU) and slice batches there

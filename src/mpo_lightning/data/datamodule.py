@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+from dataclasses import asdict
 from pathlib import Path
 
 import lightning as L
@@ -87,7 +88,8 @@ class MPODataModule(L.LightningDataModule):
                  sensor: dict | str | None = None, on_device: bool = True,
                  intensity_scale: float | str = "auto", every_n: int = 1, topic: str | None = None,
                  augment: dict | None = None, randomize: dict | None = None,
-                 reflectance: str = "raw", labels: str | None = None):
+                 reflectance: str = "raw", labels: str | None = None, target: str | None = None,
+                 target_weight: float = 1.0):
         super().__init__()
         if modality not in MODALITIES:
             raise ConfigError(f"data.modality={modality!r}: choose one of {', '.join(MODALITIES)}")
@@ -116,6 +118,10 @@ class MPODataModule(L.LightningDataModule):
         self.randomize = check_randomize(randomize)
         if self.randomize and source != "synthetic":
             raise ConfigError("data.randomize varies the simulator: it needs data.source=synthetic")
+        if float(target_weight) < 0:
+            raise ConfigError(f"data.target_weight={target_weight}: a weight >= 0")
+        self.target_weight = float(target_weight)
+        self.target_x: torch.Tensor | None = None  # data.target's unlabelled scans, at setup
         self.class_names = list(CATEGORIES)
         self.cache_path: Path | None = None
         self.channels_last = False  # set by the entry point with perf.channels_last
@@ -177,9 +183,41 @@ class MPODataModule(L.LightningDataModule):
     def setup(self, stage: str | None = None) -> None:
         if getattr(self, "_split", None) is None:
             self._split = self._load_split()
+        if self.hparams.target and self.target_x is None:
+            self.target_x = self._load_target()
         device = self._device()  # setup may run before a trainer (and its device) is attached
         if self._split["train"].x.device != device:
             self._split = {k: _Batches(b.x.to(device), b.y.to(device)) for k, b in self._split.items()}
+        if self.target_x is not None and self.target_x.device != device:
+            self.target_x = self.target_x.to(device)
+
+    def _load_target(self) -> torch.Tensor:
+        """``data.target``'s scans (files, folders, globs, recordings: every ``every_n``-th
+        rotation), read as a checkpoint of this run reads its inputs; no label is read."""
+        from .inputs import expand_inputs, read_input, recording_inputs
+        from .recordings import is_recording
+
+        hp = {"modality": self.modality, "input_sensor": asdict(self.sensor),
+              "input_intensity_scale": self.reading["intensity_scale"],
+              "input_reflectance": self.reflectance}
+        scans = []
+        for f in expand_inputs(self.hparams.target):
+            if is_recording(f):
+                scans += [x for _, x, _ in recording_inputs(f, hp, self.reading["every_n"],
+                                                            self.reading["topic"])]
+            else:
+                scans.append(read_input(f, hp))
+        log.info("data.target: %d unlabelled scans of %s for CORAL (weight %g)", len(scans),
+                 self.hparams.target, self.target_weight)
+        return torch.stack(scans).to(torch.float16)
+
+    def target_batch(self, n: int) -> torch.Tensor:
+        """``n`` of the target scans, drawn with replacement, flipped and shifted as training
+        batches are."""
+        x = self.target_x
+        idx = torch.randint(0, len(x), (n,), device=x.device)
+        out = random_flip_shift(x[idx].float(), 0.5 if self.hparams.flip else 0.0, self.hparams.shift)
+        return out.contiguous(memory_format=torch.channels_last) if self.channels_last else out
 
     def tensors(self, split: str) -> tuple[torch.Tensor, torch.Tensor]:
         """The panoramas (float16) and labels of ``train``, ``val`` or ``test``, where they live."""

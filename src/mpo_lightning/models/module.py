@@ -56,8 +56,23 @@ class PlaceClassifier(L.LightningModule):
 
     def _step(self, batch, stage: str) -> dict:
         x, y = batch
-        out = self(x)
-        loss = F.cross_entropy(out, y)  # on log-probabilities too: their log-softmax is themselves
+        target = self._target_batch(len(x)) if stage == "train" else None
+        if target is None:
+            out = self(x)
+            loss = F.cross_entropy(out, y)  # on log-probabilities too: their log-softmax is themselves
+        else:  # data.target: one forward of source and target scans, CORAL on fc1's features
+            from .coral import coral_loss
+
+            features = {}
+            hook = self.net.fc1.register_forward_hook(lambda m, i, o: features.update(fc1=o))
+            try:
+                both = self(torch.cat([x, target.to(x.dtype)]))
+            finally:
+                hook.remove()
+            out, n = both[:len(x)], len(x)
+            coral = coral_loss(features["fc1"][:n], features["fc1"][n:])
+            self.log("train/coral", coral, on_step=True, on_epoch=True)
+            loss = F.cross_entropy(out, y) + self.trainer.datamodule.target_weight * coral
         acc = getattr(self, f"{stage}_acc")
         acc(out, y)
         train = stage == "train"
@@ -66,6 +81,16 @@ class PlaceClassifier(L.LightningModule):
                  sync_dist=not train)
         self.log(f"{stage}/acc", acc, on_step=False, on_epoch=True, prog_bar=stage == "val")
         return {"loss": loss, "outputs": out.detach()}
+
+    def _target_batch(self, n: int) -> torch.Tensor | None:
+        trainer = getattr(self, "_trainer", None)
+        dm = getattr(trainer, "datamodule", None) if trainer is not None else None
+        if dm is None or getattr(dm, "target_x", None) is None:
+            return None
+        if not isinstance(getattr(self.net, "fc1", None), nn.Module):
+            raise ConfigError(f"data.target aligns fc1's features (CORAL): {self.hparams.model_name} "
+                              "has no fc1")
+        return dm.target_batch(n)
 
     def training_step(self, batch, batch_idx):
         return self._step(batch, "train")

@@ -20,7 +20,8 @@ log = logging.getLogger(__name__)
 # off keys as it did before they existed, so that it still counts as done.
 LATER_OPTIONS = (("data", "reflectance", "raw"), ("data", "randomize", "falloff", None),
                  ("data", "randomize", "laser_gain", None), ("init_from", None), ("freeze", None),
-                 ("data", "augment", "range_cut", None))
+                 ("data", "augment", "range_cut", None), ("data", "target", None),
+                 ("data", "target_weight", 1.0))
 
 
 def config_key(cfg: DictConfig, resumable: bool = False, legacy: bool = False) -> str:
