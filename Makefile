@@ -16,7 +16,7 @@ REPRO      = $(PY) -m mpo_lightning.reproduce --outputs $(OUTPUTS) --data $(DATA
              $(if $(FOLDS),--folds $(FOLDS))
 
 .DEFAULT_GOAL := help
-.PHONY: help install test train tensorboard lint clean bench reproduce-table3 reproduce-unimodal reproduce-figures keep-results rekey-runs real-pictures drive-timeline sim2real
+.PHONY: help install test train tensorboard lint clean docs docs-serve bench reproduce-table3 reproduce-unimodal reproduce-figures keep-results rekey-runs real-pictures drive-timeline sim2real
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z0-9_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-16s %s\n", $$1, $$2}'
@@ -58,6 +58,12 @@ keep-results:  ## copy each run's metrics.json and the tables from OUTPUTS into 
 
 rekey-runs:  ## make the config keys of OUTPUTS' runs written before 2026-12-17 placeless, in place (a moved folder's finished runs count as done again)
 	$(PY) -m mpo_lightning.runs.ledger --rekey $(OUTPUTS)
+
+docs:  ## the documentation site (docs/, mkdocs.yml) into site/, every link checked
+	$(PY) -m mkdocs build --strict
+
+docs-serve:  ## the documentation site served at http://127.0.0.1:8000, rebuilt on every edit
+	$(PY) -m mkdocs serve
 
 SHARED ?= ../shared
 EVAL   ?= $(SHARED)/real_places.csv

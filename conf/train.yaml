@@ -23,10 +23,10 @@ init_from: null           # a checkpoint of ours whose weights this run starts f
 freeze: null              # features: only the fully connected head trains (convolutions and their batch norms kept)
 run_dir: ${paths.output_root}/${experiment_name}/${model.name}/${data.modality}/fold=${fold}
 
-# Speed knobs (see the README's performance section). Grad-CAM always runs in fp32 on the
+# Speed knobs (see docs/performance.md). Grad-CAM always runs in fp32 on the
 # uncompiled module.
 perf:
-  channels_last: auto    # true, false or auto: on unless a conv has < 16 filters (README)
+  channels_last: auto    # true, false or auto: on unless a conv has < 16 filters (docs/performance.md)
   compile: false         # torch.compile the network
 
 # The paper's recipe (section "Training").

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The GPU figures of the README's performance section, in one prepared run on a CUDA machine
+# The GPU figures of docs/performance.md, in one prepared run on a CUDA machine
 # (one GPU, ~15 minutes): the bench, vgg training images/s at batch 64 against the model-only
 # upper bound, and the wall time of a 10-fold vgg sweep on the full-size synthetic MPO.
 #   bash scripts/gpu_check.sh [OUT_DIR]

@@ -16,7 +16,7 @@ split_seed: ${seed}
 flip: true
 shift: true
 # Sim-to-real domain randomisation of the training batches (on the device, per scan; null: off;
-# README, "Sim-to-real"): depth_scale [lo, hi] (the scene's scale), bottom_rows / top_rows k
+# docs/sim-to-real.md): depth_scale [lo, hi] (the scene's scale), bottom_rows / top_rows k
 # (0..k rows return nothing), intensity_gain [lo, hi] (the reflectance channel's gain).
 augment:
   depth_scale: null

@@ -1,5 +1,5 @@
 # @package _global_
-# The recommended simulator-only model for real scans (README, "Sim-to-real"; `make sim2real`):
+# The recommended simulator-only model for real scans (docs/sim-to-real.md; `make sim2real`):
 # the quick profile's recipe (SGD annealed from 1e-2, no validation) at full width on the
 # `small` preset for 12 epochs, with the simulated sensor randomised per scan: its beam layout
 # (HDL-32E, HDL-64E, VLP-32C, OS1-64, each projected onto 32 x 384 as a real scan of it is:

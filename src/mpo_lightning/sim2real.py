@@ -1,7 +1,7 @@
-"""``python -m mpo_lightning.sim2real --outputs DIR [--eval CSV] [-- OVERRIDES]``: the README's
-recommended simulator-only model (``conf/experiment/sim2real.yaml``), trained from nothing on
-the embedded world, then scored on labelled real scans (default ``../shared/real_places.csv``)
-with the recommended ``predict`` options. Writes ``DIR/sim2real/model.ckpt``,
+"""``python -m mpo_lightning.sim2real --outputs DIR [--eval CSV] [-- OVERRIDES]``: the
+recommended simulator-only model of docs/sim-to-real.md (``conf/experiment/sim2real.yaml``),
+trained from nothing on the embedded world, then scored on labelled real scans (default
+``../shared/real_places.csv``) with the recommended ``predict`` options. Writes ``DIR/sim2real/model.ckpt``,
 ``DIR/sim2real/eval.csv`` (predict's CSV with ``label`` and ``correct``) and
 ``DIR/sim2real/table.md``, and prints the table. A finished training run is skipped (as
 ``train`` skips it), so running it again only scores."""

@@ -27,7 +27,7 @@ BASE_DROP = 0.01
 # Holes and tilt (v4): a mount that is not level (per set), pitch and roll from the road (per
 # scan), per-laser elevation offsets of this unit (as in an HDL-32E's calibration file), and
 # returns lost the more the weaker and the farther they are. v5 fitted the hole rates to the
-# real scans of ../shared/real (README, "Realism"): isolated one-pixel holes 0.48-0.87 % per
+# real scans of ../shared/real (docs/simulator.md, "Realism"): isolated one-pixel holes 0.48-0.87 % per
 # category (real: 0.46-0.80 %), urban's missing share 0.126 (real streets: 0.115-0.131).
 MOUNT_TILT_SIGMA = 0.3  # degrees, per set
 ROAD_TILT_SIGMA = 0.4  # degrees, per scan
@@ -50,7 +50,7 @@ SIM_VERSION = 6  # bump when the scenes or the sensor model change: caches rebui
 # The intensity model (return_intensity), fitted by a grid search to the real HDL-32E scans of
 # ../shared/real/ (intensity / 255 over a panorama's returns: median, 90th and 99th
 # percentiles of the nuScenes and pcap streets for urban, residential and parking_out, of the
-# indoor scan for parking_in; README, "Realism"). v1 read two to five times too bright.
+# indoor scan for parking_in; docs/simulator.md, "Realism"). v1 read two to five times too bright.
 INTENSITY = {"gain": 0.9, "near": 5.0, "power": 1.5, "speckle": 0.4, "floor": 1.0}
 PRESETS = {"tiny": 4, "quick": 20, "small": 30, "full": None}
 

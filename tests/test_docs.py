@@ -1,0 +1,53 @@
+"""The documentation: the site builds with every link and page in place (``mkdocs build
+--strict``), and every command the README and the pages show exists."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+
+import pytest
+
+from tests.conftest import REPO
+
+PAGES = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
+
+
+def _shown(pattern: str) -> set[str]:
+    return {m for page in PAGES for m in re.findall(pattern, page.read_text())}
+
+
+def test_the_site_builds_strictly(tmp_path):
+    site = tmp_path / "site"
+    r = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-q", "-d", str(site)],
+                       cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert (tmp_path / "site" / "sim-to-real" / "index.html").is_file()
+
+
+def test_every_module_the_docs_run_answers_help():
+    modules = _shown(r"python -m (mpo_lightning(?:\.[a-z0-9_]+)*)")
+    assert {"mpo_lightning.train", "mpo_lightning.predict", "mpo_lightning.sim2real"} <= modules
+
+    def helps(module):
+        r = subprocess.run([sys.executable, "-m", module, "--help"], cwd=REPO, capture_output=True,
+                           text=True, timeout=120)
+        return module, r.returncode, (r.stdout + r.stderr)[-300:]
+
+    with ThreadPoolExecutor(4) as pool:
+        failed = [(m, rc, out) for m, rc, out in pool.map(helps, sorted(modules)) if rc != 0]
+    assert not failed, failed
+
+
+def test_every_make_target_the_docs_show_is_in_the_makefile():
+    targets = set(re.findall(r"^([a-z][a-z0-9-]*):", (REPO / "Makefile").read_text(), re.M))
+    shown = _shown(r"\bmake ([a-z][a-z0-9-]+)")
+    assert shown and not shown - targets, sorted(shown - targets)
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
+def test_no_page_names_a_development_machines_folder(page):
+    text = page.read_text()
+    assert not re.findall(r"/work/|/home/\w+|scratch/\w+", text)
