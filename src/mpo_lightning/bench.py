@@ -311,15 +311,15 @@ FULL_MPO_SCANS = 34_200  # the Sparse MPO
 def bench_checksum() -> dict:
     """What checking a cache's BLAKE2b costs, on the ``small`` cache, beside loading it, and
     projected on a full-size cache (34,200 scans) at the same rates."""
-    from .data.cache import _checksum, load_cache
+    from .data.cache import content_checksum, load_cache
     from .runs.config import compose_train, datamodule
 
     dm = datamodule(compose_train(["data.preset=small"]))
     dm.prepare_data()
     file = dm.cache_path / "panoramas.npy"
     size, n = file.stat().st_size, len(load_cache(dm.cache_path).source)
-    _checksum(file)  # warm the page cache: the figure is the hash's, not the disk's
-    check = _best_of(lambda: _checksum(file), 3, 1)
+    content_checksum(file)  # warm the page cache: the figure is the hash's, not the disk's
+    check = _best_of(lambda: content_checksum(file), 3, 1)
     load = _best_of(lambda: np.ascontiguousarray(np.load(file)), 3, 1)
     full = FULL_MPO_SCANS * size / n
     return {"checksum_small_s": check, "checksum_gb_per_s": size / check / 1e9,

@@ -104,7 +104,8 @@ def _is_current(path: Path, fingerprint: str) -> bool:
 _VERIFIED: set = set()  # caches whose checksum this process has checked
 
 
-def _checksum(file: Path) -> str:
+def content_checksum(file: Path) -> str:
+    """The blake2b digest a cache's meta.json records for its panoramas (read in 4 MB blocks)."""
     h = hashlib.blake2b(digest_size=16)
     with open(file, "rb") as f:
         while chunk := f.read(1 << 22):
@@ -124,7 +125,7 @@ def content_problem(path: Path, meta: dict) -> str | None:
         return f"panoramas.npy holds {size} bytes, its meta.json says {content['bytes']} (cut short?)"
     key = (str(path.resolve()), content["blake2b"])
     if key not in _VERIFIED:
-        if _checksum(file) != content["blake2b"]:
+        if content_checksum(file) != content["blake2b"]:
             return "panoramas.npy does not match the checksum in its meta.json (damaged)"
         _VERIFIED.add(key)
     return None
@@ -146,7 +147,7 @@ def _write_cache(path: Path, parts: list[np.ndarray], rows: list[tuple], meta: d
     out.flush()
     del out
     meta = {**meta, "content": {"bytes": (tmp / "panoramas.npy").stat().st_size,
-                                "blake2b": _checksum(tmp / "panoramas.npy")}}
+                                "blake2b": content_checksum(tmp / "panoramas.npy")}}
     with open(tmp / "index.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["category", "set", "scan", "source", "reflectance"])
