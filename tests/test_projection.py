@@ -101,3 +101,26 @@ def test_threads_get_their_own_scratch_buffers():
         for _ in range(3):
             got = list(pool.map(to_panorama, scans * 4))
             assert all(np.array_equal(g, expected[i % 4]) for i, g in enumerate(got))
+
+
+def test_a_read_scan_projects_as_the_framework_reads_it():
+    """``to_panorama(load_scan(path))`` is ``read_as_panorama``'s picture (rings and firings),
+    with fewer horizontally isolated holes than its bare points binned by elevation."""
+    from pathlib import Path
+
+    from mpo_lightning.data import load_scan
+    from mpo_lightning.data.inputs import read_as_panorama
+    from tests.conftest import real_file
+
+    path = real_file("nuscenes_n015_lidar_top.pcd.bin")
+    scan = load_scan(path)
+    pano = to_panorama(scan)
+    np.testing.assert_array_equal(pano, read_as_panorama(Path(path), HDL32E)[0])
+
+    def isolated(p):
+        d = p[0]
+        return float(((d == 0) & (np.roll(d, 1, 1) > 0) & (np.roll(d, -1, 1) > 0)).mean())
+
+    assert isolated(pano) < 0.5 * isolated(to_panorama(scan.points))
+    with pytest.raises(ValueError, match="the scan's own rings and firings are used"):
+        to_panorama(scan, rows=scan.rows)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from mpo_lightning.core.errors import ConfigError
-from mpo_lightning.timeline import ema_filter, hmm_filter, smooth
+from mpo_lightning.viz.timeline import ema_filter, hmm_filter, smooth
 
 
 def flickering_drive(seed=0, n=80, switch=40, k=6):

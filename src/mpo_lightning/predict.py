@@ -25,7 +25,7 @@ from .data.labels import read_scan_labels
 from .data.recordings import is_recording
 from .data.sensors import make_sensor
 from .models.inference import load_predictor
-from .timeline import smooth, timeline_figure
+from .viz.timeline import smooth, timeline_figure
 
 USAGE = __doc__.strip() + """
   optional: batch_size=16 precision=auto (bf16 where the processor does bf16 fast; bf16, 32)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .core.errors import ConfigError
+from ..core.errors import ConfigError
 
 SMOOTHERS = ("none", "ema", "hmm")
 
@@ -57,7 +57,7 @@ def smooth(probs: np.ndarray, method: str = "none", stickiness: float = 0.95,
 def timeline_figure(times: np.ndarray, probs: np.ndarray, names: list[str],
                     chosen: np.ndarray | None = None, title: str = "", xlabel: str = "time [s]"):
     """Stacked class probabilities along the drive and the chosen category as a band."""
-    from .viz.figures import plt
+    from .figures import plt
 
     colors = plt.get_cmap("tab10").colors[: len(names)]
     fig, (ax, band) = plt.subplots(2, 1, figsize=(11, 3.6), sharex=True,
