@@ -7,6 +7,8 @@ theme:
   features:
     - navigation.sections
     - content.code.copy
+extra_css:
+  - stylesheets/extra.css
 markdown_extensions:
   - tables
   - toc:
