@@ -8,8 +8,6 @@ import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
 
-import pytest
-
 from tests.conftest import REPO
 
 PAGES = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
@@ -47,7 +45,18 @@ def test_every_make_target_the_docs_show_is_in_the_makefile():
     assert shown and not shown - targets, sorted(shown - targets)
 
 
-@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
-def test_no_page_names_a_development_machines_folder(page):
-    text = page.read_text()
-    assert not re.findall(r"/work/|/home/\w+|scratch/\w+", text)
+def test_no_tracked_text_file_names_a_development_machines_folder():
+    """Only paths a user has, or placeholders (``OUTPUTS=DIR``). The results ledger is left out
+    until its re-run on the final simulator: its runs' configs record where they ran."""
+    files = subprocess.run(["git", "ls-files"], cwd=REPO, capture_output=True, text=True,
+                           check=True).stdout.split()
+    found = []
+    for name in files:
+        if name.startswith("results/") or name == "tests/test_docs.py":
+            continue
+        try:
+            text = (REPO / name).read_text()
+        except (UnicodeDecodeError, IsADirectoryError, FileNotFoundError):
+            continue  # binary (figures, the fixture checkpoint)
+        found += [f"{name}: {m}" for m in re.findall(r"/work/\S*|/home/\w+|scratch/\w+", text)]
+    assert not found, found[:10]
