@@ -73,9 +73,10 @@ def test_int8_export_agrees_with_fp32_on_held_out_scans_and_predict_reads_it(cac
     cache = cache_dir / "synthetic-tiny-seed0"
     fp32, int8 = tmp_path / "m32.onnx", tmp_path / "m8.onnx"
     assert main([f"ckpt={FIXTURE}", f"out={fp32}"]) == 0
-    assert main([f"ckpt={FIXTURE}", f"out={int8}", "quantize=int8", f"calib={cache}", "calib_n=64"]) == 0
+    assert main([f"ckpt={FIXTURE}", f"out={int8}", "quantize=int8", f"calib={cache}", "calib_n=37"]) == 0
     said = capsys.readouterr().out
-    assert "int8, calibrated on 64 training scans" in said and "checked on its 24 test scans" in said
+    # 37: no multiple of a batch size (the percentile calibrator needs batches of one size)
+    assert "int8, calibrated on 37 training scans" in said and "checked on its 24 test scans" in said
     meta = {p.key: p.value for p in onnx.load(str(int8)).metadata_props}
     assert meta["precision"] == "int8" and json.loads(meta["class_names"]) == list(CATEGORIES)
     assert {n.op_type for n in onnx.load(str(int8)).graph.node} >= {"QuantizeLinear", "DequantizeLinear"}

@@ -387,7 +387,8 @@ def bench_stream(copies: int = 200, shared: str | None = None) -> dict:
     200 copies: 1,000 rotations, 100 s of HDL-32E at 10 Hz) -> decode -> project -> batched
     forward of full-width ``vgg`` (an untrained checkpoint) -> CSV and the timeline figure,
     rotations per second of wall time on this machine, the start (imports, model, figure:
-    ~1.3 s here) included."""
+    ~1.3 s here) included; then the same stream in fp32 (what a CPU without fast bf16 runs)
+    and through the int8 ONNX model that ``export quantize=int8`` writes."""
     import os
     import tempfile
 
@@ -413,6 +414,15 @@ def bench_stream(copies: int = 200, shared: str | None = None) -> dict:
         start = time.perf_counter()
         rows = predict([f"ckpt={ckpt}", f"input={drive}", f"out={Path(tmp) / 'p.csv'}"])
         wall = time.perf_counter() - start
+        # the deployment for a CPU without fast bf16: the same weights in fp32 (predict's
+        # default there), and as export quantize=int8 writes them (ONNX Runtime)
+        int8 = Path(tmp) / "vgg_int8.onnx"
+        _int8_export(net, int8)
+        walls = {}
+        for name, model, extra in (("fp32", ckpt, ["precision=32"]), ("int8", int8, [])):
+            start = time.perf_counter()
+            n = len(predict([f"ckpt={model}", f"input={drive}", f"out={Path(tmp) / 'p.csv'}", *extra]))
+            walls[name] = n / (time.perf_counter() - start)
     # the same forward passes alone, at predict's batch size, in this run: how fast the
     # machine was just now (these shared machines vary by tens of percent from hour to hour)
     from .models.inference import forward, inference_dtype, prepare_for_inference
@@ -425,7 +435,29 @@ def bench_stream(copies: int = 200, shared: str | None = None) -> dict:
     forward_rate = 20 * len(x) / (time.perf_counter() - t)
     return {"stream_scans_per_s": len(rows) / wall, "stream_rotations": len(rows),
             "stream_forward_only_scans_per_s": forward_rate,
-            "stream_over_forward_only": len(rows) / wall / forward_rate}
+            "stream_over_forward_only": len(rows) / wall / forward_rate,
+            "stream_fp32_scans_per_s": walls["fp32"], "stream_int8_scans_per_s": walls["int8"],
+            "stream_int8_over_fp32": walls["int8"] / walls["fp32"]}
+
+
+def _int8_export(net, out: Path) -> None:
+    """``net`` exported and quantized as ``export quantize=int8`` does, calibrated on
+    simulated scans (timing only: no agreement check, the weights are untrained)."""
+    import onnx
+
+    from . import CATEGORIES
+    from .data.synthetic.simulator import simulate_scan
+    from .export import _with_metadata, export, metadata
+    from .quantize import quantize_int8
+
+    hp = {"model_name": "vgg", "class_names": list(CATEGORIES), "modality": "depth"}
+    fp32 = out.with_name("fp32_" + out.name)
+    export(net, hp, fp32, check=False)
+    calib = np.stack([to_panorama(simulate_scan(c, 0, i))[:1] for c in CATEGORIES for i in range(4)])
+    quantize_int8(fp32, out, calib.astype(np.float32))
+    proto = onnx.load(str(out))
+    _with_metadata(proto, {**metadata(hp), "precision": "int8", "calibration": "bench"})
+    onnx.save(proto, str(out))
 
 
 def bench_onnx() -> dict:
@@ -620,6 +652,7 @@ GOALS = {
     "predict_latency_ms": ("<=", 25.0),
     "predict_latency_over_forward": ("<=", 1.5),
     "stream_scans_per_s": (">=", 100.0),
+    "stream_int8_scans_per_s": (">=", 30.0),  # the deployment model on a CPU without fast bf16
     "bf16_speedup": (">=", 2.5),
     "gist_peak_growth_ratio": ("<=", 1.5),
     "nuscenes_read_ms": ("<=", 1.0),

@@ -48,9 +48,10 @@ def calibration_scans(ckpt: str | Path, hp: dict, calib: str | None, n: int, tru
     return x, x, f"{len(x)} scans of {calib}, checked on the same scans"
 
 
-def quantize_int8(fp32: Path, out: Path, calib: np.ndarray, batch: int = 16) -> None:
+def quantize_int8(fp32: Path, out: Path, calib: np.ndarray, batch: int = 1) -> None:
     """``fp32`` (an exported model) as int8 at ``out``: QDQ, per-channel int8 weights,
-    uint8 activations with ranges from ``calib``."""
+    uint8 activations with ranges from ``calib``, fed one scan at a time (the percentile
+    calibrator stacks every batch's activations, so batches must all be one size)."""
     from onnxruntime.quantization import (
         CalibrationDataReader,
         CalibrationMethod,
