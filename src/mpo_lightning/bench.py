@@ -597,20 +597,15 @@ def bench_deploy(ckpt: str | None = None) -> dict:
     import torch
 
     from .export import export
-    from .models.checkpoints import read_checkpoint
     from .models.inference import forward, inference_dtype, load_model, prepare_for_inference, probabilities
-    from .quantize import agreement, calibration_scans
+    from .quantize import agreement, cache_scans, fold_data
 
     if not ckpt:
         print("deploy: skipped (give --ckpt <best.ckpt> of a trained model)")
         return {}
     net, hp = load_model(ckpt)
-    calib, test, _ = calibration_scans(ckpt, hp, None, 256)
-    from .data.datamodule import MPODataModule
-
-    dm = MPODataModule(**read_checkpoint(ckpt)["datamodule_hyper_parameters"])
-    dm.cache_path = dm._cache_path()
-    dm.setup()
+    dm = fold_data(ckpt)
+    calib, test, _ = cache_scans(dm, 256)
     y = dm.tensors("test")[1].numpy()
     one, sixteen = test[:1], test[:16]
     out = {"deploy_test_scans": float(len(test))}

@@ -23,29 +23,41 @@ def calibration_scans(ckpt: str | Path, hp: dict, calib: str | None, n: int, tru
     ``calib``: a cache folder (its training split calibrates, its test split checks: the
     checkpoint's fold), scan files (a file, folder or glob; they calibrate, and the check runs
     on them), or None: the checkpoint's own training cache, where it is on this machine."""
-    from .data.datamodule import MPODataModule
-    from .models.checkpoints import read_checkpoint
-
-    dmhp = dict(read_checkpoint(ckpt, trust).get("datamodule_hyper_parameters") or {})
     if calib is None or (Path(calib) / "meta.json").is_file():
-        if not dmhp:
-            raise ConfigError(f"ckpt={ckpt}: records no training data; give calib=<scans>")
-        dm = MPODataModule(**dmhp)
-        dm.cache_path = Path(calib) if calib else dm._cache_path()
-        if not (dm.cache_path / "meta.json").is_file():
-            raise ConfigError(f"calib=: the checkpoint's training cache {dm.cache_path} is not on "
-                              "this machine; give calib=<cache folder> or calib=<scan files>")
-        dm.setup()
-        train, test = (dm.tensors(s)[0].float().numpy() for s in ("train", "test"))
-        pick = np.random.default_rng(0).permutation(len(train))[:n]
-        return train[np.sort(pick)], test, (f"{len(pick)} training scans of {dm.cache_path}, checked "
-                                            f"on its {len(test)} test scans (fold {dmhp.get('fold')})")
+        return cache_scans(fold_data(ckpt, calib, trust), n)
     from .data.inputs import expand_inputs, read_input
 
     files = expand_inputs(calib)
     files = [files[i] for i in np.linspace(0, len(files) - 1, min(n, len(files))).astype(int)]
     x = np.stack([read_input(f, hp).float().numpy() for f in files])
     return x, x, f"{len(x)} scans of {calib}, checked on the same scans"
+
+
+def fold_data(ckpt: str | Path, cache: str | Path | None = None, trust: bool = False):
+    """The checkpoint's fold of ``cache`` (default: its own training cache), set up: its
+    DataModule as training built it, from the checkpoint's data hyper-parameters."""
+    from .data.datamodule import MPODataModule
+    from .models.checkpoints import read_checkpoint
+
+    dmhp = dict(read_checkpoint(ckpt, trust).get("datamodule_hyper_parameters") or {})
+    if not dmhp:
+        raise ConfigError(f"ckpt={ckpt}: records no training data; give calib=<scans>")
+    dm = MPODataModule(**dmhp)
+    dm.cache_path = Path(cache) if cache else dm._cache_path()
+    if not (dm.cache_path / "meta.json").is_file():
+        raise ConfigError(f"calib=: the checkpoint's training cache {dm.cache_path} is not on "
+                          "this machine; give calib=<cache folder> or calib=<scan files>")
+    dm.setup()
+    return dm
+
+
+def cache_scans(dm, n: int) -> tuple[np.ndarray, np.ndarray, str]:
+    """``n`` training scans of a set-up fold (a seeded draw) to calibrate on, its test scans to
+    check on, and what they are."""
+    train, test = (dm.tensors(s)[0].float().numpy() for s in ("train", "test"))
+    pick = np.random.default_rng(0).permutation(len(train))[:n]
+    return train[np.sort(pick)], test, (f"{len(pick)} training scans of {dm.cache_path}, checked "
+                                        f"on its {len(test)} test scans (fold {dm.hparams.fold})")
 
 
 def quantize_int8(fp32: Path, out: Path, calib: np.ndarray, batch: int = 1) -> None:

@@ -391,12 +391,13 @@ def _ingest_job(kind: str, *args):
     return {"recording": _ingest_recording, "spans": _ingest_spans}.get(kind, _ingest_chunk)(*args)
 
 
-def spans_fingerprint(labels: Path, sensor: Sensor = HDL32E, reading: dict | None = None) -> str:
+def spans_fingerprint(labels: Path, sensor: Sensor = HDL32E, reading: dict | None = None,
+                      spans: list | None = None) -> str:
     """What identifies a cache of labelled spans: the CSV's text, its recordings' files (names,
-    sizes, times), the sensor and how they are read."""
+    sizes, times), the sensor and how they are read. ``spans``: the CSV's, if already read."""
     from .spans import read_span_labels
 
-    spans = read_span_labels(labels)
+    spans = spans if spans is not None else read_span_labels(labels)
     recordings = sorted({str(s.recording) for s in spans})
     return _fingerprint({"v": CACHE_VERSION, "labels": Path(labels).read_text(),
                          "listing": [(r, _listing_key(Path(r))) for r in recordings],
@@ -411,7 +412,8 @@ def ingest_spans(labels: Path, path: Path, sensor: Sensor = HDL32E, workers: int
     from .spans import read_span_labels, set_indices
 
     labels, path, reading = Path(labels), Path(path), _reading(reading)
-    spans, fingerprint = read_span_labels(labels), spans_fingerprint(labels, sensor, reading)
+    spans = read_span_labels(labels)
+    fingerprint = spans_fingerprint(labels, sensor, reading, spans)
     if _is_current(path, fingerprint):
         return path
     sets = set_indices(spans)

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import csv
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,26 +21,38 @@ class Labelled:
     shown: Path  # as the CSV names it, from the CSV's folder
 
 
+def csv_rows(path: Path, option: str) -> tuple[list[str], Iterator[tuple[int, dict]]]:
+    """A labels CSV's column names and its rows, ``(line, fields stripped)``, each row's
+    ``category`` checked as it is reached; an unreadable file is one line naming ``option``."""
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"{option}={path}: cannot read ({exc.strerror or exc})") from None
+    reader = csv.DictReader(text.splitlines())
+
+    def rows():
+        for line, row in enumerate(reader, start=2):
+            row = {k.strip(): (v or "").strip() for k, v in row.items() if k}
+            if row["category"] not in CATEGORIES:
+                raise ConfigError(f"{path}:{line}: category {row['category']!r} is not one of "
+                                  f"{', '.join(CATEGORIES)}")
+            yield line, row
+
+    return [f.strip() for f in reader.fieldnames or []], rows()
+
+
 def read_scan_labels(path: str | Path) -> list[Labelled]:
     """The rows of a labels CSV, each checked: its file exists, its category is one of ours,
     its sensor (optional) a preset. A bad row is refused in one line naming the CSV's line."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ConfigError(f"labels={path}: cannot read ({exc.strerror or exc})") from None
-    reader = csv.DictReader(text.splitlines())
-    fields = [f.strip() for f in reader.fieldnames or []]
+    fields, rows = csv_rows(path, "labels")
     if "file" not in fields or "category" not in fields:
         raise ConfigError(f"{path}: a labels CSV needs the columns file,category[,sensor] "
                           f"(found {','.join(fields) or 'nothing'})")
     out = []
-    for line, row in enumerate(reader, start=2):
-        row = {k.strip(): (v or "").strip() for k, v in row.items() if k}
+    for line, row in rows:
         where = f"{path}:{line}"
         category, sensor = row["category"], row.get("sensor") or None
-        if category not in CATEGORIES:
-            raise ConfigError(f"{where}: category {category!r} is not one of {', '.join(CATEGORIES)}")
         if sensor is not None and sensor not in SENSORS:
             raise ConfigError(f"{where}: sensor {sensor!r} is not a preset ({', '.join(SENSORS)})")
         shown = path.parent / row["file"]

@@ -7,12 +7,12 @@ category; a rotation outside every span is skipped and counted. A span's set def
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 from pathlib import Path
 
 from .. import CATEGORIES
 from ..core.errors import ConfigError, DatasetError
+from .labels import csv_rows
 
 RELATIVE, ABSOLUTE = ("start_s", "end_s"), ("start_stamp", "end_stamp")
 
@@ -36,22 +36,14 @@ def read_span_labels(path: str | Path) -> list[Span]:
     start < end, and no two spans of a recording overlap; a bad row is refused in one line
     naming the CSV's line."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ConfigError(f"data.labels={path}: cannot read ({exc.strerror or exc})") from None
-    reader = csv.DictReader(text.splitlines())
-    fields = [f.strip() for f in reader.fieldnames or []]
+    fields, rows = csv_rows(path, "data.labels")
     times = RELATIVE if set(RELATIVE) <= set(fields) else ABSOLUTE if set(ABSOLUTE) <= set(fields) else None
     if "recording" not in fields or "category" not in fields or times is None:
         raise ConfigError(f"{path}: a span labels CSV needs the columns recording,start_s,end_s,"
                           f"category[,set] (or start_stamp,end_stamp; found {','.join(fields) or 'nothing'})")
     spans: list[Span] = []
-    for line, row in enumerate(reader, start=2):
-        row = {k.strip(): (v or "").strip() for k, v in row.items() if k}
+    for line, row in rows:
         where = f"{path}:{line}"
-        if row["category"] not in CATEGORIES:
-            raise ConfigError(f"{where}: category {row['category']!r} is not one of {', '.join(CATEGORIES)}")
         recording = path.parent / row["recording"]
         if not recording.exists():
             raise DatasetError(f"{where}: recording {row['recording']} not found "

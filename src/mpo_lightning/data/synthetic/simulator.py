@@ -60,6 +60,11 @@ PRESETS = {"tiny": 4, "quick": 20, "small": 30, "full": None}
 RANDOMIZE_KEYS = ("mount_height", "roof_rings", "sensors", "rotation_hz", "falloff", "laser_gain")
 
 
+# the [lo, hi] options: (type, least lo, greatest hi, unit)
+RANGES = {"mount_height": (float, 0.2, 5, " metres"), "roof_rings": (int, 0, 8, ""),
+          "rotation_hz": (float, 2, 30, ""), "falloff": (float, 0, 4, "")}
+
+
 def check_randomize(spec: dict | None) -> dict:
     """``data.randomize`` as a dict of its set keys, each checked: ``mount_height: [lo, hi]``
     metres above the road (uniform), ``roof_rings: [lo, hi]`` of the lowest rings the vehicle
@@ -79,28 +84,13 @@ def check_randomize(spec: dict | None) -> dict:
     if unknown:
         raise ConfigError(f"data.randomize.{unknown[0]}: no such option ({', '.join(RANDOMIZE_KEYS)})")
     out = {}
-    if "mount_height" in spec:
-        lo, hi = (float(v) for v in spec["mount_height"])
-        if not 0.2 <= lo <= hi <= 5:
-            raise ConfigError(f"data.randomize.mount_height={spec['mount_height']}: [lo, hi] metres, "
-                              "0.2 <= lo <= hi <= 5")
-        out["mount_height"] = [lo, hi]
-    if "roof_rings" in spec:
-        lo, hi = (int(v) for v in spec["roof_rings"])
-        if not 0 <= lo <= hi <= 8:
-            raise ConfigError(f"data.randomize.roof_rings={spec['roof_rings']}: [lo, hi], 0 <= lo <= hi <= 8")
-        out["roof_rings"] = [lo, hi]
-    if "rotation_hz" in spec:
-        lo, hi = (float(v) for v in spec["rotation_hz"])
-        if not 2 <= lo <= hi <= 30:
-            raise ConfigError(f"data.randomize.rotation_hz={spec['rotation_hz']}: [lo, hi], "
-                              "2 <= lo <= hi <= 30")
-        out["rotation_hz"] = [lo, hi]
-    if "falloff" in spec:
-        lo, hi = (float(v) for v in spec["falloff"])
-        if not 0 <= lo <= hi <= 4:
-            raise ConfigError(f"data.randomize.falloff={spec['falloff']}: [lo, hi], 0 <= lo <= hi <= 4")
-        out["falloff"] = [lo, hi]
+    for key, (cast, low, high, unit) in RANGES.items():  # [lo, hi] options, uniform per scan
+        if key in spec:
+            lo, hi = (cast(v) for v in spec[key])
+            if not low <= lo <= hi <= high:
+                raise ConfigError(f"data.randomize.{key}={spec[key]}: [lo, hi]{unit}, "
+                                  f"{low:g} <= lo <= hi <= {high:g}")
+            out[key] = [lo, hi]
     if "laser_gain" in spec:
         sigma = float(spec["laser_gain"])
         if not 0 < sigma <= 1:
