@@ -15,3 +15,10 @@ def test_projection_bench_agrees_with_the_per_point_loop_and_writes_json(tmp_pat
     assert r["projection_max_abs_diff_vs_loop"] < 1e-5  # the fast path is the textbook loop
     assert r["projection_loop_ms"] > r["projection_ms_per_scan"] > 0
     assert data["goals"]["projection_ms_per_scan"] == ["<=", 1.0]
+
+
+def test_int8_peak_is_onnxruntimes_integer_gemm_at_a_plausible_rate():
+    # 2 n^3 multiply-adds in ~ms: a rate far below 1 GFLOP/s is the reference-loop fallback
+    # (torch._int_mm without VNNI) that the peak must not measure
+    rate = bench._int8_gemm_per_s(256)
+    assert 1e9 < rate < 1e14

@@ -95,3 +95,53 @@ def test_a_bad_span_is_refused_naming_its_line(drive, tmp_path, rows, error, mat
         dm.prepare_data()
     assert not any(p.name.endswith(".partial") or (p / "meta.json").exists()
                    for p in tmp_path.iterdir())  # nothing half-written
+
+
+def test_a_draft_joins_runs_of_one_category_and_absorbs_short_ones():
+    from mpo_lightning.draft_spans import draft
+
+    t = [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7]
+    cats = ["coast"] * 3 + ["urban"] + ["forest"] * 4  # a 0 s flicker of urban inside
+    spans = draft(list(zip(t, cats)), min_s=0.15)
+    assert [c for *_, c in spans] == ["coast", "forest"]
+    assert spans[0][0] == pytest.approx(-0.05) and spans[-1][1] == pytest.approx(0.75)
+    assert spans[0][1] == pytest.approx(0.35)  # halfway between its last rotation and the next run's
+    assert [c for *_, c in draft(list(zip(t, cats)), min_s=0)] == ["coast", "urban", "forest"]
+
+
+def test_a_drafted_labels_csv_ingests_as_predict_saw_the_drive(drive, tmp_path):
+    from mpo_lightning.data.cache import load_cache
+    from mpo_lightning.data.datamodule import MPODataModule
+    from mpo_lightning.data.recordings import read_sequence
+    from mpo_lightning.draft_spans import main
+
+    stamps = [s.timestamp for s in read_sequence(drive / "drive.bag")]
+    seen = ["forest"] * 4 + ["coast"] * 6  # what a model said of rotations 0-3 and 4-9
+    rows = [f"{drive / 'drive.bag'}#{k},{t},{c},\n" for k, (t, c) in enumerate(zip(stamps, seen))]
+    predictions = tmp_path / "drive.csv"
+    predictions.write_text("file,time,category,category_smoothed\n" + "".join(rows))
+    out = tmp_path / "labels" / "spans.csv"
+    assert main([f"predictions={predictions}", f"out={out}", "min_s=0"]) == 0
+    assert out.read_text().splitlines()[0] == "recording,start_stamp,end_stamp,category"
+    dm = MPODataModule(source="recordings", labels=str(out), cache_dir=str(tmp_path / "c"),
+                       val_split="none", fold=0, workers=1)
+    dm.prepare_data()
+    meta = json.loads((dm.cache_path / "meta.json").read_text())
+    assert [(s["category"], s["rotations"]) for s in meta["spans"]] == [("forest", 4), ("coast", 6)]
+    assert meta["outside_spans"] == 0 and len(load_cache(dm.cache_path).category) == 10
+
+
+def test_a_draft_refuses_what_is_not_predicts_rows_of_a_recording(tmp_path):
+    from mpo_lightning.draft_spans import write_draft
+
+    bad = tmp_path / "p.csv"
+    bad.write_text("file,category\na.pcd,coast\n")
+    with pytest.raises(ConfigError, match="p.csv: not predict's CSV .no time column"):
+        write_draft(bad, tmp_path / "s.csv")
+    bad.write_text("file,time,category\na.pcd,,coast\n")
+    with pytest.raises(DatasetError, match="p.csv: no rotation of a recording"):
+        write_draft(bad, tmp_path / "s.csv")
+    bad.write_text("file,time,category\nmissing.bag#0,1.0,coast\n")
+    with pytest.raises(DatasetError, match=r"p.csv:2: recording missing.bag not found"):
+        write_draft(bad, tmp_path / "s.csv")
+    assert not (tmp_path / "s.csv").exists()

@@ -533,14 +533,31 @@ def _gemm_per_s(dtype, n: int = 2048) -> float:
     the peak that the model's figures are a fraction of."""
     import torch
 
-    if dtype == torch.int8:
-        a = torch.randint(-128, 127, (n, n), dtype=torch.int8)
-        b = torch.randint(-128, 127, (n, n), dtype=torch.int8)
-        mm = lambda: torch._int_mm(a, b)  # noqa: E731  (oneDNN's u8s8 / s8s8 kernel)
-    else:
-        a, b = torch.randn(n, n, dtype=dtype), torch.randn(n, n, dtype=dtype)
-        mm = lambda: torch.mm(a, b)  # noqa: E731
-    return 2 * n ** 3 / _best_of(mm, 3, 5)
+    a, b = torch.randn(n, n, dtype=dtype), torch.randn(n, n, dtype=dtype)
+    return 2 * n ** 3 / _best_of(lambda: torch.mm(a, b), 3, 5)
+
+
+def _int8_gemm_per_s(n: int = 1024) -> float:
+    """The int8 GEMM rate of ONNX Runtime's own kernel (MatMulInteger, u8 x s8: what an
+    ``export quantize=int8`` model runs on). Not torch's ``_int_mm``: on a CPU without VNNI it
+    falls back to a reference loop (0.7 GFLOP/s on an AVX-512 Xeon, 8 minutes a measure) that
+    no deployment uses."""
+    import numpy as np
+    import onnxruntime as ort
+    from onnx import TensorProto, helper
+
+    rng = np.random.default_rng(0)
+    b = rng.integers(-128, 128, (n, n), dtype=np.int8)
+    graph = helper.make_graph(
+        [helper.make_node("MatMulInteger", ["a", "b"], ["y"])], "int8_gemm",
+        [helper.make_tensor_value_info("a", TensorProto.UINT8, [n, n])],
+        [helper.make_tensor_value_info("y", TensorProto.INT32, [n, n])],
+        [helper.make_tensor("b", TensorProto.INT8, [n, n], b.tobytes(), raw=True)])
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 13)])
+    model.ir_version = 8
+    session = ort.InferenceSession(model.SerializeToString(), providers=["CPUExecutionProvider"])
+    a = rng.integers(0, 256, (n, n), dtype=np.uint8)
+    return 2 * n ** 3 / _best_of(lambda: session.run(None, {"a": a}), 3, 5)
 
 
 def bench_peak(batch: int = 64) -> dict:
@@ -568,7 +585,7 @@ def bench_peak(batch: int = 64) -> dict:
     peak = {"fp32": _gemm_per_s(torch.float32) / 1e9}
     if cpu_has_fast_bf16():
         peak["bf16"] = _gemm_per_s(torch.bfloat16) / 1e9
-    peak["int8"] = _gemm_per_s(torch.int8) / 1e9
+    peak["int8_onnxruntime"] = _int8_gemm_per_s() / 1e9
     prepared = prepare_for_inference(net)
     b16 = torch.rand(16, 1, 32, 384)
     infer1 = 1 / _best_of(lambda: forward(prepared, x1), 5, 20)
@@ -628,6 +645,7 @@ def bench_deploy(ckpt: str | None = None) -> dict:
             session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
             measure(name, lambda x, s=session: s.run(None, {"panorama": x})[0])
         agree = agreement(fp32, int8, test)
+        out.update(_probe_lost(ckpt, int8, tmp))
     out["deploy_int8_same_category"] = agree["same_category"]
     out["deploy_int8_max_prob_diff"] = agree["max_prob_diff"]
     out["deploy_int8_accuracy_loss_points"] = (out["deploy_onnx_fp32_test_accuracy"]
@@ -635,6 +653,32 @@ def bench_deploy(ckpt: str | None = None) -> dict:
     out["deploy_int8_speedup_vs_onnx_fp32"] = (out["deploy_onnx_fp32_latency_ms"]
                                                / out["deploy_onnx_int8_latency_ms"])
     return out
+
+
+def _probe_lost(ckpt: str, int8: Path, tmp: str) -> dict:
+    """The real probe scans (``../shared/real_places.csv``, or ``$MPO_SHARED_DIR``'s) through
+    the checkpoint in fp32 (sim2real's predict options) and through its int8 model: how many
+    each gets right, and how many the fp32 model gets right that int8 does not."""
+    import contextlib
+    import io
+    import os
+
+    from .predict import predict
+    from .sim2real import PREDICT
+
+    beside = Path(__file__).resolve().parents[3] / "shared"
+    labels = Path(os.environ.get("MPO_SHARED_DIR", beside)) / "real_places.csv"
+    if not labels.is_file():
+        print(f"deploy: no probe ({labels} is not there; set MPO_SHARED_DIR)")
+        return {}
+    right = {}
+    for name, model, extra in (("fp32", ckpt, PREDICT), ("int8", int8, [])):
+        with contextlib.redirect_stdout(io.StringIO()):
+            rows = predict([f"ckpt={model}", f"labels={labels}", f"out={Path(tmp) / 'probe.csv'}", *extra])
+        right[name] = {r["file"] for r in rows if r["correct"] == 1}
+    return {"deploy_probe_scans": float(len(rows)), "deploy_probe_fp32_right": float(len(right["fp32"])),
+            "deploy_probe_int8_right": float(len(right["int8"])),
+            "deploy_int8_probe_lost": float(len(right["fp32"] - right["int8"]))}
 
 
 GOALS = {
@@ -653,9 +697,10 @@ GOALS = {
     "nuscenes_read_ms": ("<=", 1.0),
     "pcap_rotations_per_s": (">=", 100.0),
     "bag_scans_per_s": (">=", 200.0),
-    "figure_data_share_vgg": ("<=", 1 / 3),
+    "figure_data_share_vgg": ("<=", 1 / 3),  # of a quick run: the figures' data, written at test
     "deploy_int8_same_category": (">=", 0.99),
-    "deploy_int8_accuracy_loss_points": ("<=", 1.0),  # of a quick run: the figures' data, written at test
+    "deploy_int8_accuracy_loss_points": ("<=", 1.0),
+    "deploy_int8_probe_lost": ("<=", 0.0),  # real probe scans fp32 gets right and int8 not
 }
 BENCHES = {"projection": bench_projection, "simulator": bench_simulator, "cache": bench_cache,
            "predict": bench_predict, "training": bench_training, "callbacks": bench_callbacks,

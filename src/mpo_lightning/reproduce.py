@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -74,7 +75,6 @@ def adopt_twin(run: dict) -> None:
     only ever replaced by a rename, never written in place, while a log is appended to and a
     lock file is locked by its inode, so neither run can change or block the other."""
     import json
-    import os
     import shutil
 
     from .core.io import atomic_write_json
@@ -212,7 +212,7 @@ def run(table: str, outputs: Path, quick: bool, data: str, data_root: str | None
             continue
         cmd = [sys.executable, "-m", "mpo_lightning.train", "-m", *common, *sweep, f"fold={folds}", *extra]
         print("$", " ".join(cmd[1:]), flush=True)
-        rc = subprocess.call(cmd)
+        rc = subprocess.call(cmd, env={**os.environ, "PYTHONUNBUFFERED": "1"})  # progress as it happens
         if rc:
             print(f"sweep failed (exit {rc}): its failed folds show as missing", flush=True)
             failed += 1

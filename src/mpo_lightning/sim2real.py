@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import os
 import shutil
 import subprocess
 import sys
@@ -52,7 +53,8 @@ def main(argv: list[str] | None = None) -> int:
     run_dir = Path(cfg.run_dir)
     cmd = [sys.executable, "-m", "mpo_lightning.train", *overrides]
     print("$", " ".join(cmd[1:]), flush=True)
-    if subprocess.call(cmd):
+    # unbuffered: the epochs' progress reaches a log file as it happens, not in 8 kB blocks
+    if subprocess.call(cmd, env={**os.environ, "PYTHONUNBUFFERED": "1"}):
         print(f"training failed: see {run_dir / 'error.txt'}", file=sys.stderr)
         return 1
     out = args.outputs / PROFILE
