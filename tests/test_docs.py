@@ -46,13 +46,13 @@ def test_every_make_target_the_docs_show_is_in_the_makefile():
 
 
 def test_no_tracked_text_file_names_a_development_machines_folder():
-    """Only paths a user has, or placeholders (``OUTPUTS=DIR``). The results ledger is left out
-    until its re-run on the final simulator: its runs' configs record where they ran."""
+    """Only paths a user has, or placeholders (``OUTPUTS=DIR``); the results ledger too, whose
+    runs ``keep-results`` makes placeless (``OUTPUTS/...``)."""
     files = subprocess.run(["git", "ls-files"], cwd=REPO, capture_output=True, text=True,
                            check=True).stdout.split()
     found = []
     for name in files:
-        if name.startswith("results/") or name == "tests/test_docs.py":
+        if name == "tests/test_docs.py":
             continue
         try:
             text = (REPO / name).read_text()

@@ -45,6 +45,27 @@ def test_keep_copies_metrics_and_tables_only_in_the_same_layout(tmp_path):
     assert (ledger / "unimodal_quick" / "unimodal.md").read_text() == "| table, re-made |\n"
 
 
+def test_a_kept_run_names_no_folder_of_the_machine_it_ran_on(tmp_path):
+    out, ledger = tmp_path / "out", tmp_path / "results" / "32-true"
+    run = _run(out, "adaptive_fusion", 0)
+    root, twin = str(out), "/elsewhere/runs9/unimodal_quick/vgg/depth/fold=0"
+    metrics = {"model": "adaptive_fusion", "fold": 0, "total": 50.0, "precision": "32-true",
+               "best_checkpoint": f"{run}/checkpoints/best.ckpt", "reused_from": twin,
+               "config": {"paths": {"output_root": root, "cache_dir": "data/cache"}, "run_dir": str(run),
+                          "members": {"depth": {"ckpt": f"{root}/unimodal_quick/vgg/depth/fold=0/b.ckpt",
+                                                "make": f"python -m x paths.output_root={root} fold=0"}}}}
+    (run / "metrics.json").write_text(json.dumps(metrics))
+    keep(out, ledger)
+    text = (ledger / "unimodal_quick" / "adaptive_fusion" / "depth" / "fold=0" / "metrics.json").read_text()
+    assert str(tmp_path) not in text and "/elsewhere" not in text
+    kept = json.loads(text)
+    assert kept["best_checkpoint"] == "checkpoints/best.ckpt"  # relative to the run, as train writes it
+    assert kept["reused_from"] == "OUTPUTS/unimodal_quick/vgg/depth/fold=0"
+    assert kept["config"]["run_dir"] == "OUTPUTS/unimodal_quick/adaptive_fusion/depth/fold=0"
+    assert kept["config"]["members"]["depth"]["make"] == "python -m x paths.output_root=OUTPUTS fold=0"
+    assert kept["config"]["paths"]["cache_dir"] == "data/cache" and kept["total"] == 50.0
+
+
 def test_keep_refuses_another_precision_and_a_damaged_file_writing_nothing(tmp_path):
     ledger = tmp_path / "results" / "32-true"
     _run(tmp_path / "a", "vgg", 0)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 from pathlib import Path
 
 from ..core.cli import run_tool
@@ -63,8 +64,46 @@ def _rekeyed(path: Path) -> str | None:
     return json.dumps({**metrics, "config_key": new}, indent=2, default=str) + "\n"
 
 
+PLACEHOLDER = "OUTPUTS"  # where a ledger's run ran: the folder of runs, as the docs name it
+
+
+def placeless(value, root: str):
+    """``value`` (a ``metrics.json``'s JSON) with every path of the machine it ran on made a
+    placeholder: ``root`` (the run's ``paths.output_root``, wherever it occurs: a member's
+    command line too) and the root of any other run folder
+    (``<root>/<experiment>/<model>/<modality>/fold=<k>/...``: a twin's) become ``OUTPUTS``, so
+    that a ledger names no development machine's folder."""
+    if isinstance(value, dict):
+        return {k: placeless(v, root) for k, v in value.items()}
+    if isinstance(value, list):
+        return [placeless(v, root) for v in value]
+    if not isinstance(value, str):
+        return value
+    root = root.rstrip("/")
+    if root.startswith("/"):
+        value = re.sub(re.escape(root) + r"(?=/|\s|$)", PLACEHOLDER, value)
+    if value.startswith("/"):
+        parts = Path(value).parts
+        folds = [i for i, part in enumerate(parts) if part.startswith("fold=")]
+        if folds and folds[0] >= 4:
+            return "/".join((PLACEHOLDER, *parts[folds[0] - 3:]))
+    return value
+
+
+def _placeless_text(text: str) -> str:
+    metrics = json.loads(text)
+    config = metrics.get("config") or {}
+    root = str((config.get("paths") or {}).get("output_root") or "")
+    new = placeless(metrics, root)
+    run_dir, best = str(config.get("run_dir") or ""), str(metrics.get("best_checkpoint") or "")
+    if run_dir and best.startswith(run_dir.rstrip("/") + "/"):  # as train writes it now
+        new["best_checkpoint"] = best[len(run_dir.rstrip("/")) + 1:]
+    return text if new == metrics else json.dumps(new, indent=2, default=str) + "\n"
+
+
 def keep(outputs: Path, results: Path) -> dict[str, int]:
-    """Copy every run's :data:`RUN_FILES` and every table under ``outputs`` into ``results``;
+    """Copy every run's :data:`RUN_FILES` and every table under ``outputs`` into ``results``
+    (``metrics.json`` :func:`placeless`);
     counts of the files ``new``, ``updated`` and ``unchanged``, and of the runs ``rekeyed`` (legacy keys,
     which held the folder's path, replaced by the placeless key, so that they count as done
     in the ledger too)."""
@@ -85,6 +124,8 @@ def keep(outputs: Path, results: Path) -> dict[str, int]:
         text = src.read_text()
         if src.name == "metrics.json" and (rekeyed := _rekeyed(src)) is not None:
             text, counts["rekeyed"] = rekeyed, counts["rekeyed"] + 1
+        if src.name == "metrics.json":
+            text = _placeless_text(text)
         dst = results / src.relative_to(outputs)
         state = "new" if not dst.is_file() else "unchanged" if dst.read_text() == text else "updated"
         if state != "unchanged":
