@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import csv
 import io
+import time
 from concurrent.futures import ThreadPoolExecutor
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -93,11 +93,16 @@ def predict(argv: list[str]) -> list[dict]:
             bar.update(len(chunk))
         for recording in (f for f in files if is_recording(f)):  # one row per rotation: <file>#<k>
             first = len(rows)
-            with _core_for_the_reader():
-                for batch in _recording_batches(recording, hp, int(args["every_n"]), args["topic"], bs,
-                                                sensor_of(recording)):
-                    classify(*batch)
-                    bar.update(len(batch[0]))
+            share = _ThreadShare()
+            try:
+                for names_in, x, times, reader_s in _recording_batches(
+                        recording, hp, int(args["every_n"]), args["topic"], bs, sensor_of(recording)):
+                    start = time.perf_counter()
+                    classify(names_in, x, times)
+                    share.update(reader_s, time.perf_counter() - start)
+                    bar.update(len(names_in))
+            finally:
+                share.restore()
             figures.append(_along_the_drive(recording, rows[first:], np.array(probs_of[first:]),
                                             names, args))
     # a recording's rows have a time, and smoothing a smoothed category: columns only then
@@ -205,9 +210,9 @@ def _along_the_drive(recording: Path, rows: list[dict], probs: np.ndarray, names
 
 class _RecordingBatches(torch.utils.data.IterableDataset):
     """A recording's rotations, decoded and projected, ``bs`` at a time: (names, inputs,
-    times), or the error that stopped it, handed over as an item so that the consumer raises
-    it as itself (a DataLoader worker's own errors come back re-typed, traceback in the
-    message)."""
+    times, the CPU seconds the batch took), or the error that stopped it, handed over as an
+    item so that the consumer raises it as itself (a DataLoader worker's own errors come back
+    re-typed, traceback in the message)."""
 
     def __init__(self, path: Path, hp: dict, every_n: int, topic: str | None, bs: int, sensor=None):
         super().__init__()
@@ -216,14 +221,15 @@ class _RecordingBatches(torch.utils.data.IterableDataset):
 
     def __iter__(self):
         batch = []
+        cpu = time.process_time()  # this worker's own CPU seconds a batch, not its waits
         try:
             for item in recording_inputs(self.path, self.hp, self.every_n, self.topic, self.sensor):
                 batch.append(item)
                 if len(batch) == self.bs:
-                    yield _stacked(batch)
-                    batch = []
+                    yield _stacked(batch, time.process_time() - cpu)
+                    batch, cpu = [], time.process_time()
             if batch:
-                yield _stacked(batch)
+                yield _stacked(batch, time.process_time() - cpu)
         except Exception as exc:
             yield exc
 
@@ -247,21 +253,34 @@ def _as_is(item):
     return item
 
 
-@contextmanager
-def _core_for_the_reader():
-    """One thread fewer for the forward passes while a reader process runs: the forward's
-    threads wait for their slowest, and a thread that shares its core with the reader is
-    slow (2 cores here, the reader a thread: 109 rotations/s with 2 threads, 132 with 1)."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(max(1, threads - 1))
-    try:
-        yield
-    finally:
-        torch.set_num_threads(threads)
+class _ThreadShare:
+    """Torch's threads for the forward passes while a reader process decodes a recording: one
+    fewer where the reader is the slower side, all of them where the forward is. A forward
+    thread that shares its core with the reader is slow, and the others wait for it (2 cores,
+    bf16 on the AMX Xeon, reader-bound: 109 rotations/s with 2 threads, 132 with 1); but where
+    the forward is the slower side, a core left to a reader that needs a third of it is lost
+    (fp32 on a 2-core AVX-512 Xeon without fast bf16: 14 scans/s with 1 thread, 20 with 2).
+    Decided batch by batch from the reader's CPU seconds and the forward's wall seconds (an
+    exported model's threads are ONNX Runtime's: they are not changed)."""
+
+    def __init__(self):
+        self.threads = torch.get_num_threads()
+        self.fewer = False
+
+    def update(self, reader_s: float, forward_s: float) -> None:
+        if self.fewer:  # its forward on all threads would take about this long
+            forward_s *= (self.threads - 1) / self.threads
+        fewer = self.threads > 1 and reader_s > forward_s
+        if fewer != self.fewer:
+            torch.set_num_threads(self.threads - 1 if fewer else self.threads)
+            self.fewer = fewer
+
+    def restore(self) -> None:
+        torch.set_num_threads(self.threads)
 
 
-def _stacked(batch: list[tuple]) -> tuple[list[str], torch.Tensor, list]:
-    return [b[0] for b in batch], torch.stack([b[1] for b in batch]), [b[2] for b in batch]
+def _stacked(batch: list[tuple], cpu_s: float) -> tuple[list[str], torch.Tensor, list, float]:
+    return [b[0] for b in batch], torch.stack([b[1] for b in batch]), [b[2] for b in batch], cpu_s
 
 
 def main() -> None:

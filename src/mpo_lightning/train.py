@@ -78,6 +78,7 @@ def train(cfg: DictConfig) -> dict:
     from .callbacks import (
         BatchNormWarmStart,
         ConfusionMatrix,
+        EpochLines,
         FitStart,
         GateWeights,
         PreviousCheckpoint,
@@ -140,7 +141,7 @@ def train(cfg: DictConfig) -> dict:
                              input_reflectance=datamodule.reflectance, freeze=cfg.get("freeze"))
     # what metrics.json needs always runs; Grad-CAM, rotation and the rest come from the config
     callbacks = [ConfusionMatrix(), GateWeights(), FitStart(), PreviousCheckpoint(resumable[0]),
-                 BatchNormWarmStart(),
+                 BatchNormWarmStart(), EpochLines(),  # not in the config: a run's key is unchanged
                  *(instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c)]
     loggers = [instantiate(c) for c in (cfg.get("logger") or {}).values() if c]
     trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)

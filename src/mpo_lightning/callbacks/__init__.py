@@ -7,8 +7,9 @@ from .confusion import ConfusionMatrix
 from .gate import GateWeights
 from .gradcam import GradCAM
 from .previous import PreviousCheckpoint
+from .progress import EpochLines
 from .report import FitStart, Reports, collect_reports
 from .rotation import RotationRobustness
 
-__all__ = ["BatchNormWarmStart", "ConfusionMatrix", "FitStart", "GateWeights", "GradCAM",
+__all__ = ["BatchNormWarmStart", "ConfusionMatrix", "EpochLines", "FitStart", "GateWeights", "GradCAM",
            "PreviousCheckpoint", "Reports", "RotationRobustness", "collect_reports"]
