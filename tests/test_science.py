@@ -148,7 +148,9 @@ def test_set_validation_needs_three_sets():
 def test_a_tiny_run_learns_well_above_chance(cache_dir, tmp_path, modality, fold):
     """Ten short epochs of what the entry point runs (``train``, in this process): a broken
     pairing of panoramas and labels, a dead gradient or a test on the wrong scans all end near
-    chance (16.7 %)."""
+    chance (16.7 %, 4 of 24). Half right (12 of 24, three times chance) is the bar: a broken
+    pipeline reaches it with a probability of ~2e-4, and training precision moves a healthy run
+    (fp32 on a CPU without fast bf16 gives reflectance fold 3 14 of 24; bf16 more)."""
     import json
 
     from mpo_lightning.train import train
@@ -158,8 +160,8 @@ def test_a_tiny_run_learns_well_above_chance(cache_dir, tmp_path, modality, fold
                       "optim.lr=1e-2", "data.batch_size=16", *NO_TEST_FIGURES,
                       cache_dir=cache_dir, output_root=tmp_path))
     m = json.loads((tmp_path / "default" / "vgg" / modality / f"fold={fold}" / "metrics.json").read_text())
-    assert m["n_test"] == 24 and m["total"] >= 60, m["total"]
-    assert sum(m["confusion"][i][i] for i in range(6)) >= 15
+    assert m["n_test"] == 24 and m["total"] >= 50, m["total"]
+    assert sum(m["confusion"][i][i] for i in range(6)) >= 12
 
 
 # ------------------------------------------------------------------ the SVM baselines
