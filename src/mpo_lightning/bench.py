@@ -327,18 +327,24 @@ def bench_checksum() -> dict:
             "load_full_projected_s": load * full / size}
 
 
+def _shared_dir(shared: str | None = None) -> Path:
+    """The shared real data: ``shared``, else ``$MPO_SHARED_DIR``, else ``../shared`` beside
+    the checkout."""
+    import os
+
+    return Path(shared or os.environ.get("MPO_SHARED_DIR", Path(__file__).resolve().parents[3] / "shared"))
+
+
 def bench_readers(shared: str | None = None) -> dict:
     """Real LiDAR in, one thread: ms per nuScenes ``.pcd.bin`` read, rotations per second
     from the Velodyne pcap, and scans per second from a ROS 1 bag written from its rotations
     (``../shared/real/``, or $MPO_SHARED_DIR/real)."""
-    import os
     import tempfile
 
     from .data.io import load_scan
     from .data.recordings import read_sequence, write_bag
 
-    beside = Path(__file__).resolve().parents[2].parent / "shared"  # beside the checkout
-    real = Path(shared or os.environ.get("MPO_SHARED_DIR", beside)) / "real"
+    real = _shared_dir(shared) / "real"
     nuscenes, pcap = real / "nuscenes_n015_lidar_top.pcd.bin", real / "hdl32e_road.pcap"
     if not (nuscenes.is_file() and pcap.is_file()):
         raise FileNotFoundError(f"{real}: the real scans are not there (set MPO_SHARED_DIR)")
@@ -389,7 +395,6 @@ def bench_stream(copies: int = 200, shared: str | None = None) -> dict:
     rotations per second of wall time on this machine, the start (imports, model, figure:
     ~1.3 s here) included; then the same stream in fp32 (what a CPU without fast bf16 runs)
     and through the int8 ONNX model that ``export quantize=int8`` writes."""
-    import os
     import tempfile
 
     import torch
@@ -398,8 +403,7 @@ def bench_stream(copies: int = 200, shared: str | None = None) -> dict:
     from .models import create
     from .predict import predict
 
-    beside = Path(__file__).resolve().parents[3] / "shared"
-    pcap = Path(shared or os.environ.get("MPO_SHARED_DIR", beside)) / "real" / "hdl32e_road.pcap"
+    pcap = _shared_dir(shared) / "real" / "hdl32e_road.pcap"
     if not pcap.is_file():
         raise FileNotFoundError(f"{pcap}: the real scans are not there (set MPO_SHARED_DIR)")
     with tempfile.TemporaryDirectory() as tmp:
@@ -661,13 +665,11 @@ def _probe_lost(ckpt: str, int8: Path, tmp: str) -> dict:
     each gets right, and how many the fp32 model gets right that int8 does not."""
     import contextlib
     import io
-    import os
 
     from .predict import predict
     from .sim2real import PREDICT
 
-    beside = Path(__file__).resolve().parents[3] / "shared"
-    labels = Path(os.environ.get("MPO_SHARED_DIR", beside)) / "real_places.csv"
+    labels = _shared_dir() / "real_places.csv"
     if not labels.is_file():
         print(f"deploy: no probe ({labels} is not there; set MPO_SHARED_DIR)")
         return {}

@@ -58,13 +58,10 @@ def recording_rows(path: Path) -> dict[Path, list[tuple[float, str]]]:
 def draft(rotations: list[tuple[float, str]], min_s: float) -> list[tuple[float, float, str]]:
     """(start, end, category) spans of one recording's time-ordered rotations."""
     t = np.array([r[0] for r in rotations])
-    cats = [r[1] for r in rotations]
-    runs = []  # [first index, last index, category]
-    for i, c in enumerate(cats):
-        if runs and runs[-1][2] == c:
-            runs[-1][1] = i
-        else:
-            runs.append([i, i, c])
+    cats = np.array([r[1] for r in rotations])
+    starts = np.flatnonzero(np.r_[True, cats[1:] != cats[:-1]])  # where the category changes
+    ends = np.r_[starts[1:] - 1, len(cats) - 1]
+    runs = [[int(a), int(b), str(cats[a])] for a, b in zip(starts, ends)]  # [first, last, category]
     while len(runs) > 1:
         short = [k for k, (a, b, _) in enumerate(runs) if t[b] - t[a] < min_s]
         if not short:

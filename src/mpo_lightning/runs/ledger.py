@@ -95,9 +95,10 @@ def _placeless_text(text: str) -> str:
     config = metrics.get("config") or {}
     root = str((config.get("paths") or {}).get("output_root") or "")
     new = placeless(metrics, root)
-    run_dir, best = str(config.get("run_dir") or ""), str(metrics.get("best_checkpoint") or "")
-    if run_dir and best.startswith(run_dir.rstrip("/") + "/"):  # as train writes it now
-        new["best_checkpoint"] = best[len(run_dir.rstrip("/")) + 1:]
+    run_dir = str(config.get("run_dir") or "").rstrip("/") + "/"
+    best = str(metrics.get("best_checkpoint") or "")
+    if run_dir != "/" and best.startswith(run_dir):  # relative, as train writes it now
+        new["best_checkpoint"] = best[len(run_dir):]
     return text if new == metrics else json.dumps(new, indent=2, default=str) + "\n"
 
 
