@@ -21,7 +21,7 @@ class _Tiny(L.LightningModule):
     def training_step(self, batch, _):
         x, y = batch
         loss = torch.nn.functional.cross_entropy(self.fc(x), y)
-        self.log("train/loss", loss, on_step=False, on_epoch=True)
+        self.log("train/loss", loss, on_step=True, on_epoch=True)  # as our module logs it
         return loss
 
     def configure_optimizers(self):
@@ -44,7 +44,8 @@ def test_one_line_per_epoch_in_a_log_and_none_on_a_terminal(caplog):
         _fit(io.StringIO())
     lines = [r.getMessage() for r in caplog.records if r.getMessage().startswith("epoch ")]
     assert [line.split(":")[0] for line in lines] == ["epoch 1/3", "epoch 2/3", "epoch 3/3"]
-    assert "train/loss" in lines[0] and "an epoch, ~" in lines[0] and "left" in lines[0]
+    assert "an epoch, ~" in lines[0] and "left" in lines[0]
+    assert lines[0].count("train/loss") == 1  # the epoch's mean, not also the last step's
     caplog.clear()
     with caplog.at_level(logging.INFO, logger="mpo_lightning.train"):
         _fit(_Terminal())

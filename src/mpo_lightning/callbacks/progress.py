@@ -34,9 +34,11 @@ class EpochLines(L.Callback):
         done = trainer.current_epoch + 1 - self.first_epoch
         each = (time.perf_counter() - self.start) / max(done, 1)
         total = trainer.max_epochs if trainer.max_epochs and trainer.max_epochs > 0 else None
-        metrics = {k: float(v) for k, v in trainer.callback_metrics.items()
-                   if k in ("train/loss", "train/loss_epoch", "train/acc", "val/loss", "val/acc")}
-        shown = ", ".join(f"{k.removesuffix('_epoch')} {v:.3f}" for k, v in metrics.items())
+        metrics = {}  # a metric logged per step and per epoch: the epoch's mean, once
+        for key in ("train/loss", "train/loss_epoch", "train/acc", "val/loss", "val/acc"):
+            if key in trainer.callback_metrics:
+                metrics[key.removesuffix("_epoch")] = float(trainer.callback_metrics[key])
+        shown = ", ".join(f"{k} {v:.3f}" for k, v in metrics.items())
         left = f", ~{_minutes(each * (total - trainer.current_epoch - 1))} left" if total else ""
         log.info("epoch %d%s: %s; %s an epoch%s", trainer.current_epoch + 1,
                  f"/{total}" if total else "", shown or "no metrics", _minutes(each), left)
