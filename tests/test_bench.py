@@ -22,3 +22,34 @@ def test_int8_peak_is_onnxruntimes_integer_gemm_at_a_plausible_rate():
     # (torch._int_mm without VNNI) that the peak must not measure
     rate = bench._int8_gemm_per_s(256)
     assert 1e9 < rate < 1e14
+
+
+def test_deploy_bench_measures_the_int8_model_beside_the_model_it_replaces(cache_dir, tmp_path):
+    """``--only deploy --ckpt M --reference R``: M's int8 export streamed over the bench's drive,
+    and what it loses against R on the same test scans and probe. With R = M, R's fp32 figures
+    are M's own, so any other scans or options would show; R of another fold is refused."""
+    import pytest
+    import torch
+
+    from mpo_lightning.core.errors import ConfigError
+    from tests.test_export import FIXTURE
+
+    cache = str(cache_dir / "synthetic-tiny-seed0")
+    out = bench.bench_deploy(str(FIXTURE), str(FIXTURE), cache=cache, copies=2, calib_n=32, rounds=1)
+    assert out["deploy_reference_fp32_test_accuracy"] == out["deploy_torch_fp32_test_accuracy"]
+    assert out["deploy_int8_loss_vs_reference_points"] == pytest.approx(
+        out["deploy_torch_fp32_test_accuracy"] - out["deploy_onnx_int8_test_accuracy"])
+    assert out["deploy_onnx_int8_stream_scans_per_s"] > 0
+    assert out["deploy_reference_fp32_stream_scans_per_s"] > 0
+    assert out["deploy_int8_stream_over_reference"] == pytest.approx(
+        out["deploy_onnx_int8_stream_scans_per_s"] / out["deploy_reference_fp32_stream_scans_per_s"])
+    assert out["deploy_probe_scans"] == 4  # ../shared/real_places.csv
+    assert out["deploy_probe_reference_right"] == out["deploy_probe_fp32_right"]
+    assert out["deploy_int8_probe_lost_vs_reference"] == out["deploy_int8_probe_lost"]
+
+    other = tmp_path / "fold1.ckpt"
+    ckpt = torch.load(FIXTURE, map_location="cpu", weights_only=False)
+    ckpt["datamodule_hyper_parameters"]["fold"] = 1
+    torch.save(ckpt, other)
+    with pytest.raises(ConfigError, match="--reference .*tested on other scans"):
+        bench.bench_deploy(str(FIXTURE), str(other), cache=cache)  # refused before measuring

@@ -387,46 +387,57 @@ def bench_predict() -> dict:
             "predict_dtype": str(next(net.parameters()).dtype)}
 
 
+def _drive(tmp: str, copies: int, shared: str | None = None) -> Path:
+    """The bench's recording: the Velodyne pcap of ``../shared/real/`` played ``copies`` times
+    (its packets repeated after one pcap header), five rotations a copy."""
+    pcap = _shared_dir(shared) / "real" / "hdl32e_road.pcap"
+    if not pcap.is_file():
+        raise FileNotFoundError(f"{pcap}: the real scans are not there (set MPO_SHARED_DIR)")
+    drive = Path(tmp) / "drive.pcap"
+    data = pcap.read_bytes()
+    drive.write_bytes(data[:24] + data[24:] * copies)  # pcap: a 24-byte header, then packets
+    return drive
+
+
+def _stream(model: Path, drive: Path, tmp: str, extra: tuple[str, ...] = ()) -> tuple[int, float]:
+    """``predict`` over ``drive`` through ``model`` in this process, end to end (its start,
+    imports and model included): rotations, and rotations per second of wall time."""
+    from .predict import predict
+
+    start = time.perf_counter()
+    n = len(predict([f"ckpt={model}", f"input={drive}", f"out={Path(tmp) / 'p.csv'}", *extra]))
+    return n, n / (time.perf_counter() - start)
+
+
 def bench_stream(copies: int = 200, shared: str | None = None) -> dict:
     """``predict`` over a recording, end to end: one drive made of the Velodyne pcap of
-    ``../shared/real/`` played ``copies`` times (its packets repeated after one pcap header;
-    200 copies: 1,000 rotations, 100 s of HDL-32E at 10 Hz) -> decode -> project -> batched
-    forward of full-width ``vgg`` (an untrained checkpoint) -> CSV and the timeline figure,
-    rotations per second of wall time on this machine, the start (imports, model, figure:
-    ~1.3 s here) included; then the same stream in fp32 (what a CPU without fast bf16 runs)
-    and through the int8 ONNX model that ``export quantize=int8`` writes."""
+    ``../shared/real/`` played ``copies`` times (200 copies: 1,000 rotations, 100 s of HDL-32E
+    at 10 Hz) -> decode -> project -> batched forward of full-width ``vgg`` (an untrained
+    checkpoint: ``--only deploy --ckpt`` streams a trained one) -> CSV and the timeline
+    figure, rotations per second of wall time on this machine, the start (imports, model,
+    figure: ~1.3 s here) included; then the same stream in fp32 (what a CPU without fast bf16
+    runs) and through the int8 ONNX model that ``export quantize=int8`` writes."""
     import tempfile
 
     import torch
 
     from . import CATEGORIES
     from .models import create
-    from .predict import predict
 
-    pcap = _shared_dir(shared) / "real" / "hdl32e_road.pcap"
-    if not pcap.is_file():
-        raise FileNotFoundError(f"{pcap}: the real scans are not there (set MPO_SHARED_DIR)")
     with tempfile.TemporaryDirectory() as tmp:
+        drive = _drive(tmp, copies, shared)
         ckpt = Path(tmp) / "vgg.ckpt"
         net = create("vgg")
         torch.save({"hyper_parameters": {"model_name": "vgg", "class_names": list(CATEGORIES),
                                          "modality": "depth", "in_channels": 1, "model_kwargs": {}},
                     "state_dict": {f"net.{k}": v for k, v in net.state_dict().items()}}, ckpt)
-        drive = Path(tmp) / "drive.pcap"
-        data = pcap.read_bytes()
-        drive.write_bytes(data[:24] + data[24:] * copies)  # pcap: a 24-byte header, then packets
-        start = time.perf_counter()
-        rows = predict([f"ckpt={ckpt}", f"input={drive}", f"out={Path(tmp) / 'p.csv'}"])
-        wall = time.perf_counter() - start
+        rotations, rate = _stream(ckpt, drive, tmp)
         # the deployment for a CPU without fast bf16: the same weights in fp32 (predict's
         # default there), and as export quantize=int8 writes them (ONNX Runtime)
         int8 = Path(tmp) / "vgg_int8.onnx"
         _int8_export(net, int8)
-        walls = {}
-        for name, model, extra in (("fp32", ckpt, ["precision=32"]), ("int8", int8, [])):
-            start = time.perf_counter()
-            n = len(predict([f"ckpt={model}", f"input={drive}", f"out={Path(tmp) / 'p.csv'}", *extra]))
-            walls[name] = n / (time.perf_counter() - start)
+        walls = {name: _stream(model, drive, tmp, extra)[1]
+                 for name, model, extra in (("fp32", ckpt, ("precision=32",)), ("int8", int8, ()))}
     # the same forward passes alone, at predict's batch size, in this run: how fast the
     # machine was just now (these shared machines vary by tens of percent from hour to hour)
     from .models.inference import forward, inference_dtype, prepare_for_inference
@@ -437,9 +448,9 @@ def bench_stream(copies: int = 200, shared: str | None = None) -> dict:
     for _ in range(20):
         forward(fast, x)
     forward_rate = 20 * len(x) / (time.perf_counter() - t)
-    return {"stream_scans_per_s": len(rows) / wall, "stream_rotations": len(rows),
+    return {"stream_scans_per_s": rate, "stream_rotations": rotations,
             "stream_forward_only_scans_per_s": forward_rate,
-            "stream_over_forward_only": len(rows) / wall / forward_rate,
+            "stream_over_forward_only": rate / forward_rate,
             "stream_fp32_scans_per_s": walls["fp32"], "stream_int8_scans_per_s": walls["int8"],
             "stream_int8_over_fp32": walls["int8"] / walls["fp32"]}
 
@@ -606,41 +617,61 @@ def bench_peak(batch: int = 64) -> dict:
     return out
 
 
-def bench_deploy(ckpt: str | None = None) -> dict:
+def bench_deploy(ckpt: str | None = None, reference: str | None = None, cache: str | None = None,
+                 copies: int = 200, calib_n: int = 256, rounds: int = 5) -> dict:
     """A trained checkpoint (``--ckpt``) as each runtime would deploy it: PyTorch fp32 and
     predict's own weights (bf16 where fast), ONNX Runtime fp32 and int8 (``export
     quantize=int8``, calibrated on the checkpoint's training cache): latency at batch 1,
-    scans/s at batch 16, accuracy on its fold's test split, and int8's agreement with fp32.
-    Needs the checkpoint's training cache on this machine."""
+    scans/s at batch 16, accuracy on its fold's test split, int8's agreement with fp32, the
+    real probe scans, and the int8 model streaming the bench's drive (``copies`` of the pcap)
+    end to end. ``reference`` (``--reference``, a checkpoint of the same fold, the model to
+    replace: the full-width one): its fp32 accuracy, probe and stream beside them, and what
+    int8 loses against it. Needs the checkpoints' training cache on this machine (``cache``:
+    another folder holding it); ``calib_n`` training scans calibrate the int8 model; each
+    timing is the best of ``rounds``."""
     import tempfile
 
     import onnxruntime as ort
     import torch
 
+    from .core.errors import ConfigError
     from .export import export
     from .models.inference import forward, inference_dtype, load_model, prepare_for_inference, probabilities
     from .quantize import agreement, cache_scans, fold_data
+    from .sim2real import PREDICT as PROBE_OPTIONS
 
     if not ckpt:
         print("deploy: skipped (give --ckpt <best.ckpt> of a trained model)")
         return {}
     net, hp = load_model(ckpt)
-    dm = fold_data(ckpt)
-    calib, test, _ = cache_scans(dm, 256)
+    dm = fold_data(ckpt, cache)
+    if reference:  # before minutes of measuring: the two must be tested on the same scans
+        ref_net, ref_hp = load_model(reference)
+        if not np.array_equal(fold_data(reference, cache).tensors("test")[0].numpy(),
+                              dm.tensors("test")[0].numpy()):
+            raise ConfigError(f"--reference {reference}: tested on other scans than --ckpt {ckpt} "
+                              "(another fold, preset or cache): give a checkpoint of the same fold")
+    calib, test, _ = cache_scans(dm, calib_n)
     y = dm.tensors("test")[1].numpy()
     one, sixteen = test[:1], test[:16]
     out = {"deploy_test_scans": float(len(test))}
 
+    def torch_run(model, model_hp, dtype=torch.float32):
+        prepared = prepare_for_inference(model, dtype)
+        return lambda x: probabilities(forward(prepared, torch.from_numpy(x)), model_hp["model_name"]).numpy()
+
+    def accuracy(run, x):
+        probs = np.concatenate([run(x[i:i + 64]) for i in range(0, len(x), 64)])
+        return float((probs.argmax(1) == y).mean() * 100)
+
     def measure(name, run):
-        out[f"deploy_{name}_latency_ms"] = _best_of(lambda: run(one), 5, 20) * 1e3
-        out[f"deploy_{name}_batch16_scans_per_s"] = 16 / _best_of(lambda: run(sixteen), 3, 5)
-        probs = np.concatenate([run(test[i:i + 64]) for i in range(0, len(test), 64)])
-        out[f"deploy_{name}_test_accuracy"] = float((probs.argmax(1) == y).mean() * 100)
+        out[f"deploy_{name}_latency_ms"] = _best_of(lambda: run(one), rounds, 20) * 1e3
+        batch16 = _best_of(lambda: run(sixteen), max(rounds // 2, 1), 5)
+        out[f"deploy_{name}_batch16_scans_per_s"] = 16 / batch16
+        out[f"deploy_{name}_test_accuracy"] = accuracy(run, test)
 
     for name, dtype in (("torch_fp32", torch.float32), ("torch_predict", inference_dtype("auto"))):
-        prepared = prepare_for_inference(net, dtype)
-        measure(name, lambda x, m=prepared: probabilities(forward(m, torch.from_numpy(x)),
-                                                          hp["model_name"]).numpy())
+        measure(name, torch_run(net, hp, dtype))
     with tempfile.TemporaryDirectory() as tmp:
         fp32, int8 = Path(tmp) / "m.onnx", Path(tmp) / "m8.onnx"
         export(net, hp, fp32)
@@ -649,38 +680,55 @@ def bench_deploy(ckpt: str | None = None) -> dict:
             session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
             measure(name, lambda x, s=session: s.run(None, {"panorama": x})[0])
         agree = agreement(fp32, int8, test)
-        out.update(_probe_lost(ckpt, int8, tmp))
+        right = _probe_right({"fp32": (ckpt, PROBE_OPTIONS), "int8": (int8, ())}, tmp)
+        drive = _drive(tmp, copies)
+        out["deploy_onnx_int8_stream_scans_per_s"] = _stream(int8, drive, tmp)[1]
+        if reference:
+            out["deploy_reference_fp32_test_accuracy"] = accuracy(torch_run(ref_net, ref_hp), test)
+            out["deploy_reference_fp32_stream_scans_per_s"] = _stream(reference, drive, tmp, PROBE_OPTIONS)[1]
+            right.update(_probe_right({"reference": (reference, PROBE_OPTIONS)}, tmp))
     out["deploy_int8_same_category"] = agree["same_category"]
     out["deploy_int8_max_prob_diff"] = agree["max_prob_diff"]
     out["deploy_int8_accuracy_loss_points"] = (out["deploy_onnx_fp32_test_accuracy"]
                                                - out["deploy_onnx_int8_test_accuracy"])
     out["deploy_int8_speedup_vs_onnx_fp32"] = (out["deploy_onnx_fp32_latency_ms"]
                                                / out["deploy_onnx_int8_latency_ms"])
+    if right:
+        out["deploy_probe_scans"] = float(len(right["scans"]))
+        out["deploy_probe_fp32_right"] = float(len(right["fp32"]))
+        out["deploy_probe_int8_right"] = float(len(right["int8"]))
+        out["deploy_int8_probe_lost"] = float(len(right["fp32"] - right["int8"]))
+    if reference:
+        out["deploy_int8_loss_vs_reference_points"] = (out["deploy_reference_fp32_test_accuracy"]
+                                                       - out["deploy_onnx_int8_test_accuracy"])
+        out["deploy_int8_stream_over_reference"] = (out["deploy_onnx_int8_stream_scans_per_s"]
+                                                    / out["deploy_reference_fp32_stream_scans_per_s"])
+        if right:
+            out["deploy_probe_reference_right"] = float(len(right["reference"]))
+            out["deploy_int8_probe_lost_vs_reference"] = float(len(right["reference"] - right["int8"]))
     return out
 
 
-def _probe_lost(ckpt: str, int8: Path, tmp: str) -> dict:
+def _probe_right(models: dict, tmp: str) -> dict:
     """The real probe scans (``../shared/real_places.csv``, or ``$MPO_SHARED_DIR``'s) through
-    the checkpoint in fp32 (sim2real's predict options) and through its int8 model: how many
-    each gets right, and how many the fp32 model gets right that int8 does not."""
+    each of ``models`` (name: (checkpoint or ONNX file, predict options)): the files each gets
+    right, and under ``scans`` every probe file; empty where the probe is not on this machine."""
     import contextlib
     import io
 
     from .predict import predict
-    from .sim2real import PREDICT
 
     labels = _shared_dir() / "real_places.csv"
     if not labels.is_file():
         print(f"deploy: no probe ({labels} is not there; set MPO_SHARED_DIR)")
         return {}
     right = {}
-    for name, model, extra in (("fp32", ckpt, PREDICT), ("int8", int8, [])):
+    for name, (model, extra) in models.items():
         with contextlib.redirect_stdout(io.StringIO()):
             rows = predict([f"ckpt={model}", f"labels={labels}", f"out={Path(tmp) / 'probe.csv'}", *extra])
         right[name] = {r["file"] for r in rows if r["correct"] == 1}
-    return {"deploy_probe_scans": float(len(rows)), "deploy_probe_fp32_right": float(len(right["fp32"])),
-            "deploy_probe_int8_right": float(len(right["int8"])),
-            "deploy_int8_probe_lost": float(len(right["fp32"] - right["int8"]))}
+    right["scans"] = {r["file"] for r in rows}
+    return right
 
 
 GOALS = {
@@ -703,6 +751,10 @@ GOALS = {
     "deploy_int8_same_category": (">=", 0.99),
     "deploy_int8_accuracy_loss_points": ("<=", 1.0),
     "deploy_int8_probe_lost": ("<=", 0.0),  # real probe scans fp32 gets right and int8 not
+    "deploy_onnx_int8_stream_scans_per_s": (">=", 30.0),  # 3x a 10 Hz sensor, end to end
+    # against the model it replaces (--reference: the full-width fp32 one)
+    "deploy_int8_loss_vs_reference_points": ("<=", 1.0),
+    "deploy_int8_probe_lost_vs_reference": ("<=", 0.0),
 }
 BENCHES = {"projection": bench_projection, "simulator": bench_simulator, "cache": bench_cache,
            "predict": bench_predict, "training": bench_training, "callbacks": bench_callbacks,
@@ -749,13 +801,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", help="write the figures here")
     ap.add_argument("--only", nargs="*", choices=list(BENCHES), help="run only these")
     ap.add_argument("--ckpt", help="a trained checkpoint, for the precision and deploy figures")
+    ap.add_argument("--reference", help="deploy: the checkpoint --ckpt would replace (same fold; "
+                    "the full-width fp32 model), measured beside it")
     args = ap.parse_args(argv)
     results: dict = _machine()
     ok = _print(results)
     names = args.only or list(BENCHES)
     for i, name in enumerate(names, 1):  # printed as each finishes: the whole set takes minutes
         print(f"# [{i}/{len(names)}] {name}", flush=True)
-        figures = (BENCHES[name](args.ckpt) if name in ("precision", "deploy")
+        figures = (BENCHES[name](args.ckpt) if name == "precision"
+                   else BENCHES[name](args.ckpt, args.reference) if name == "deploy"
                    else BENCHES[name]())
         ok &= _print(figures)
         results.update(figures)
