@@ -6,6 +6,10 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shlex
+import shutil
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -53,24 +57,50 @@ def test_each_span_is_a_set_of_its_category_and_the_rest_is_counted(drive, tmp_p
     assert dm.counts == {"train": 4, "val": 0, "test": 5}  # fold 0: spans 0 and 1, whole
 
 
+def _worked_example() -> list[list[str]]:
+    """The commands of docs/real-data.md's "Your own robot's places", as a user copies them."""
+    text = (REPO / "docs" / "real-data.md").read_text()
+    block = text.split("## Your own robot's places", 1)[1].split("```", 2)[1]
+    lines = block.replace("\\\n", " ").splitlines()
+    return [shlex.split(line) for line in lines if line.startswith("python -m mpo_lightning.")]
+
+
 @pytest.mark.e2e
-def test_a_two_fold_sweep_from_a_simulator_model_tests_whole_spans(drive, tmp_path):
+def test_the_docs_worked_example_runs_as_written_and_tests_whole_spans(drive, tmp_path):
+    """The page's three commands, in a folder holding what they name (``drive.bag``: the shared
+    pcap's rotations; ``sim2real/model.ckpt``: a tiny simulator model): predict along the drive,
+    a draft of the spans, then, with the spans corrected by hand, the 2-fold sweep from the
+    simulator model (only the tiny sizes added to its command line)."""
     from tests.helpers import NO_TEST_FIGURES, run_train
 
-    out = tmp_path / "runs"
-    out.mkdir()
-    r = run_train("fold=0,1", "data=recordings", f"data.labels={drive / 'spans.csv'}",
-                  f"init_from='{PARENT}'", "model_width=0.0625", "data.batch_size=4",
-                  *NO_TEST_FIGURES, cache_dir=tmp_path / "cache", output_root=out, multirun=True,
-                  timeout=600)
+    commands = _worked_example()
+    assert [c[2] for c in commands] == ["mpo_lightning.predict", "mpo_lightning.draft_spans",
+                                        "mpo_lightning.train"]
+    shutil.copy2(drive / "drive.bag", tmp_path / "drive.bag")
+    (tmp_path / "sim2real").mkdir()
+    shutil.copy2(PARENT, tmp_path / "sim2real" / "model.ckpt")
+    for cmd in commands[:2]:
+        r = subprocess.run([sys.executable, *cmd[1:]], cwd=tmp_path, capture_output=True, text=True,
+                           timeout=300)
+        assert r.returncode == 0, f"{' '.join(cmd)}: {r.stderr[-2000:]}"
+    assert len((tmp_path / "drive.csv").read_text().splitlines()) == 1 + 10  # a row per rotation
+    assert (tmp_path / "drive_drive_bag_timeline.png").stat().st_size > 0  # the figure it names
+    draft = (tmp_path / "spans.csv").read_text().splitlines()
+    assert draft[0] == "recording,start_stamp,end_stamp,category" and len(draft) >= 2
+    # checked by eye and corrected: the drive's true places, by hand
+    (tmp_path / "spans.csv").write_text("recording,start_s,end_s,category\n" + SPANS)
+    train = commands[2]
+    assert train[3] == "-m"
+    r = run_train(*train[4:], "model_width=0.0625", "data.batch_size=4", *NO_TEST_FIGURES,
+                  cache_dir=tmp_path / "cache", output_root=tmp_path, multirun=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
-    m = [json.loads((out / "default" / "vgg" / "depth" / f"fold={k}" / "metrics.json").read_text())
+    m = [json.loads((tmp_path / "default" / "vgg" / "depth" / f"fold={k}" / "metrics.json").read_text())
          for k in (0, 1)]
     assert [x["n_test"] for x in m] == [5, 4] and [x["n_train"] for x in m] == [4, 5]
     # fold 0 tests the first coast span and the forest span, fold 1 the second coast span
     assert [sum(row) for row in m[0]["confusion"]][:2] == [2, 3]
     assert [sum(row) for row in m[1]["confusion"]][:2] == [4, 0]
-    assert all(x["init_from"]["path"] == str(PARENT.resolve()) for x in m)
+    assert all(x["init_from"]["path"] == str((tmp_path / "sim2real" / "model.ckpt").resolve()) for x in m)
 
 
 @pytest.mark.parametrize("rows, error, match", [
