@@ -6,7 +6,7 @@ import torch
 from mpo_lightning.core.errors import ConfigError
 from mpo_lightning.models import AdaptiveFusion, SoftmaxAverage, create
 from mpo_lightning.train import train
-from tests.helpers import run_train, tiny_config
+from tests.helpers import NO_TEST_FIGURES, run_train, tiny_config
 
 
 def members():
@@ -57,9 +57,11 @@ def test_fusion_needs_both_modalities():
 
 @pytest.mark.e2e
 def test_every_trainable_config_trains_and_tests(cache_dir, tmp_path):
+    # without the test-time figures (~40 % of a tiny run): each model's Grad-CAM layers are
+    # tested in test_gradcam, the figures of a run end to end in test_figures and below
     names = "vgg,vgg_hcc,vgg_rwmp,vgg_hcc_rwmp,resnet20,early_fusion,late_fusion"
-    r = run_train(f"model={names}", cache_dir=cache_dir, output_root=tmp_path, multirun=True,
-                  timeout=600)
+    r = run_train(f"model={names}", *NO_TEST_FIGURES, cache_dir=cache_dir, output_root=tmp_path,
+                  multirun=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
     found = {json.loads(p.read_text())["model"]: json.loads(p.read_text())["modality"]
              for p in tmp_path.rglob("metrics.json")}
