@@ -209,8 +209,9 @@ def test_simulator_randomisation_is_off_when_off_and_changes_what_it_names():
 
 def test_intensity_randomisation_changes_only_the_intensities_it_names():
     """``falloff``: the power of the range fall-off (0: level with range, as real scans are);
-    ``laser_gain``: each ring's own gain. Ranges stay the same, as do the returns the model
-    keeps (bar the weak ones it drops)."""
+    ``laser_gain``: each ring's own gain; ``speckle``: the per-return noise's sigma;
+    ``albedo``: one factor per object. Each changes what the sensor reports and nothing else:
+    the same returns at the same ranges (the weak returns lost are the default's)."""
     from mpo_lightning.data.projection import HDL32E
     from mpo_lightning.data.synthetic.simulator import check_randomize, scan_setting, simulate_scan
 
@@ -218,28 +219,44 @@ def test_intensity_randomisation_changes_only_the_intensities_it_names():
         r = np.linalg.norm(points[:, :3], axis=1)
         return [float(np.median(points[(r >= a) & (r < b), 3])) for a, b in ((5, 8), (20, 40))]
 
-    spec = check_randomize({"falloff": [0.0, 0.0], "laser_gain": 0.3})
+    spec = check_randomize({"falloff": [0.0, 0.0], "laser_gain": 0.3, "speckle": [0.1, 0.2], "albedo": 0.5})
     _, _, _, model = scan_setting(spec, "residential", 0, 2, 0, HDL32E)
     assert model["power"] == 0.0 and model["laser_gains"].shape == (32,)
+    assert 0.1 <= model["speckle"] <= 0.2 and model["albedo"] == 0.5
     default, rays = simulate_scan("residential", 0, 2, with_rays=True)
-    level, level_rays = simulate_scan("residential", 0, 2, with_rays=True, intensity={"power": 0.0})
+
+    def randomised(**intensity):
+        points, its_rays = simulate_scan("residential", 0, 2, with_rays=True, intensity=intensity)
+        np.testing.assert_array_equal(its_rays, rays)  # the same returns ...
+        np.testing.assert_array_equal(points[:, :3], default[:, :3])  # ... at the same ranges
+        return points[:, 3]
+
     near, far = by_range(default)
+    level = default.copy()
+    level[:, 3] = randomised(power=0.0)
     near0, far0 = by_range(level)
     # past 5 m the default falls as (5 / r) ** 1.5: ~0.1 of it at 20-40 m; level, it stays
     assert far / near < 0.3 and far0 / near0 > 0.6
-    both = np.intersect1d(rays, level_rays)
-    np.testing.assert_array_equal(default[np.searchsorted(rays, both), :3],
-                                  level[np.searchsorted(level_rays, both), :3])
     # per-laser gains: one ring x 3, the others x 1 -> that ring's intensities x ~3, others equal
     gains = np.ones(32)
     gains[20] = 3.0
-    lit, lit_rays = simulate_scan("residential", 0, 2, with_rays=True, intensity={"laser_gains": gains})
-    both = np.intersect1d(rays, lit_rays)
-    a, b = default[np.searchsorted(rays, both), 3], lit[np.searchsorted(lit_rays, both), 3]
-    ring = both // HDL32E.n_columns
+    a, b = default[:, 3], randomised(laser_gains=gains)
+    ring = rays // HDL32E.n_columns
     np.testing.assert_array_equal(a[ring != 20], b[ring != 20])
     assert np.median(b[(ring == 20) & (a > 5)] / a[(ring == 20) & (a > 5)]) == pytest.approx(3.0, rel=0.05)
-    for bad, key in (({"falloff": [2, 1]}, "falloff"), ({"laser_gain": 0}, "laser_gain")):
+    # no speckle: the mean alone, and the default's speckle from the same draw on top of it,
+    # log(a / b) = 0.4 z - 0.08 (a z per return: chosen on b, the returns are not chosen on z)
+    b = randomised(speckle=0.0)
+    bright = (b > 40) & (b < 120)
+    assert 0.34 < np.std(np.log(np.maximum(a[bright], 1) / b[bright])) < 0.44
+    # albedo: a factor per object, so neighbouring returns of one surface share it
+    bright = a > 40
+    b = randomised(albedo=0.5)
+    ratio = np.log(np.maximum(b, 1) / np.maximum(a, 1))
+    pair = bright[:-1] & bright[1:] & (np.diff(rays) == 1)  # the next firing of the same ring
+    assert np.std(ratio[:-1][pair]) > 0.2 and np.mean(np.abs(np.diff(ratio)[pair]) < 0.05) > 0.8
+    for bad, key in (({"falloff": [2, 1]}, "falloff"), ({"laser_gain": 0}, "laser_gain"),
+                     ({"speckle": [0.5, 0.1]}, "speckle"), ({"albedo": 2}, "albedo")):
         with pytest.raises(ConfigError, match=f"data.randomize.{key}"):
             check_randomize(bad)
 

@@ -63,8 +63,8 @@ def test_realism_against_every_real_scan(real_panorama, tmp_path):
 
 
 def test_porous_surfaces_show_what_lies_behind_their_gaps():
-    """A ray through a fence's gap returns from the wall behind it, with the wall's material
-    and range; glass and walls are not porous."""
+    """A ray through a fence's gap returns from the wall behind it, with the wall's material,
+    range and triangle; glass and walls are not porous."""
     import open3d as o3d
     import open3d.core as o3c
 
@@ -81,8 +81,10 @@ def test_porous_surfaces_show_what_lies_behind_their_gaps():
     raycaster.add_triangles(o3c.Tensor(vertices), o3c.Tensor(triangles))
     rays = np.zeros((4000, 6), np.float32)
     rays[:, 3] = 1.0  # all along +x from the origin
-    t, material, _ = _cast(_Scene(raycaster, materials, (0, 1), 1), rays, np.random.default_rng(0))
+    t, material, _, triangle = _cast(_Scene(raycaster, materials, (0, 1), 1), rays,
+                                     np.random.default_rng(0))
     behind = material == M["wall"]
+    assert (triangle[behind] >= 2).all() and (triangle[~behind] < 2).all()  # the triangle it met
     assert PASS[M["wall"]] == 0 and PASS[M["glass"]] == 0
     assert abs(behind.mean() - PASS[M["fence"]]) < 0.03
     np.testing.assert_allclose(t[behind], 10.0, atol=1e-4)

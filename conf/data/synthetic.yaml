@@ -32,7 +32,9 @@ sensor: ${sensor}        # the sensor config group (conf/sensor), or a preset na
 # roof; its own cache): mount_height [lo, hi] metres, roof_rings [lo, hi] of the lowest rings the
 # vehicle hides, sensors [presets] (each scan simulated with one, projected as a real scan of it),
 # rotation_hz [lo, hi] (the spin rate: firings per turn), falloff [lo, hi] (the power of the
-# intensity's fall-off with range; the default's 1.5), laser_gain sigma (each laser's own gain).
+# intensity's fall-off with range; the default's 1.5), laser_gain sigma (each laser's own gain),
+# speckle [lo, hi] (the per-return noise's sigma; the default's 0.4), albedo sigma (each object's
+# own reflectivity factor). The four intensity options leave the depth as it is.
 randomize:
   mount_height: null
   roof_rings: null
@@ -40,6 +42,8 @@ randomize:
   rotation_hz: null
   falloff: null
   laser_gain: null
+  speckle: null
+  albedo: null
 # Unlabelled real scans of the target sensor (files, folders, globs or recordings; null: off):
 # each training step adds target_weight x CORAL between their fc1 features and the batch's.
 target: null

@@ -205,12 +205,14 @@ def _simulate_set(category: str, set_index: int, n: int, seed: int, sensor: Sens
 def synthetic_fingerprint(preset: str, seed: int = 0, sensor: Sensor = HDL32E,
                           randomize: dict | None = None) -> str:
     """What identifies a synthetic cache's content (checkpoints record it too)."""
-    from .synthetic.simulator import SIM_VERSION, check_randomize
+    from .synthetic.simulator import INTENSITY_KEYS, SIM_VERSION, check_randomize
 
     what = {"v": CACHE_VERSION, "sim": SIM_VERSION, "preset": preset, "seed": seed,
             "sensor": asdict(sensor)}
     if randomize := check_randomize(randomize):  # off: the fingerprint of before it existed
         what["randomize"] = randomize
+        if set(randomize) & set(INTENSITY_KEYS):  # since 2026-12-19 they leave the depth alone
+            what["intensity"] = 2
     return _fingerprint(what)
 
 

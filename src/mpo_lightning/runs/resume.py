@@ -21,7 +21,8 @@ log = logging.getLogger(__name__)
 LATER_OPTIONS = (("data", "reflectance", "raw"), ("data", "randomize", "falloff", None),
                  ("data", "randomize", "laser_gain", None), ("init_from", None), ("freeze", None),
                  ("data", "augment", "range_cut", None), ("data", "target", None),
-                 ("data", "target_weight", 1.0))
+                 ("data", "target_weight", 1.0), ("data", "randomize", "speckle", None),
+                 ("data", "randomize", "albedo", None))
 
 
 def config_key(cfg: DictConfig, resumable: bool = False, legacy: bool = False) -> str:

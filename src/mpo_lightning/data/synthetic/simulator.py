@@ -12,7 +12,7 @@ ring reads nothing, as in the real panoramas).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -57,12 +57,16 @@ PRESETS = {"tiny": 4, "quick": 20, "small": 30, "full": None}
 
 # Sim-to-real domain randomisation of the simulated sensor (``data.randomize``), per scan:
 # what the simulator cannot know of a real one. Absent or null: the HDL-32E on a car roof.
-RANDOMIZE_KEYS = ("mount_height", "roof_rings", "sensors", "rotation_hz", "falloff", "laser_gain")
-
+RANDOMIZE_KEYS = ("mount_height", "roof_rings", "sensors", "rotation_hz", "falloff", "laser_gain",
+                  "speckle", "albedo")
+# the options that change only the reported intensity (not which returns are lost)
+INTENSITY_KEYS = ("falloff", "laser_gain", "speckle", "albedo")
 
 # the [lo, hi] options: (type, least lo, greatest hi, unit)
 RANGES = {"mount_height": (float, 0.2, 5, " metres"), "roof_rings": (int, 0, 8, ""),
-          "rotation_hz": (float, 2, 30, ""), "falloff": (float, 0, 4, "")}
+          "rotation_hz": (float, 2, 30, ""), "falloff": (float, 0, 4, ""), "speckle": (float, 0, 1.5, "")}
+# the log-normal sigma options, each in (0, 1]
+SIGMAS = ("laser_gain", "albedo")
 
 
 def check_randomize(spec: dict | None) -> dict:
@@ -75,7 +79,13 @@ def check_randomize(spec: dict | None) -> dict:
     the power of the intensity's fall-off with range past 5 m (uniform; the default's 1.5,
     while real Velodyne and KITTI intensities keep about level from 3 to 30 m);
     ``laser_gain: sigma``: each laser's own gain, log-normal per scan (a real unit's lasers
-    differ: rows of a real panorama stand out brighter or darker than their neighbours)."""
+    differ: rows of a real panorama stand out brighter or darker than their neighbours);
+    ``speckle: [lo, hi]``: the sigma of the per-return log-normal speckle (uniform per scan;
+    the default's 0.4, while along one real surface the intensity varies far less);
+    ``albedo: sigma``: each object's own reflectivity factor, log-normal (a real street's
+    facades, cars and trunks each read brighter or darker than their material's mean). The
+    intensity options change what the sensor reports, never which returns are lost: the
+    depth stays the default's."""
     from ...core.errors import ConfigError
     from ..sensors import SENSORS
 
@@ -91,11 +101,12 @@ def check_randomize(spec: dict | None) -> dict:
                 raise ConfigError(f"data.randomize.{key}={spec[key]}: [lo, hi]{unit}, "
                                   f"{low:g} <= lo <= hi <= {high:g}")
             out[key] = [lo, hi]
-    if "laser_gain" in spec:
-        sigma = float(spec["laser_gain"])
-        if not 0 < sigma <= 1:
-            raise ConfigError(f"data.randomize.laser_gain={spec['laser_gain']}: a log-normal sigma in (0, 1]")
-        out["laser_gain"] = sigma
+    for key in SIGMAS:
+        if key in spec:
+            sigma = float(spec[key])
+            if not 0 < sigma <= 1:
+                raise ConfigError(f"data.randomize.{key}={spec[key]}: a log-normal sigma in (0, 1]")
+            out[key] = sigma
     if "sensors" in spec:
         names = [str(n) for n in spec["sensors"]]
         bad = [n for n in names if n not in SENSORS]
@@ -129,6 +140,10 @@ def scan_setting(spec: dict, category: str, set_index: int, scan_index: int, see
         intensity["power"] = float(rng.uniform(*spec["falloff"]))
     if "laser_gain" in spec:
         intensity["laser_gains"] = np.exp(rng.normal(0, spec["laser_gain"], sensor.n_rings))
+    if "speckle" in spec:
+        intensity["speckle"] = float(rng.uniform(*spec["speckle"]))
+    if "albedo" in spec:
+        intensity["albedo"] = spec["albedo"]
     return sensor, height, rings, intensity
 
 
@@ -148,6 +163,20 @@ class _Scene:
     materials: np.ndarray
     x_range: tuple[float, float]
     lane: float
+    triangles: np.ndarray | None = None
+    seed: tuple = ()
+
+    @cached_property
+    def object_z(self) -> np.ndarray:
+        """Per triangle, a standard normal drawn once per object (a connected piece of mesh),
+        for ``albedo``: computed on first use (a forest's 8,000 trunks and crowns: 1.6 s)."""
+        import open3d as o3d
+
+        corners = np.zeros((int(self.triangles.max()) + 1, 3))  # the mesh's connectivity alone
+        mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(corners),
+                                         o3d.utility.Vector3iVector(self.triangles.astype(np.int32)))
+        objects = np.asarray(mesh.cluster_connected_triangles()[0])
+        return np.random.default_rng(self.seed).standard_normal(objects.max() + 1).astype(np.float32)[objects]
 
 
 @lru_cache(maxsize=8)
@@ -160,7 +189,8 @@ def _scene(category: str, set_index: int, seed: int) -> _Scene:
     vertices, triangles, materials = area.parts.merged()
     raycaster = o3d.t.geometry.RaycastingScene()
     raycaster.add_triangles(o3c.Tensor(vertices), o3c.Tensor(triangles))
-    return _Scene(raycaster, materials, area.x_range, area.lane)
+    return _Scene(raycaster, materials, area.x_range, area.lane, triangles,
+                  (seed, CATEGORIES.index(category), set_index, 5))
 
 
 @lru_cache(maxsize=8)
@@ -192,21 +222,31 @@ def _pose(scene: _Scene, rng: np.random.Generator, scan_index: int) -> tuple[flo
 
 
 def return_intensity(reflectivity: np.ndarray, cos_incidence: np.ndarray, t: np.ndarray,
-                     rng: np.random.Generator, power: float | None = None) -> np.ndarray:
-    """Intensity 0-255 of returns: the material's reflectivity, the incidence, a range
-    fall-off (``power``: its exponent, default ``INTENSITY``'s), speckle, and the receiver's
-    quantisation."""
-    model = INTENSITY if power is None else {**INTENSITY, "power": power}
-    return _intensity_model(reflectivity, cos_incidence, t, rng, **model)
+                     rng: np.random.Generator, power: float | None = None,
+                     speckle: float | None = None, factor: np.ndarray | float = 1.0
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Intensities 0-255 of returns from the material's reflectivity, the incidence, a range
+    fall-off, log-normal speckle and the receiver's noise floor (``INTENSITY``): the return's
+    energy, which decides whether a weak return is lost, and what the sensor reports, the
+    same but for the fall-off's ``power``, the ``speckle`` sigma and a ``factor`` per return
+    (a laser's gain, an object's albedo) where the scan randomises them. Both from one draw
+    of the noise, so that with no randomisation they are equal."""
+    z = rng.standard_normal(len(t))  # what rng.lognormal(mean, sigma) draws
+    floor = rng.normal(0, INTENSITY["floor"], len(t))
+
+    def counts(model, scale):
+        sigma = model["speckle"]
+        return np.clip(np.rint(_intensity_mean(reflectivity, cos_incidence, t, **model) * scale
+                               * np.exp(-0.5 * sigma ** 2 + sigma * z) + floor), 0, 255)
+
+    reported = {**INTENSITY, **{k: v for k, v in (("power", power), ("speckle", speckle)) if v is not None}}
+    return counts(INTENSITY, 1.0), counts(reported, factor)
 
 
-def _intensity_model(reflectivity, cos_incidence, t, rng, gain, near, power, speckle, floor):
-    # flat to `near` metres (the receiver saturates close in), then ~ t^-power; speckle is
-    # log-normal with mean 1, the floor the receiver's noise in counts
+def _intensity_mean(reflectivity, cos_incidence, t, gain, near, power, speckle, floor):
+    # flat to `near` metres (the receiver saturates close in), then ~ t^-power
     falloff = (near / np.maximum(t, near)) ** power
-    mean = 255.0 * gain * reflectivity * (0.2 + 0.8 * cos_incidence) * falloff
-    noisy = mean * rng.lognormal(-0.5 * speckle ** 2, speckle, len(t)) + rng.normal(0, floor, len(t))
-    return np.clip(np.rint(noisy), 0, 255)
+    return 255.0 * gain * reflectivity * (0.2 + 0.8 * cos_incidence) * falloff
 
 
 def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
@@ -239,7 +279,7 @@ def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
     world[:, 3] = c * tilted[:, 1] + s * tilted[:, 0]
     world[:, 4] = s * tilted[:, 1] - c * tilted[:, 0]
     world[:, 5] = tilted[:, 2]
-    t, material, normal = _cast(scene, world, rng)
+    t, material, normal, primitive = _cast(scene, world, rng)
     hit_scene = np.isfinite(t)
     cos_inc = np.abs(np.einsum("ij,ij->i", normal, world[:, 3:]))
     reflect = REFLECTIVITY[material]
@@ -251,13 +291,17 @@ def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
     hit = np.isfinite(t) & (t < sensor.max_range)
     t = t[hit] + bias[hit] + rng.normal(0, RANGE_SIGMA, int(hit.sum())).astype(np.float32)
     model = intensity or {}
-    intensity = return_intensity(reflect[hit], cos_inc[hit], t, rng, model.get("power"))
+    factor = np.ones(int(hit.sum()), np.float32)
     if "laser_gains" in model:  # rays are ring-major: ring * n_columns + firing
-        ring = np.flatnonzero(hit) // sensor.n_columns
-        intensity = np.clip(np.rint(intensity * model["laser_gains"][ring]), 0, 255)
+        factor *= model["laser_gains"][np.flatnonzero(hit) // sensor.n_columns]
+    if "albedo" in model:  # the roof and the returns of nothing keep 1
+        on = hit_scene[hit] & ~roof[hit]
+        factor[on] *= np.exp(model["albedo"] * scene.object_z[primitive[hit][on]])
+    energy, intensity = return_intensity(reflect[hit], cos_inc[hit], t, rng, model.get("power"),
+                                         model.get("speckle"), factor)
     # lost returns: at random, by material (glass, foliage), and the weaker and farther the more
     lost = (BASE_DROP + np.where(hit_scene[hit], DROP[material[hit]], 0.0)
-            + WEAK_DROP * np.exp(-intensity / WEAK_COUNTS)
+            + WEAK_DROP * np.exp(-energy / WEAK_COUNTS)
             + FAR_DROP * (t / sensor.max_range) ** 2)
     lost[hit_scene[hit] & (cos_inc[hit] < MIN_INCIDENCE_COS[material[hit]])] = 1.0  # mirrored away
     keep = roof[hit] | (rng.random(len(t)) >= lost)
@@ -270,7 +314,7 @@ def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
 
 
 def _cast(scene: _Scene, rays: np.ndarray, rng: np.random.Generator):
-    """Range, material and normal of each ray's first return. A ray that meets a porous
+    """Range, material, normal and triangle (-1: none) of each ray's first return. A ray that meets a porous
     surface (a fence, foliage) goes through one of its gaps with that material's PASS chance
     and returns from what lies behind."""
     import open3d.core as o3c
@@ -279,18 +323,19 @@ def _cast(scene: _Scene, rays: np.ndarray, rng: np.random.Generator):
         hit = scene.raycaster.cast_rays(o3c.Tensor(r))
         t = hit["t_hit"].numpy()
         found = np.isfinite(t)
-        material = np.where(found, scene.materials[np.where(found, hit["primitive_ids"].numpy(), 0)], 0)
-        return t, material, hit["primitive_normals"].numpy()
+        primitive = np.where(found, hit["primitive_ids"].numpy().astype(np.int64), -1)
+        material = np.where(found, scene.materials[np.maximum(primitive, 0)], 0)
+        return t, material, hit["primitive_normals"].numpy(), primitive
 
-    t, material, normal = cast(rays)
+    t, material, normal, primitive = cast(rays)
     through = np.flatnonzero(np.isfinite(t) & (rng.random(len(t)) < PASS[material]))
     if len(through):
         ahead = t[through] + GAP_STEP  # restart just past the surface
         behind = rays[through].copy()
         behind[:, :3] += behind[:, 3:] * ahead[:, None]
-        t2, m2, n2 = cast(behind)
-        t[through], material[through], normal[through] = t2 + ahead, m2, n2
-    return t, material, normal
+        t2, m2, n2, p2 = cast(behind)
+        t[through], material[through], normal[through], primitive[through] = t2 + ahead, m2, n2, p2
+    return t, material, normal, primitive
 
 
 def _tilt(pitch_deg: float, roll_deg: float) -> np.ndarray:
