@@ -60,6 +60,25 @@ def test_realism_against_every_real_scan(real_panorama, tmp_path):
     assert all(f"real {name}" in text for name in r["real"]) and "simulated urban" in text
     assert "sparse_mpo_angles_2x32x256.npy" not in r["real"]  # an angle grid, not a scan
     assert picture(real_panorama.parent, tmp_path / "realism.png").stat().st_size > 10_000
+    # the simulated sensor randomised as data.randomize would: less speckle, a smoother texture
+    smooth = compare(real_panorama.parent, n_sets=3, n_scans=1, randomize={"speckle": [0.1, 0.1]})
+    for c in ("urban", "residential"):
+        assert smooth["simulated"][c]["texture"][0] < 0.7 * r["simulated"][c]["texture"][0]
+
+
+def test_rank_texture_tells_apart_speckle_and_rows():
+    from mpo_lightning.data.synthetic.realism import rank_texture
+
+    pano = np.zeros((1, 2, 32, 384), np.float32)
+    pano[:, 0] = 0.5  # one surface everywhere
+    pano[:, 1] = np.linspace(0.1, 0.9, 32)[:, None]  # each row its own level
+    h, v, rows = rank_texture(pano)
+    assert h == 0 and v == pytest.approx(1 / 32, rel=0.05) and rows > 0.25
+    pano[:, 1] = np.random.default_rng(0).random((32, 384))  # speckle: ranks ~U(0, 1)
+    h, v, rows = rank_texture(pano)
+    assert h == pytest.approx(1 / 3, abs=0.01) and v == pytest.approx(1 / 3, abs=0.01) and rows < 0.05
+    pano[:, 0, :, ::2] = 0.9  # a depth edge between every pair of columns: no surface to compare
+    assert rank_texture(pano)[1] == pytest.approx(1 / 3, abs=0.01)  # vertical pairs remain
 
 
 def test_porous_surfaces_show_what_lies_behind_their_gaps():

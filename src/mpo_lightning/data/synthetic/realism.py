@@ -7,6 +7,7 @@ scan; for each real scan, the category whose missing-row profile is closest."""
 from __future__ import annotations
 
 import argparse
+import json
 import os
 from pathlib import Path
 
@@ -17,7 +18,7 @@ from ...core.errors import ConfigError, ScanError
 from ..inputs import read_as_panorama, scan_panorama
 from ..projection import HDL32E, to_panorama
 from ..recordings import is_recording, read_sequence
-from .simulator import simulate_scan
+from .simulator import check_randomize, scan_setting, simulate_scan
 
 DEFAULT_REAL = Path(os.environ.get("MPO_SHARED_DIR", Path(__file__).resolve().parents[5] / "shared")
                     ) / "real"
@@ -38,7 +39,29 @@ def panorama_stats(panoramas: np.ndarray, has_reflectance: bool = True) -> dict:
         "isolated": float(isolated_holes(depth).mean()),
         "depth_q": np.quantile(depth[returns], DEPTH_QUANTILES),
         "intensity_q": np.quantile(refl[returns], INTENSITY_QUANTILES) if has_reflectance else None,
+        "texture": rank_texture(panoramas) if has_reflectance else None,
     }
+
+
+def rank_texture(panoramas: np.ndarray, same: float = 0.05) -> np.ndarray:
+    """How the reflectance varies, on the sensor-agnostic rank scale (``data.reflectance=rank``):
+    the mean change of rank between horizontal and between vertical neighbours on one surface
+    (depths within ``same`` of each other), and the spread (std) of the rows' mean ranks."""
+    from ..inputs import rank_reflectance
+
+    ranks = rank_reflectance(panoramas)
+    depth, rank = panoramas[:, 0], ranks[:, 1]
+
+    def change(axis):
+        n = depth.shape[axis]
+        da, db = np.take(depth, range(n - 1), axis), np.take(depth, range(1, n), axis)
+        ra, rb = np.take(rank, range(n - 1), axis), np.take(rank, range(1, n), axis)
+        on = (da > 0) & (db > 0) & (np.abs(da - db) < same * np.maximum(da, db))
+        return float(np.abs(ra - rb)[on].mean()) if on.any() else float("nan")
+
+    returns = depth > 0
+    rows = np.where(returns.any(2), (rank * returns).sum(2) / np.maximum(returns.sum(2), 1), np.nan)
+    return np.array([change(2), change(1), float(np.nanmean(np.nanstd(rows, axis=1)))])
 
 
 def real_panoramas(folder: Path) -> dict[str, tuple[np.ndarray, bool]]:
@@ -60,14 +83,25 @@ def real_panoramas(folder: Path) -> dict[str, tuple[np.ndarray, bool]]:
     return out
 
 
-def compare(real_dir: Path, n_sets: int = 5, n_scans: int = 2, seed: int = 0) -> dict:
+def compare(real_dir: Path, n_sets: int = 5, n_scans: int = 2, seed: int = 0,
+            randomize: dict | None = None) -> dict:
+    """The real scans of ``real_dir`` against ``n_sets`` x ``n_scans`` simulated scans per
+    category, with the simulated sensor randomised as ``data.randomize`` would (``randomize``;
+    each scan projected onto the HDL-32E's 32 x 384)."""
     real = {name: panorama_stats(p[None], refl) for name, (p, refl) in real_panoramas(real_dir).items()}
     if not real:
         raise ConfigError(f"{real_dir}: no real scans found (give --real)")
+    spec = check_randomize(randomize)
+
+    def simulated_panorama(c, s, i):
+        sensor, height, rings, intensity = scan_setting(spec, c, s, i, seed, HDL32E)
+        points = simulate_scan(c, s, i, seed, sensor=sensor, height=height, roof_rings=rings,
+                               intensity=intensity)
+        return to_panorama(points, sensor)
+
     simulated = {}
     for c in CATEGORIES:
-        panos = np.stack([to_panorama(simulate_scan(c, s, i, seed)) for s in range(n_sets)
-                          for i in range(n_scans)])
+        panos = np.stack([simulated_panorama(c, s, i) for s in range(n_sets) for i in range(n_scans)])
         simulated[c] = panorama_stats(panos)
     for stats in real.values():
         mae = {c: float(np.abs(s["missing_rows"] - stats["missing_rows"]).mean())
@@ -79,13 +113,14 @@ def compare(real_dir: Path, n_sets: int = 5, n_scans: int = 2, seed: int = 0) ->
 
 def table(result: dict) -> str:
     head = (f"{'':40s} {'missing':>7s} {'isolated':>8s}   depth q10 q50 q90   "
-            "intensity/255 q50 q90 q99   closest (row MAE)")
+            "intensity/255 q50 q90 q99   rank texture h v rows   closest (row MAE)")
     lines = [head]
 
     def row(name, s, extra=""):
         iq = " ".join(f"{v:.3f}" for v in s["intensity_q"]) if s["intensity_q"] is not None else "-"
+        tx = " ".join(f"{v:.3f}" for v in s["texture"]) if s["texture"] is not None else "-"
         return (f"{name:40s} {s['missing']:7.3f} {100 * s['isolated']:7.2f}%   "
-                f"{' '.join(f'{v:.3f}' for v in s['depth_q']):17s}   {iq:25s}   {extra}")
+                f"{' '.join(f'{v:.3f}' for v in s['depth_q']):17s}   {iq:25s}   {tx:21s}   {extra}")
 
     for name, s in result["real"].items():
         lines.append(row(f"real {name}", s, f"{s['closest']} ({s['row_mae']:.3f})"))
@@ -113,10 +148,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sets", type=int, default=5)
     ap.add_argument("--scans", type=int, default=2)
     ap.add_argument("--out", type=Path, help="write the side-by-side picture here")
+    ap.add_argument("--randomize", type=json.loads, default=None, metavar="JSON",
+                    help="the simulated sensor as data.randomize would vary it, "
+                         "e.g. '{\"speckle\": [0.1, 0.1]}'")
     args = ap.parse_args(argv)
     if not args.real.is_dir():
         raise ConfigError(f"{args.real}: no such folder (give --real)")
-    print(table(compare(args.real, args.sets, args.scans)))
+    print(table(compare(args.real, args.sets, args.scans, randomize=args.randomize)))
     if args.out:
         print(f"wrote {picture(args.real, args.out)}")
     return 0
