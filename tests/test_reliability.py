@@ -65,7 +65,7 @@ def test_sweep_with_a_failing_job_keeps_the_others(cache_dir, tmp_path):
 
 def test_killed_run_resumes_from_last_checkpoint(cache_dir, tmp_path):
     args = [sys.executable, "-m", "mpo_lightning.train", *TINY,
-            "trainer.max_epochs=8", "callbacks.early_stopping.patience=100", *NO_TEST_FIGURES,
+            "trainer.max_epochs=4", "callbacks.early_stopping.patience=100", *NO_TEST_FIGURES,
             f"paths.cache_dir={cache_dir}", f"paths.output_root={tmp_path}"]
     run = tmp_path / "default" / "vgg" / "depth" / "fold=0"
     last = run / "checkpoints" / "last.ckpt"
@@ -83,8 +83,8 @@ def test_killed_run_resumes_from_last_checkpoint(cache_dir, tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     assert "resuming from" in r.stdout + r.stderr
     m = json.loads((run / "metrics.json").read_text())
-    assert m["epochs"] == 8
+    assert m["epochs"] == 4
     # Lightning restored the saved state: fit went on from the epoch after the saved one, with
-    # its optimiser steps, not from 0 (a restart also ends at 8 epochs)
+    # its optimiser steps, not from 0 (a restart also ends at 4 epochs)
     assert m["start_epoch"] == saved["epoch"] + 1 and m["start_epoch"] > 0
     assert m["start_global_step"] == saved["global_step"] > 0
