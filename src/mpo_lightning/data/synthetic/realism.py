@@ -52,12 +52,11 @@ def rank_texture(panoramas: np.ndarray, same: float = 0.05) -> np.ndarray:
     ranks = rank_reflectance(panoramas)
     depth, rank = panoramas[:, 0], ranks[:, 1]
 
-    def change(axis):
-        n = depth.shape[axis]
-        da, db = np.take(depth, range(n - 1), axis), np.take(depth, range(1, n), axis)
-        ra, rb = np.take(rank, range(n - 1), axis), np.take(rank, range(1, n), axis)
+    def change(axis):  # neighbours along ``axis``: views, no copies
+        d, r = np.moveaxis(depth, axis, -1), np.moveaxis(rank, axis, -1)
+        da, db = d[..., :-1], d[..., 1:]
         on = (da > 0) & (db > 0) & (np.abs(da - db) < same * np.maximum(da, db))
-        return float(np.abs(ra - rb)[on].mean()) if on.any() else float("nan")
+        return float(np.abs(np.diff(r, axis=-1))[on].mean()) if on.any() else float("nan")
 
     returns = depth > 0
     rows = np.where(returns.any(2), (rank * returns).sum(2) / np.maximum(returns.sum(2), 1), np.nan)
