@@ -207,6 +207,39 @@ def test_simulator_randomisation_is_off_when_off_and_changes_what_it_names():
         check_randomize({"mount_height": [3.0, 1.0]})
 
 
+def test_open_streets_set_a_share_of_urban_areas_back_behind_trees_and_leave_the_rest_alone():
+    from mpo_lightning import CATEGORIES
+    from mpo_lightning.data.cache import synthetic_fingerprint
+    from mpo_lightning.data.projection import HDL32E
+    from mpo_lightning.data.synthetic.scenes import M, urban
+    from mpo_lightning.data.synthetic.simulator import check_randomize, is_open_street, simulate_scan
+
+    assert check_randomize({"open_streets": 0.5}) == {"open_streets": 0.5}
+    assert (synthetic_fingerprint("tiny", 0, HDL32E, {"open_streets": 0.5})
+            != synthetic_fingerprint("tiny", 0, HDL32E))
+    opened = [s for s in range(40) if is_open_street("urban", s, 0, 0.5)]
+    assert 10 <= len(opened) <= 30  # a share of the areas, drawn per area
+    assert set(opened) <= {s for s in range(40) if is_open_street("urban", s, 0, 0.8)}
+    assert not any(is_open_street(c, s, 0, 1.0) for c in CATEGORIES if c != "urban" for s in range(5))
+    shut = next(s for s in range(40) if s not in opened)  # an area it does not take: as before
+    np.testing.assert_array_equal(simulate_scan("urban", shut, 2, open_streets=0.5),
+                                  simulate_scan("urban", shut, 2))
+    np.testing.assert_array_equal(simulate_scan("forest", 0, 2, open_streets=1.0), simulate_scan("forest", 0, 2))
+
+    def area(s, open_street):
+        v, t, m = urban(np.random.default_rng([0, CATEGORIES.index("urban"), s, 1]), open_street).parts.merged()
+        tall = np.isin(m, [M["concrete"], M["glass"]]) & (v[t][:, :, 2].max(1) > 3.5)  # facades
+        return np.abs(v[t[tall]][:, :, 1]).min(), (m == M["bark"]).any()
+
+    for s in opened[:3]:  # the same street and walk; the building line 10-40 m further back
+        (line, _), (open_line, trees) = area(s, False), area(s, True)
+        assert line + 9.5 < open_line < line + 42.5 and trees
+    assert not np.array_equal(simulate_scan("urban", opened[0], 2, open_streets=0.5),
+                              simulate_scan("urban", opened[0], 2))
+    with pytest.raises(ConfigError, match="data.randomize.open_streets"):
+        check_randomize({"open_streets": 1.5})
+
+
 def test_intensity_randomisation_changes_only_the_intensities_it_names():
     """``falloff``: the power of the range fall-off (0: level with range, as real scans are);
     ``laser_gain``: each ring's own gain; ``speckle``: the per-return noise's sigma;

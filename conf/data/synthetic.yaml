@@ -34,7 +34,9 @@ sensor: ${sensor}        # the sensor config group (conf/sensor), or a preset na
 # rotation_hz [lo, hi] (the spin rate: firings per turn), falloff [lo, hi] (the power of the
 # intensity's fall-off with range; the default's 1.5), laser_gain sigma (each laser's own gain),
 # speckle [lo, hi] (the per-return noise's sigma; the default's 0.4), albedo sigma (each object's
-# own reflectivity factor). The four intensity options leave the depth as it is.
+# own reflectivity factor). The four intensity options leave the depth as it is. open_streets share
+# (a scene option, per area): that share of the urban areas built with the building line 10-40 m
+# back behind big street trees.
 randomize:
   mount_height: null
   roof_rings: null
@@ -44,6 +46,7 @@ randomize:
   laser_gain: null
   speckle: null
   albedo: null
+  open_streets: null
 # Unlabelled real scans of the target sensor (files, folders, globs or recordings; null: off):
 # each training step adds target_weight x CORAL between their fc1 features and the batch's.
 target: null

@@ -196,7 +196,7 @@ def _simulate_set(category: str, set_index: int, n: int, seed: int, sensor: Sens
         scan_sensor, height, rings, intensity = scan_setting(randomize or {}, category, set_index, i,
                                                              seed, sensor)
         points = simulate_scan(category, set_index, i, seed, scan_sensor, height, rings,
-                               intensity=intensity)
+                               intensity=intensity, open_streets=(randomize or {}).get("open_streets", 0.0))
         out[i] = to_panorama(points, scan_sensor)
     return out, [(category, set_index, i, f"synthetic:{category}/{set_index}/{i}", 1)
                  for i in range(n)], {}

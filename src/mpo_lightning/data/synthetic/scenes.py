@@ -342,7 +342,11 @@ def residential(rng) -> Area:
     return Area(p, (40.0, LENGTH - 40.0), 0.6)
 
 
-def urban(rng) -> Area:
+def urban(rng, open_street: bool = False) -> Area:
+    """``open_street`` (``data.randomize.open_streets``): the building line 10-40 m behind the
+    walk, broken by wide gaps, with big canopy trees in rows over the verge or plaza between,
+    as on a real tree-lined avenue or at a wide intersection. Its draws come after the
+    default's or replace them, so a default area is as before."""
     p = MeshParts()
     # v6: up to a boulevard (3 lanes each way) with wide walks; v5's widest was 11 + 5 m
     road = rng.uniform(3.5, 12.0)
@@ -357,13 +361,23 @@ def urban(rng) -> Area:
     # cross streets, 20-70 m out, darkened urban's intensity to 0.55-0.7 of the real streets'.
     cross = [(c - w / 2, c + w / 2) for c, w in zip(_row(rng, 0, LENGTH, rng.uniform(60, 160), 15),
                                                   rng.uniform(12.0, 30.0, 8))]
+    front, gap = road + walk, (0.0, 3.0)
+    if open_street:
+        front, gap = front + rng.uniform(10.0, 40.0), (2.0, 25.0)
     for side in (-1, 1):
-        buildings(p, rng, (road + walk, road + walk + 2.0), (15, 30), (low, high + 8.0),
-                  (10, 40), (0.0, 3.0), side, glass=glass, material="concrete", exclude=cross)
+        buildings(p, rng, (front, front + 2.0), (15, 30), (low, high + 8.0),
+                  (10, 40), gap, side, glass=glass, material="concrete", exclude=cross)
     px = _row(rng, 0, LENGTH, rng.uniform(15, 30), 2)
     for side in (-1, 1):
         poles(p, rng, px, np.full(len(px), side * (road + 0.5)), height=(6, 10), sign=0.5)
-    if rng.random() < 0.6:  # v6: street trees in rows along both kerbs, canopies over the walk
+    if open_street:  # big canopy trees along the kerb, and often a second row at the verge's back
+        for side in (-1, 1):
+            rows = [road + rng.uniform(1.0, 2.5)] + ([front - rng.uniform(2.0, 6.0)] if rng.random() < 0.5 else [])
+            for y in rows:
+                x = _row(rng, 0, LENGTH, rng.uniform(8.0, 16.0), 3.0, rng.uniform(0.4, 0.9))
+                trees(p, rng, x, side * (y + rng.uniform(-1.0, 1.0, len(x))), trunk=(3.0, 8.0),
+                      crown=(2.5, 6.0), radius=(0.25, 0.6))
+    elif rng.random() < 0.6:  # v6: street trees in rows along both kerbs, canopies over the walk
         spacing, keep = rng.uniform(8.0, 18.0), rng.uniform(0.5, 1.0)
         for side in (-1, 1):
             x = _row(rng, 0, LENGTH, spacing, 1.5, keep)

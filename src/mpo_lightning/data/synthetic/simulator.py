@@ -58,7 +58,7 @@ PRESETS = {"tiny": 4, "quick": 20, "small": 30, "full": None}
 # Sim-to-real domain randomisation of the simulated sensor (``data.randomize``), per scan:
 # what the simulator cannot know of a real one. Absent or null: the HDL-32E on a car roof.
 RANDOMIZE_KEYS = ("mount_height", "roof_rings", "sensors", "rotation_hz", "falloff", "laser_gain",
-                  "speckle", "albedo")
+                  "speckle", "albedo", "open_streets")
 # the options that change only the reported intensity (not which returns are lost)
 INTENSITY_KEYS = ("falloff", "laser_gain", "speckle", "albedo")
 
@@ -67,6 +67,7 @@ RANGES = {"mount_height": (float, 0.2, 5, " metres"), "roof_rings": (int, 0, 8, 
           "rotation_hz": (float, 2, 30, ""), "falloff": (float, 0, 4, ""), "speckle": (float, 0, 1.5, "")}
 # the log-normal sigma options, each in (0, 1]
 SIGMAS = ("laser_gain", "albedo")
+SHARES = ("open_streets",)  # a share of areas, in (0, 1]
 
 
 def check_randomize(spec: dict | None) -> dict:
@@ -85,7 +86,9 @@ def check_randomize(spec: dict | None) -> dict:
     ``albedo: sigma``: each object's own reflectivity factor, log-normal (a real street's
     facades, cars and trunks each read brighter or darker than their material's mean). The
     intensity options change what the sensor reports, never which returns are lost: the
-    depth stays the default's."""
+    depth stays the default's. ``open_streets: share``: that share of the urban areas (drawn
+    per area) built as open streets (:func:`~.scenes.urban`): the building line 10-40 m back
+    behind rows of big trees, where v6's cities are walls of facades at the walk."""
     from ...core.errors import ConfigError
     from ..sensors import SENSORS
 
@@ -107,6 +110,12 @@ def check_randomize(spec: dict | None) -> dict:
             if not 0 < sigma <= 1:
                 raise ConfigError(f"data.randomize.{key}={spec[key]}: a log-normal sigma in (0, 1]")
             out[key] = sigma
+    for key in SHARES:
+        if key in spec:
+            share = float(spec[key])
+            if not 0 < share <= 1:
+                raise ConfigError(f"data.randomize.{key}={spec[key]}: a share of areas in (0, 1]")
+            out[key] = share
     if "sensors" in spec:
         names = [str(n) for n in spec["sensors"]]
         bad = [n for n in names if n not in SENSORS]
@@ -179,13 +188,20 @@ class _Scene:
         return np.random.default_rng(self.seed).standard_normal(objects.max() + 1).astype(np.float32)[objects]
 
 
+def is_open_street(category: str, set_index: int, seed: int, share: float) -> bool:
+    """Whether ``data.randomize.open_streets=share`` builds this area as an open street: drawn
+    per area from its own generator, so a share takes a subset of the areas a larger one takes."""
+    return (category == "urban" and share > 0
+            and np.random.default_rng([seed, CATEGORIES.index(category), set_index, 6]).random() < share)
+
+
 @lru_cache(maxsize=8)
-def _scene(category: str, set_index: int, seed: int) -> _Scene:
+def _scene(category: str, set_index: int, seed: int, open_street: bool = False) -> _Scene:
     import open3d as o3d
     import open3d.core as o3c
 
     rng = np.random.default_rng([seed, CATEGORIES.index(category), set_index, 1])
-    area = BUILDERS[category](rng)
+    area = BUILDERS[category](rng, open_street=True) if open_street else BUILDERS[category](rng)
     vertices, triangles, materials = area.parts.merged()
     raycaster = o3d.t.geometry.RaycastingScene()
     raycaster.add_triangles(o3c.Tensor(vertices), o3c.Tensor(triangles))
@@ -251,19 +267,22 @@ def _intensity_mean(reflectivity, cos_incidence, t, gain, near, power, speckle, 
 
 def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
                   sensor: Sensor = HDL32E, height: float = SENSOR_HEIGHT,
-                  roof_rings: int = 1, with_rays: bool = False, intensity: dict | None = None):
+                  roof_rings: int = 1, with_rays: bool = False, intensity: dict | None = None,
+                  open_streets: float = 0.0):
     """One simulated scan of ``category``'s area ``set_index``: float32 (N, 4) points
     (x, y, z in the sensor frame, metres; intensity 0-255), from a sensor ``height`` metres
     above the road whose lowest ``roof_rings`` rings the vehicle hides. Deterministic in its
     arguments. ``with_rays``: also each point's ray, ``ring * n_columns + firing`` (ring 0 the
     top beam), as a real scan's ring and firing fields say them. ``intensity``: the
     randomised intensity model of :func:`scan_setting` (``power``: the fall-off's exponent;
-    ``laser_gains``: one gain per ring)."""
+    ``laser_gains``: one gain per ring). ``open_streets``: the share of urban areas built as
+    open streets (:func:`is_open_street`)."""
     if category not in BUILDERS:
         from ...core.errors import ConfigError
 
         raise ConfigError(f"unknown category {category!r}: choose from {', '.join(CATEGORIES)}")
-    scene = _scene(category, int(set_index), int(seed))
+    scene = _scene(category, int(set_index), int(seed),
+                   is_open_street(category, int(set_index), int(seed), open_streets))
     rng = np.random.default_rng([seed, CATEGORIES.index(category), set_index, 2, scan_index])
     x, y, yaw = _pose(scene, rng, scan_index)
     d, t_roof, bias = _rays(sensor, int(seed), int(roof_rings))
