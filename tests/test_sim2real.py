@@ -351,7 +351,8 @@ def test_predict_adapt_bn_reads_no_label(labelled, tmp_path, capsys):
     assert "transductive" in capsys.readouterr().out
 
 
-RANDOMISED = ("data.randomize.roof_rings=[0,2]",)  # one randomised tiny cache for the module's runs
+# one randomised tiny cache for the module's runs (open streets as the sim2real profile has them)
+RANDOMISED = ("data.randomize.roof_rings=[0,2]", "data.randomize.open_streets=0.5")
 
 
 @pytest.fixture(scope="module")
