@@ -166,7 +166,8 @@ def test_a_ledger_table_is_what_its_runs_give(md, tmp_path):
 @pytest.mark.parametrize("path", _ledger_runs(), ids=lambda p: str(p.relative_to(LEDGER)))
 def test_every_ledger_run_agrees_with_itself(path):
     m = json.loads(path.read_text())
-    precision_dir, _experiment, model, modality, fold_dir = path.relative_to(LEDGER).parts[:-1]
+    # results/<precision>/... or a ledger in the making, results/next/<precision>/...
+    precision_dir, _experiment, model, modality, fold_dir = path.parts[-6:-1]
     assert (m["model"], m["modality"], f"fold={m['fold']}") == (model, modality, fold_dir)
     if "precision" in m:  # a CNN run: one ledger, one precision
         assert m["precision"] == precision_dir
