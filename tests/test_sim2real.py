@@ -224,10 +224,12 @@ def test_open_streets_set_a_share_of_urban_areas_back_behind_trees_and_leave_the
     shut = next(s for s in range(40) if s not in opened)  # an area it does not take: as before
     np.testing.assert_array_equal(simulate_scan("urban", shut, 2, open_streets=0.5),
                                   simulate_scan("urban", shut, 2))
-    np.testing.assert_array_equal(simulate_scan("forest", 0, 2, open_streets=1.0), simulate_scan("forest", 0, 2))
+    np.testing.assert_array_equal(simulate_scan("forest", 0, 2, open_streets=1.0),
+                                  simulate_scan("forest", 0, 2))
 
     def area(s, open_street):
-        v, t, m = urban(np.random.default_rng([0, CATEGORIES.index("urban"), s, 1]), open_street).parts.merged()
+        rng = np.random.default_rng([0, CATEGORIES.index("urban"), s, 1])
+        v, t, m = urban(rng, open_street).parts.merged()
         tall = np.isin(m, [M["concrete"], M["glass"]]) & (v[t][:, :, 2].max(1) > 3.5)  # facades
         return np.abs(v[t[tall]][:, :, 1]).min(), (m == M["bark"]).any()
 

@@ -344,9 +344,9 @@ def residential(rng) -> Area:
 
 def urban(rng, open_street: bool = False) -> Area:
     """``open_street`` (``data.randomize.open_streets``): the building line 10-40 m behind the
-    walk, broken by wide gaps, with big canopy trees in rows over the verge or plaza between,
-    as on a real tree-lined avenue or at a wide intersection. Its draws come after the
-    default's or replace them, so a default area is as before."""
+    walk, broken by wide gaps, with big canopy trees along the kerb and, in half of them, a
+    second row in front of the buildings: a real tree-lined avenue or a wide intersection. Its
+    draws happen only in its own branches, so a default area is as before."""
     p = MeshParts()
     # v6: up to a boulevard (3 lanes each way) with wide walks; v5's widest was 11 + 5 m
     road = rng.uniform(3.5, 12.0)
@@ -372,7 +372,9 @@ def urban(rng, open_street: bool = False) -> Area:
         poles(p, rng, px, np.full(len(px), side * (road + 0.5)), height=(6, 10), sign=0.5)
     if open_street:  # big canopy trees along the kerb, and often a second row at the verge's back
         for side in (-1, 1):
-            rows = [road + rng.uniform(1.0, 2.5)] + ([front - rng.uniform(2.0, 6.0)] if rng.random() < 0.5 else [])
+            rows = [road + rng.uniform(1.0, 2.5)]
+            if rng.random() < 0.5:
+                rows.append(front - rng.uniform(2.0, 6.0))
             for y in rows:
                 x = _row(rng, 0, LENGTH, rng.uniform(8.0, 16.0), 3.0, rng.uniform(0.4, 0.9))
                 trees(p, rng, x, side * (y + rng.uniform(-1.0, 1.0, len(x))), trunk=(3.0, 8.0),
