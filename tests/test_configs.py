@@ -45,9 +45,10 @@ def test_every_experiment_profile_composes(name):
     if name == "paper":  # the paper's protocol: early stopping, only a safety cap on epochs
         assert cfg.callbacks.early_stopping.patience == 10 and cfg.trainer.max_epochs >= 100
         assert cfg.model.width == 1.0 and cfg.optim.lr == 1e-4
-    if name == "sim2real":  # the quick recipe at full width, the simulated sensor randomised
-        assert cfg.model.width == 1.0 and cfg.optim.schedule == "cosine" and cfg.data.val_split == "none"
+    if name == "sim2real":  # the quick recipe, the simulated sensor randomised, open streets
+        assert cfg.model.width == 0.5 and cfg.optim.schedule == "cosine" and cfg.data.val_split == "none"
         assert set(cfg.data.randomize.sensors) == {"hdl32e", "hdl64e", "vlp32c", "os1-64"}
+        assert cfg.data.randomize.open_streets == 0.5 and cfg.data.preset == "small"
 
 
 @pytest.mark.parametrize("name", options("data"))
