@@ -191,12 +191,12 @@ def _simulate_set(category: str, set_index: int, n: int, seed: int, sensor: Sens
                   randomize: dict | None = None):
     from .synthetic.simulator import scan_setting, simulate_scan
 
+    randomize = randomize or {}
     out = np.empty((n, 2, sensor.height, sensor.width), np.float16)
     for i in range(n):  # each scan with its own sensor, mount and roof under data.randomize
-        scan_sensor, height, rings, intensity = scan_setting(randomize or {}, category, set_index, i,
-                                                             seed, sensor)
+        scan_sensor, height, rings, intensity = scan_setting(randomize, category, set_index, i, seed, sensor)
         points = simulate_scan(category, set_index, i, seed, scan_sensor, height, rings,
-                               intensity=intensity, open_streets=(randomize or {}).get("open_streets", 0.0))
+                               intensity=intensity, open_streets=randomize.get("open_streets", 0.0))
         out[i] = to_panorama(points, scan_sensor)
     return out, [(category, set_index, i, f"synthetic:{category}/{set_index}/{i}", 1)
                  for i in range(n)], {}

@@ -65,9 +65,9 @@ INTENSITY_KEYS = ("falloff", "laser_gain", "speckle", "albedo")
 # the [lo, hi] options: (type, least lo, greatest hi, unit)
 RANGES = {"mount_height": (float, 0.2, 5, " metres"), "roof_rings": (int, 0, 8, ""),
           "rotation_hz": (float, 2, 30, ""), "falloff": (float, 0, 4, ""), "speckle": (float, 0, 1.5, "")}
-# the log-normal sigma options, each in (0, 1]
-SIGMAS = ("laser_gain", "albedo")
-SHARES = ("open_streets",)  # a share of areas, in (0, 1]
+# the options of one number in (0, 1]: what the number is
+UNIT_OPTIONS = {"laser_gain": "a log-normal sigma", "albedo": "a log-normal sigma",
+                "open_streets": "a share of areas"}
 
 
 def check_randomize(spec: dict | None) -> dict:
@@ -104,18 +104,12 @@ def check_randomize(spec: dict | None) -> dict:
                 raise ConfigError(f"data.randomize.{key}={spec[key]}: [lo, hi]{unit}, "
                                   f"{low:g} <= lo <= hi <= {high:g}")
             out[key] = [lo, hi]
-    for key in SIGMAS:
+    for key, what in UNIT_OPTIONS.items():
         if key in spec:
-            sigma = float(spec[key])
-            if not 0 < sigma <= 1:
-                raise ConfigError(f"data.randomize.{key}={spec[key]}: a log-normal sigma in (0, 1]")
-            out[key] = sigma
-    for key in SHARES:
-        if key in spec:
-            share = float(spec[key])
-            if not 0 < share <= 1:
-                raise ConfigError(f"data.randomize.{key}={spec[key]}: a share of areas in (0, 1]")
-            out[key] = share
+            value = float(spec[key])
+            if not 0 < value <= 1:
+                raise ConfigError(f"data.randomize.{key}={spec[key]}: {what} in (0, 1]")
+            out[key] = value
     if "sensors" in spec:
         names = [str(n) for n in spec["sensors"]]
         bad = [n for n in names if n not in SENSORS]
