@@ -165,3 +165,43 @@ def test_examples_are_spread_over_the_split_not_neighbouring_frames():
     labels = torch.tensor([0] * 10 + [1] * 5 + [2])
     assert spread_examples(labels, 4, 2) == [(0, 0), (0, 9), (1, 10), (1, 14), (2, 15)]
     assert spread_examples(labels, 4, 3)[:3] == [(0, 0), (0, 4), (0, 9)]  # 4.5 rounds to even
+
+
+def test_explain_writes_its_figure_data_and_draws_the_same_figure_from_it_alone(tmp_path, real_panorama):
+    import json
+
+    from mpo_lightning.core.errors import ConfigError
+    from mpo_lightning.data.inputs import read_input
+    from mpo_lightning.explain import explain
+    from mpo_lightning.models.inference import load_model
+    from tests.conftest import REPO
+
+    ckpt = REPO / "tests" / "fixtures" / "vgg_w0.0625_e9bf703.ckpt"
+    out = tmp_path / "e.png"
+    # a target the fixture's features argue for (the predicted one has a zero map)
+    result = explain([f"ckpt={ckpt}", f"input={real_panorama}", f"out={out}", "target=parking_out"])
+    data = json.loads(out.with_suffix(".json").read_text())
+    assert data["predicted"] == result["predicted"] and data["target"] == "parking_out"
+    assert sum(data["probabilities"]) == pytest.approx(1, abs=1e-5)
+    cam = torch.tensor(data["maps"][""])
+    assert cam.shape == (1, 12) and cam.max() > 0  # pool5's resolution: a few numbers, not pixels
+    # upsampled, the kept map is the map at the input's size, as Grad-CAM draws it
+    net, hp = load_model(ckpt)
+    x = read_input(real_panorama, hp)[None]
+    full = gradcam(net, x, torch.tensor([3]))[""][0]
+    assert torch.allclose(upsample_circular(cam[None, None], (32, 384))[0, 0], full, atol=1e-6)
+    # drawn again from the data, with the checkpoint gone: the same picture
+    moved = tmp_path / "gone.ckpt"
+    moved.write_bytes(ckpt.read_bytes())
+    explain([f"ckpt={moved}", f"input={real_panorama}", f"out={tmp_path / 'm.png'}", "target=parking_out"])
+    moved.unlink()
+    again = tmp_path / "again.png"
+    explain([f"data={tmp_path / 'm.json'}", f"out={again}"])
+    assert again.read_bytes() == out.read_bytes() and not again.with_suffix(".json").exists()
+    with pytest.raises(ConfigError, match="ckpt= with data=: the figure data says"):
+        explain([f"data={tmp_path / 'm.json'}", f"ckpt={ckpt}", f"out={again}"])
+    (tmp_path / "bad.json").write_text('{"version": 1, "input"')
+    with pytest.raises(ConfigError, match=r"data=.*bad.json: not readable as explain's figure data"):
+        explain([f"data={tmp_path / 'bad.json'}", f"out={again}"])
+    with pytest.raises(ConfigError, match="sensor='hdl99': no such preset"):
+        explain([f"ckpt={ckpt}", f"input={real_panorama}", f"out={again}", "sensor=hdl99"])

@@ -288,3 +288,25 @@ def test_a_damaged_cache_whose_scans_are_gone_names_the_command_that_rebuilds_it
     assert len(line) == 1 and str(cache) in line[0] and "cut short" in line[0]
     assert f"python -m mpo_lightning.train data=mpo_sparse data.root={root}" in line[0]
     assert "Traceback" not in run.stdout + run.stderr
+
+
+def test_an_atomic_write_leaves_no_temporary_file_and_the_mode_open_would_give(tmp_path, monkeypatch):
+    import os
+
+    from mpo_lightning.core.io import atomic_write_json
+
+    before = os.umask(0o027)  # a lab's group-readable setting
+    try:
+        atomic_write_json(tmp_path / "m.json", {"total": 1.0})
+    finally:
+        os.umask(before)
+    assert (tmp_path / "m.json").stat().st_mode & 0o777 == 0o640  # not mkstemp's private 0600
+    assert [p.name for p in tmp_path.iterdir()] == ["m.json"]
+    def full_disk(fd):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "fsync", full_disk)  # the write fails half way: the old file stays whole
+    with pytest.raises(OSError, match="No space left"):
+        atomic_write_json(tmp_path / "m.json", {"total": 2.0})
+    assert (tmp_path / "m.json").read_text() == '{\n  "total": 1.0\n}\n'
+    assert [p.name for p in tmp_path.iterdir()] == ["m.json"]

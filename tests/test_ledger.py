@@ -166,8 +166,13 @@ def test_a_ledger_table_is_what_its_runs_give(md, tmp_path):
 @pytest.mark.parametrize("path", _ledger_runs(), ids=lambda p: str(p.relative_to(LEDGER)))
 def test_every_ledger_run_agrees_with_itself(path):
     m = json.loads(path.read_text())
-    # results/<precision>/... or a ledger in the making, results/next/<precision>/...
-    precision_dir, _experiment, model, modality, fold_dir = path.parts[-6:-1]
+    # results/<precision>/..., a ledger in the making (results/next/<precision>/...) or the
+    # sim2real runs (results/sim2real/<precision>/seed=<n>/...)
+    where = path.relative_to(LEDGER).parts
+    precision_dir = where[1] if where[0] in ("next", "sim2real") else where[0]
+    _experiment, model, modality, fold_dir = path.parts[-5:-1]
+    if where[0] == "sim2real":
+        assert where[2] == f"seed={m['config']['seed']}"
     assert (m["model"], m["modality"], f"fold={m['fold']}") == (model, modality, fold_dir)
     if "precision" in m:  # a CNN run: one ledger, one precision
         assert m["precision"] == precision_dir
@@ -178,3 +183,66 @@ def test_every_ledger_run_agrees_with_itself(path):
         assert m["total"] == pytest.approx(100 * np.trace(c) / c.sum(), abs=1e-3)
         per_row = 100 * np.diag(c) / np.maximum(c.sum(1), 1)
         assert [m["per_category"][k] for k in CATEGORIES] == pytest.approx(per_row.tolist(), abs=1e-3)
+
+
+def test_keep_takes_sim2real_s_scores_and_grad_cam_data_not_its_model_or_pictures(tmp_path):
+    out, ledger = tmp_path / "out", tmp_path / "results" / "sim2real" / "32-true" / "seed=0"
+    run = out / "sim2real" / "vgg" / "depth" / "fold=0"
+    (run / "checkpoints").mkdir(parents=True)
+    (run / "metrics.json").write_text(json.dumps({"model": "vgg", "total": 96.1, "precision": "32-true"}))
+    folder = out / "sim2real"
+    for name in ("eval.csv", "table.md", "model.ckpt", "explain/a.pcd.json", "explain/a.pcd.png",
+                 "other/b.json"):
+        (folder / name).parent.mkdir(parents=True, exist_ok=True)
+        (folder / name).write_text("x\n")
+    (out / "eval.csv").write_text("not sim2real's\n")
+    keep(out, ledger)
+    kept = sorted(str(p.relative_to(ledger)) for p in ledger.rglob("*") if p.is_file())
+    assert kept == ["sim2real/eval.csv", "sim2real/explain/a.pcd.json", "sim2real/table.md",
+                    "sim2real/vgg/depth/fold=0/metrics.json"]
+
+
+SIM2REAL = sorted((LEDGER / "sim2real" / "32-true").glob("seed=*"))
+
+
+def _sim2real_rows(seed_dir: Path) -> list[dict]:
+    import csv
+
+    return list(csv.DictReader((seed_dir / "sim2real" / "eval.csv").open()))
+
+
+def test_the_readme_s_sim_to_real_table_and_figure_are_the_ledger_s(tmp_path):
+    """The README's sim-to-real table (a cell per scan and seed), its summary and the caption of
+    its Grad-CAM figure are what results/sim2real holds; the figure is drawn from the ledger's
+    data with no checkpoint."""
+
+    from mpo_lightning.explain import explain
+    from tests.conftest import SHARED
+
+    assert [p.name for p in SIM2REAL] == ["seed=0", "seed=1", "seed=2"]
+    readme = (LEDGER.parent / "README.md").read_text()
+    lines = [line for line in readme.splitlines() if line.startswith("| ")]
+    head = next(i for i, line in enumerate(lines) if line.startswith("| scan (sensor) | true |"))
+    assert lines[head].split("|")[3:6] == [" seed 0 ", " seed 1 ", " seed 2 "]
+    runs = [_sim2real_rows(p) for p in SIM2REAL]
+    cells = [[c.strip() for c in line.split("|")[2:-1]] for line in lines[head + 2: head + 2 + len(runs[0])]]
+    for i, row in enumerate(cells):
+        true = runs[0][i]["label"]
+        assert row[0] == true
+        assert row[1:] == [f"{r[i]['category']} {float(r[i]['p_' + true]):.2f}" for r in runs], row
+    means = [np.mean([float(r["p_" + r["label"]]) for r in rows]) for rows in runs]
+    assert all(sum(int(r["correct"]) for r in rows) == len(rows) for rows in runs)
+    assert f"mean p(true) {min(means):.2f}–{max(means):.2f}" in readme
+    # the figure: seed 0 on the Singapore street, and its caption's two top probabilities
+    data_path = SIM2REAL[0] / "sim2real" / "explain" / "nuscenes_n015_lidar_top.pcd.bin.json"
+    data = json.loads(data_path.read_text())
+    top = sorted(zip(data["probabilities"], data["classes"]), reverse=True)[:2]
+    caption = f"{top[0][1]} at {100 * top[0][0]:.1f} %, {top[1][1]} {100 * top[1][0]:.1f} %"
+    assert "docs/figures/real_gradcam.png" in readme and caption in readme, caption
+    if not (SHARED / "real" / "nuscenes_n015_lidar_top.pcd.bin").is_file():
+        pytest.skip("the scan the figure shows is not beside this checkout")
+    data["input"] = str(SHARED / "real" / Path(data["input"]).name)  # the data names it from the repo root
+    (tmp_path / "d.json").write_text(json.dumps(data))
+    assert not (data_path.parent / data["ckpt"]).exists()  # the ledger keeps no model
+    explain([f"data={tmp_path / 'd.json'}", f"out={tmp_path / 'f.png'}"])
+    assert (tmp_path / "f.png").stat().st_size > 10_000

@@ -4,7 +4,9 @@ its own sensor."""
 from __future__ import annotations
 
 import csv
+import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -390,7 +392,12 @@ def test_sim2real_trains_from_nothing_scores_the_labelled_scans_and_writes_its_f
     from tests.helpers import NO_TEST_FIGURES
 
     out = tmp_path / "out"
-    args = ["--outputs", str(out), "--eval", str(labelled / "labels.csv"), "--", "data.preset=tiny",
+    labels = tmp_path / "labels.csv"  # the first scan's row names its sensor
+    lines = (labelled / "labels.csv").read_text().splitlines()
+    labels.write_text("file,category,sensor\n" + "".join(
+        f"{labelled / f},{c},{'hdl32e' if i == 0 else ''}\n"
+        for i, (f, c) in enumerate(line.split(",") for line in lines[1:])))
+    args = ["--outputs", str(out), "--eval", str(labels), "--", "data.preset=tiny",
             "model_width=0.125", "trainer.max_epochs=1", f"paths.cache_dir={randomised_cache}",
             "data.randomize.sensors=null", "data.randomize.mount_height=null", *RANDOMISED,
             *NO_TEST_FIGURES]
@@ -401,6 +408,21 @@ def test_sim2real_trains_from_nothing_scores_the_labelled_scans_and_writes_its_f
     assert len(rows) == 6 and all(r["correct"] == str(int(r["category"] == r["label"])) for r in rows)
     table = (folder / "table.md").read_text()
     assert table in capsys.readouterr().out and table.count("| `") == 6 and "mean p(true)" in table
+    # each labelled scan's Grad-CAM and its data, which draw the same picture with no checkpoint
+    from mpo_lightning.explain import explain
+
+    assert table.count("](explain/") == 6
+    for i, r in enumerate(rows):
+        png = folder / "explain" / f"{Path(r['file']).name}.png"
+        data = json.loads(png.with_suffix(".json").read_text())
+        assert data["predicted"] == r["category"] and data["target"] == r["category"]
+        assert data["ckpt"] == "../model.ckpt" and data["input"] == r["file"]
+        assert [float(r[f"p_{c}"]) for c in CATEGORIES] == pytest.approx(data["probabilities"], abs=1e-4)
+        # the row's sensor where it names one, the checkpoint's elsewhere
+        assert (data["projection"].get("input_sensor") == "hdl32e") == (i == 0)
+        again = tmp_path / "again.png"
+        explain([f"data={png.with_suffix('.json')}", f"out={again}"])
+        assert again.read_bytes() == png.read_bytes()
     # a bad labels CSV is refused before any training
     (tmp_path / "bad.csv").write_text("file,category\nnone.pcd,coast\n")
     with pytest.raises(ScanError, match="bad.csv:2: none.pcd not found"):

@@ -2,8 +2,9 @@
 recommended simulator-only model of docs/sim-to-real.md (``conf/experiment/sim2real.yaml``),
 trained from nothing on the embedded world, then scored on labelled real scans (default
 ``../shared/real_places.csv``) with the recommended ``predict`` options. Writes ``DIR/sim2real/model.ckpt``,
-``DIR/sim2real/eval.csv`` (predict's CSV with ``label`` and ``correct``) and
-``DIR/sim2real/table.md``, and prints the table. A finished training run is skipped (as
+``DIR/sim2real/eval.csv`` (predict's CSV with ``label`` and ``correct``),
+``DIR/sim2real/explain/`` (each labelled scan's Grad-CAM, ``<scan>.png`` and its data
+``<scan>.json``) and ``DIR/sim2real/table.md``, and prints the table. A finished training run is skipped (as
 ``train`` skips it), so running it again only scores."""
 
 from __future__ import annotations
@@ -68,26 +69,54 @@ def main(argv: list[str] | None = None) -> int:
     printed = io.StringIO()
     with contextlib.redirect_stdout(printed):
         rows = predict([f"ckpt={model}", f"labels={args.eval}", f"out={out / 'eval.csv'}", *PREDICT])
-    table = to_markdown(rows, args.eval, run_dir, printed.getvalue())
+    explained = explain_labelled(model, rows, args.eval, out / "explain")
+    table = to_markdown(rows, args.eval, run_dir, printed.getvalue(), explained)
     atomic_write_text(out / "table.md", table)
     print(table)
     return 0
 
 
-def to_markdown(rows: list[dict], eval_csv: Path, run_dir: Path, printed: str) -> str:
-    """Each labelled scan's prediction, then predict's summary (accuracy, mean p(true),
-    confusion) and the synthetic test accuracy of the same model."""
+def explain_labelled(model: Path, rows: list[dict], eval_csv: Path, folder: Path) -> list[Path]:
+    """``explain``'s figure and its data (``<scan>.png``, ``<scan>.json``) for each labelled
+    scan, on the sensor its row names, as predict scored it: what the model looked at, drawn
+    again from the data alone (``explain data=``) where the checkpoint is not kept."""
+    from .core.io import atomic_write_json
+    from .data.labels import read_scan_labels
+    from .explain import draw, figure_data
+
+    sensors = {item.path: item.sensor for item in read_scan_labels(eval_csv)}
+    written = []
+    for r in rows:
+        if not r["label"]:
+            continue
+        data = figure_data(str(model), r["file"], sensor=sensors.get(Path(r["file"]).resolve()) or "")
+        data["ckpt"] = os.path.relpath(model, folder)  # the folder moves (into a ledger) with it
+        png = folder / f"{Path(r['file']).name}.png"
+        draw(data, png)
+        atomic_write_json(png.with_suffix(".json"), data)
+        written.append(png)
+    return written
+
+
+def to_markdown(rows: list[dict], eval_csv: Path, run_dir: Path, printed: str,
+                explained: list[Path] = ()) -> str:
+    """Each labelled scan's prediction with its Grad-CAM picture, then predict's summary
+    (accuracy, mean p(true), confusion) and the synthetic test accuracy of the same model."""
     import json
 
     m = json.loads((run_dir / "metrics.json").read_text())
     lines = [f"### Sim-to-real: the `{PROFILE}` profile's model on `{eval_csv.name}`", "",
              f"Synthetic test accuracy (fold {m['fold']}): {m['total']:.2f} %. Predict options: "
              f"`{' '.join(PREDICT)}`.", "",
-             "| scan | true | predicted | p(true) |", "|---|---|---|---|"]
+             "| scan | true | predicted | p(true) | Grad-CAM |", "|---|---|---|---|---|"]
+    pictures = {p.name.removesuffix(".png"): p for p in explained}
     for r in rows:
         if r["label"]:
-            lines.append(f"| `{Path(r['file']).name}` | {r['label']} | {r['category']} | "
-                         f"{float(r['p_' + r['label']]):.2f} |")
+            name = Path(r["file"]).name
+            picture = f"[{pictures[name].parent.name}/{pictures[name].name}]" \
+                      f"({pictures[name].parent.name}/{pictures[name].name})" if name in pictures else ""
+            lines.append(f"| `{name}` | {r['label']} | {r['category']} | "
+                         f"{float(r['p_' + r['label']]):.2f} | {picture} |")
     summary = [line for line in printed.splitlines() if not line.startswith("wrote ")]
     return "\n".join(lines + ["", "```", *summary, "```", ""])
 

@@ -1,11 +1,12 @@
 """``python -m mpo_lightning.runs.ledger OUTPUTS RESULTS``: keep what a table and a figure rest
 on, each run's ``metrics.json`` (with its rotation curve) and ``gradcam.json`` (the Grad-CAM
 figures' data) and the tables, from a folder of runs into a results ledger that git holds
-(``results/``), in the same layout. A ledger is a folder of runs without checkpoints:
-``reproduce --outputs RESULTS`` skips the runs it holds (same config key) and runs the rest,
-so a table too long for one session grows over several. One ledger holds one training
-precision (``bf16-mixed`` and ``32-true`` runs have other config keys): a run of another is
-refused, not mixed in.
+(``results/``), in the same layout; from ``sim2real``'s folder also its scores on the real
+scans (``eval.csv``, ``table.md``) and their Grad-CAM data (``explain/*.json``). A ledger is
+a folder of runs without checkpoints: ``reproduce --outputs RESULTS`` skips the runs it holds
+(same config key) and runs the rest, so a table too long for one session grows over several.
+One ledger holds one training precision (``bf16-mixed`` and ``32-true`` runs have other
+config keys): a run of another is refused, not mixed in.
 
 ``python -m mpo_lightning.runs.ledger --rekey OUTPUTS``: make the keys of the runs under
 OUTPUTS placeless in place, for a folder of runs written before 2026-12-17 (their keys held
@@ -24,6 +25,19 @@ from ..core.io import atomic_write_text
 
 TABLE_SUFFIXES = (".md", ".csv", ".tex")
 RUN_FILES = ("metrics.json", "gradcam.json")  # what a run wrote at test that tables and figures read
+# what ``sim2real --outputs OUTPUTS`` wrote beside its run: the real scans' scores and table,
+# and each scan's Grad-CAM data (``explain data=`` draws it again; not the checkpoint)
+SIM2REAL, SIM2REAL_FILES = "sim2real", ("eval.csv", "table.md")
+
+
+def _kept(rel: tuple[str, ...], tables: set[str]) -> bool:
+    """Whether the file at ``rel`` (its path's parts under OUTPUTS) is one a ledger keeps."""
+    name = rel[-1]
+    if name in RUN_FILES or name in tables:
+        return True
+    return rel[0] == SIM2REAL and (
+        (len(rel) == 2 and name in SIM2REAL_FILES)
+        or (len(rel) == 3 and rel[1] == "explain" and name.endswith(".json")))
 
 
 def _read(path: Path) -> dict:
@@ -103,8 +117,8 @@ def _placeless_text(text: str) -> str:
 
 
 def keep(outputs: Path, results: Path) -> dict[str, int]:
-    """Copy every run's :data:`RUN_FILES` and every table under ``outputs`` into ``results``
-    (``metrics.json`` :func:`placeless`);
+    """Copy every run's :data:`RUN_FILES`, every table and sim2real's :data:`SIM2REAL_FILES`
+    and Grad-CAM data under ``outputs`` into ``results`` (``metrics.json`` :func:`placeless`);
     counts of the files ``new``, ``updated`` and ``unchanged``, and of the runs ``rekeyed`` (legacy keys,
     which held the folder's path, replaced by the placeless key, so that they count as done
     in the ledger too)."""
@@ -119,7 +133,7 @@ def keep(outputs: Path, results: Path) -> dict[str, int]:
                           "precision (keep the other in its own folder)")
     tables = {f"{t}{s}" for t in table_names() for s in TABLE_SUFFIXES}
     files = [p for p in sorted(outputs.rglob("*")) if p.is_file()
-             and (p.name in RUN_FILES or p.name in tables)]
+             and _kept(p.relative_to(outputs).parts, tables)]
     counts = {"new": 0, "updated": 0, "unchanged": 0, "rekeyed": 0}
     for src in files:
         text = src.read_text()
