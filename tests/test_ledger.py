@@ -40,6 +40,10 @@ def test_keep_copies_metrics_and_tables_only_in_the_same_layout(tmp_path):
                     "unimodal_quick/vgg/depth/fold=0/gradcam.json",  # the Grad-CAM figures' data
                     "unimodal_quick/vgg/depth/fold=0/metrics.json"]
     assert keep(out, ledger) == {"new": 0, "updated": 0, "unchanged": 4, "rekeyed": 0}
+    testing = _run(out, "vgg", 1)  # a run still at its test: figure data, no metrics.json yet
+    (testing / "metrics.json").unlink()
+    (testing / "gradcam.json").write_text("{}\n")
+    assert keep(out, ledger)["new"] == 0 and not (ledger / testing.relative_to(out)).exists()
     (out / "unimodal_quick" / "unimodal.md").write_text("| table, re-made |\n")
     assert keep(out, ledger)["updated"] == 1
     assert (ledger / "unimodal_quick" / "unimodal.md").read_text() == "| table, re-made |\n"

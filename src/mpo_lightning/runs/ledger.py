@@ -132,8 +132,11 @@ def keep(outputs: Path, results: Path) -> dict[str, int]:
         raise ConfigError(f"{path_b}: trained in {b}, {path_a} in {a}: one ledger holds one "
                           "precision (keep the other in its own folder)")
     tables = {f"{t}{s}" for t in table_names() for s in TABLE_SUFFIXES}
+    # a run's figure data only once it finished (its metrics.json is written last): a run
+    # still testing, or killed there, leaves nothing half-done in the ledger
     files = [p for p in sorted(outputs.rglob("*")) if p.is_file()
-             and _kept(p.relative_to(outputs).parts, tables)]
+             and _kept(p.relative_to(outputs).parts, tables)
+             and (p.name != "gradcam.json" or p.with_name("metrics.json").is_file())]
     counts = {"new": 0, "updated": 0, "unchanged": 0, "rekeyed": 0}
     for src in files:
         text = src.read_text()
