@@ -8,7 +8,7 @@ import torch
 
 from mpo_lightning.models import create
 from mpo_lightning.paper.figures import ANGLES, periodicity, rotation_accuracy
-from tests.helpers import NO_TEST_FIGURES, run_train
+from tests.helpers import NO_TEST_FIGURES, run_train, tiny_config
 
 
 def test_rotation_sweep_has_96_angles_and_agrees_with_rolling_by_hand():
@@ -65,6 +65,7 @@ def _kept_without_checkpoints(runs, ledger):
 @pytest.mark.e2e
 def test_every_figure_from_a_ledger_of_one_tiny_fold(cache_dir, tmp_path, caplog):
     from mpo_lightning.paper.figures import confusion_sum, make
+    from mpo_lightning.train import train
     from mpo_lightning.viz.gradcam import class_averages, from_json, upsampled
 
     # the runs the figures need most (the paper's pair), with the figures' data written at
@@ -73,9 +74,8 @@ def test_every_figure_from_a_ledger_of_one_tiny_fold(cache_dir, tmp_path, caplog
                   "callbacks.rotation.step_deg=3.75", cache_dir=cache_dir, output_root=tmp_path,
                   multirun=True, timeout=600)
     assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
-    r = run_train("experiment_name=unimodal_quick", "model=vgg_hcc", "data.modality=depth",
-                  *NO_TEST_FIGURES, cache_dir=cache_dir, output_root=tmp_path)
-    assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
+    train(tiny_config("experiment_name=unimodal_quick", "model=vgg_hcc", "data.modality=depth",
+                      *NO_TEST_FIGURES, cache_dir=cache_dir, output_root=tmp_path))  # in this process
     runs = tmp_path / "unimodal_quick"
     for model in ("vgg", "vgg_hcc_rwmp"):  # the rotation data: 96 angles (and 360) per run
         m = json.loads((runs / model / "depth" / "fold=0" / "metrics.json").read_text())

@@ -12,7 +12,7 @@ import torch
 
 from mpo_lightning.core.errors import CheckpointError
 from mpo_lightning.models.checkpoints import load_checkpoint_model, read_checkpoint
-from tests.helpers import NO_TEST_FIGURES, run_train, tiny_config
+from tests.helpers import NO_TEST_FIGURES, tiny_config
 
 FIXTURE = Path(__file__).parent / "fixtures" / "vgg_w0.0625_e9bf703.ckpt"
 
@@ -154,10 +154,14 @@ def test_a_second_run_on_a_locked_folder_exits_at_once_naming_the_holder(cache_d
     assert first.returncode == 0
     metrics = json.loads((run / "metrics.json").read_text())
     assert metrics["epochs"] == 6 and metrics["start_epoch"] == 0
-    # the lock of a finished run is free: a rerun is skipped as done
-    again = run_train("trainer.max_epochs=6", "callbacks.early_stopping.patience=100",
-                      *NO_TEST_FIGURES, cache_dir=cache_dir, output_root=tmp_path)
-    assert again.returncode == 0 and "skipping" in again.stdout + again.stderr
+    # the lock of a finished run is free: a rerun (in this process) takes it and is skipped as done
+    from mpo_lightning.runs.lock import run_lock
+    from mpo_lightning.train import train
+
+    with run_lock(run):
+        again = train(tiny_config("trainer.max_epochs=6", "callbacks.early_stopping.patience=100",
+                                  *NO_TEST_FIGURES, cache_dir=cache_dir, output_root=tmp_path))
+    assert again["skipped"] and again["total"] == metrics["total"]
 
 
 @pytest.mark.parametrize("damage", ["truncated", "bit_flip"])

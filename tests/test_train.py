@@ -63,34 +63,32 @@ def test_explain_and_predict(cache_dir, tmp_path, real_panorama):
     import subprocess
     import sys
 
+    from mpo_lightning.core.errors import ConfigError
     from mpo_lightning.data.synthetic.generate import write_pcd
     from mpo_lightning.data.synthetic.simulator import simulate_scan
+    from mpo_lightning.explain import explain
+    from mpo_lightning.export import main as export_main
+    from mpo_lightning.predict import predict
+    from mpo_lightning.train import train
 
-    r = run_train(*NO_TEST_FIGURES, cache_dir=cache_dir, output_root=tmp_path)  # explain draws its own
-    assert r.returncode == 0, r.stderr[-3000:]
+    # in this process (no interpreter start per tool): the command lines' exit codes are the
+    # last check's and test_integrity's
+    train(tiny_config(*NO_TEST_FIGURES, cache_dir=cache_dir, output_root=tmp_path))  # explain draws its own
     ckpt = tmp_path / "default" / "vgg" / "depth" / "fold=0" / "checkpoints" / "best.ckpt"
     out = tmp_path / "real.png"
-    r = subprocess.run([sys.executable, "-m", "mpo_lightning.explain", f"ckpt={ckpt}",
-                        f"input={real_panorama}", f"out={out}"], capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
-    assert out.stat().st_size > 1000 and "predicted:" in r.stdout
-    assert sum(float(line.split()[1]) for line in r.stdout.splitlines()[1:7]) == pytest.approx(100, abs=0.1)
+    result = explain([f"ckpt={ckpt}", f"input={real_panorama}", f"out={out}"])
+    assert out.stat().st_size > 1000 and result["predicted"] in CATEGORIES
+    assert sum(result["probabilities"].values()) == pytest.approx(1, abs=1e-5)
 
     scans = tmp_path / "scans"
     scans.mkdir()
     for i, c in enumerate(CATEGORIES):
         write_pcd(scans / f"{c}.pcd", simulate_scan(c, 0, i))
     csv_path = tmp_path / "pred.csv"
-    r = subprocess.run([sys.executable, "-m", "mpo_lightning.predict", f"ckpt={ckpt}",
-                        f"input={scans}", f"out={csv_path}", "batch_size=4"],
-                       capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
+    predict([f"ckpt={ckpt}", f"input={scans}", f"out={csv_path}", "batch_size=4"])
     rows = csv_path.read_text().splitlines()
     assert len(rows) == 7 and rows[0].startswith("file,category,p_coast")
-    # the same through the exported ONNX model (fp32 on both sides), in this process
-    from mpo_lightning.export import main as export_main
-    from mpo_lightning.predict import predict
-
+    # the same through the exported ONNX model (fp32 on both sides)
     onnx_path = tmp_path / "model.onnx"
     assert export_main([f"ckpt={ckpt}", f"out={onnx_path}"]) == 0 and onnx_path.is_file()
     fp32, via_onnx = tmp_path / "fp32.csv", tmp_path / "onnx.csv"
@@ -99,9 +97,8 @@ def test_explain_and_predict(cache_dir, tmp_path, real_panorama):
     a, b = (list(csv.DictReader(open(f))) for f in (fp32, via_onnx))
     assert [x["category"] for x in a] == [x["category"] for x in b]
     assert max(abs(float(x[k]) - float(y[k])) for x, y in zip(a, b) for k in x if k.startswith("p_")) < 1e-4
-    r = subprocess.run([sys.executable, "-m", "mpo_lightning.explain", f"ckpt={onnx_path}",
-                        f"input={real_panorama}", f"out={out}"], capture_output=True, text=True)
-    assert r.returncode == 2 and "Grad-CAM takes gradients" in r.stderr
+    with pytest.raises(ConfigError, match="Grad-CAM takes gradients"):
+        explain([f"ckpt={onnx_path}", f"input={real_panorama}", f"out={out}"])
     r = subprocess.run([sys.executable, "-m", "mpo_lightning.predict", f"ckpt={ckpt}",
                         f"input={tmp_path}/nothing*.pcd", f"out={csv_path}"], capture_output=True,
                        text=True)

@@ -119,8 +119,10 @@ def _seconds_per_step(cfg) -> float:
     c, batch = len(CHANNELS[cfg.data.modality]), cfg.data.batch_size
     net = create(cfg.model.name, in_channels=c, **kwargs)
     x, y = torch.rand(batch, c, 32, 384), torch.randint(0, 6, (batch,))
-    rate = bare_loop_images_per_s(net, x, y, batch, 3, str(cfg.trainer.precision).startswith("bf16"),
-                                  channels_last=cfg.perf.channels_last)
+    # one step to warm up, two timed: an "at most" estimate of hours needs no more, and on a
+    # small table the timing would cost more than the training
+    rate = bare_loop_images_per_s(net, x, y, batch, 2, str(cfg.trainer.precision).startswith("bf16"),
+                                  channels_last=cfg.perf.channels_last, warmup=1)
     return batch / rate
 
 

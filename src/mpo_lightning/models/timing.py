@@ -14,9 +14,11 @@ def sync(device: str) -> None:
 
 
 def bare_loop_images_per_s(net, x, y, batch: int, steps: int, bf16: bool,
-                           device: str = "cpu", channels_last: bool | str = "auto") -> float:
+                           device: str = "cpu", channels_last: bool | str = "auto",
+                           warmup: int = 3) -> float:
     """A bare PyTorch training loop over in-memory tensors: the upper bound of any framework.
-    Memory layout as the entry point picks it (``perf.channels_last: auto``) unless given."""
+    Memory layout as the entry point picks it (``perf.channels_last: auto``) unless given;
+    ``steps`` timed after ``warmup`` untimed ones."""
     import torch
     import torch.nn.functional as F
 
@@ -37,7 +39,7 @@ def bare_loop_images_per_s(net, x, y, batch: int, steps: int, bf16: bool,
         loss.backward()
         opt.step()
 
-    for i in range(3):
+    for i in range(warmup):
         step(i)
     sync(device)
     t = time.perf_counter()
