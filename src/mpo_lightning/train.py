@@ -70,6 +70,9 @@ def _within(path: str | None, run_dir: Path) -> str | None:
 
 
 def train(cfg: DictConfig) -> dict:
+    from .models import model_spec
+
+    model_spec(cfg.model.name)  # a misspelt model: one line before Lightning's import (~10 s)
     import lightning as L
     import torch
     from hydra.utils import instantiate
