@@ -165,14 +165,17 @@ def test_a_second_run_on_a_locked_folder_exits_at_once_naming_the_holder(cache_d
 
 
 @pytest.mark.parametrize("damage", ["truncated", "bit_flip"])
-def test_a_damaged_cache_is_moved_aside_and_rebuilt(tmp_path, caplog, damage):
+def test_a_damaged_cache_is_moved_aside_and_rebuilt(cache_dir, tmp_path, caplog, damage):
+    import shutil
+
     import numpy as np
 
     from mpo_lightning.core.errors import DatasetError
     from mpo_lightning.data import build_synthetic, load_cache
     from mpo_lightning.data import cache as cache_module
 
-    path = build_synthetic(tmp_path / "tiny", "tiny", workers=1)
+    # the session's tiny cache, copied (what build_synthetic would write: one build saved)
+    path = Path(shutil.copytree(cache_dir / "synthetic-tiny-seed0", tmp_path / "tiny"))
     good = np.load(path / "panoramas.npy").copy()
     meta = json.loads((path / "meta.json").read_text())
     assert meta["content"]["bytes"] == (path / "panoramas.npy").stat().st_size
