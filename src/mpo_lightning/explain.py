@@ -28,19 +28,26 @@ PROJECTION = ("modality", "input_sensor", "input_intensity_scale", "input_reflec
 DATA_VERSION = 1
 
 
-def figure_data(ckpt: str, scan: str, layer: str = "pool5", target: str = "",
-                trust: bool = False, sensor: str = "") -> dict:
-    """The prediction for ``scan`` and the Grad-CAM of ``target`` (default: the predicted
-    category), per stream at ``layer``'s resolution (upsampling is linear: drawn again from
-    these it is the same picture), with the projection: the checkpoint's, on ``sensor`` (a
-    preset name) where one is given."""
-    from .models.inference import load_model, probabilities
+def load(ckpt: str, trust: bool = False):
+    """The checkpoint's model and hyperparameters, as :func:`figure_data` takes them."""
+    from .models.inference import load_model
 
     if str(ckpt).endswith(".onnx"):
         raise ConfigError(f"ckpt={ckpt}: explain needs the checkpoint (.ckpt) the model "
                           "was exported from: Grad-CAM takes gradients, which an ONNX model "
                           "does not give")
-    net, hp = load_model(ckpt, trust)
+    return load_model(ckpt, trust)
+
+
+def figure_data(model, ckpt: str, scan: str, layer: str = "pool5", target: str = "",
+                sensor: str = "") -> dict:
+    """The prediction of ``model`` (:func:`load`'s ``(net, hp)`` of ``ckpt``) for ``scan`` and
+    the Grad-CAM of ``target`` (default: the predicted category), per stream at ``layer``'s
+    resolution (upsampling is linear: drawn again from these it is the same picture), with the
+    projection: the checkpoint's, on ``sensor`` (a preset name) where one is given."""
+    from .models.inference import probabilities
+
+    net, hp = model
     names = list(hp["class_names"])
     if target and target not in names:
         raise ConfigError(f"target={target!r}: choose one of {', '.join(names)}")
@@ -79,12 +86,12 @@ def draw(data: dict, out: Path) -> None:
     stream over it, and the ranking in the title."""
     x = read_input(data["input"], data["projection"])
     channel = {"": 0, "depth": 0, "reflectance": 1}
+    modality = data["projection"].get("modality", "depth")
     rows = []
     for stream, m in data["maps"].items():
         cam = upsample_circular(torch.tensor(m, dtype=torch.float32)[None, None], x.shape[-2:])[0, 0]
         cam = cam.clamp_min(0).numpy()
         pano = x[min(channel[stream], x.shape[0] - 1)].numpy()
-        modality = data["projection"].get("modality", "depth")
         rows.append([(pano, None, f"{Path(data['input']).name} ({modality}"
                       f"{' ' + stream if stream else ''})"),
                      (pano, cam / (cam.max() + 1e-8), f"Grad-CAM for {data['target']}")])
@@ -108,8 +115,9 @@ def explain(argv: list[str]) -> dict:
         missing = next((k for k in ("ckpt", "input") if not args[k]), None)
         if missing:
             raise ConfigError(f"{missing}= is required (or data=<explain's json>)\n{USAGE}")
-        data = figure_data(args["ckpt"], args["input"], args["layer"] or "pool5", args["target"],
-                           truthy(args["trust_checkpoint"], "trust_checkpoint"), args["sensor"])
+        model = load(args["ckpt"], truthy(args["trust_checkpoint"], "trust_checkpoint"))
+        data = figure_data(model, args["ckpt"], args["input"], args["layer"] or "pool5",
+                           args["target"], args["sensor"])
     draw(data, out)
     if not args["data"]:
         atomic_write_json(out.with_suffix(".json"), data)

@@ -82,14 +82,16 @@ def explain_labelled(model: Path, rows: list[dict], eval_csv: Path, folder: Path
     again from the data alone (``explain data=``) where the checkpoint is not kept."""
     from .core.io import atomic_write_json
     from .data.labels import read_scan_labels
-    from .explain import draw, figure_data
+    from .explain import draw, figure_data, load
 
     sensors = {item.path: item.sensor for item in read_scan_labels(eval_csv)}
+    loaded = load(str(model))  # once for every scan
     written = []
     for r in rows:
         if not r["label"]:
             continue
-        data = figure_data(str(model), r["file"], sensor=sensors.get(Path(r["file"]).resolve()) or "")
+        data = figure_data(loaded, str(model), r["file"],
+                           sensor=sensors.get(Path(r["file"]).resolve()) or "")
         data["ckpt"] = os.path.relpath(model, folder)  # the folder moves (into a ledger) with it
         png = folder / f"{Path(r['file']).name}.png"
         draw(data, png)
@@ -109,12 +111,12 @@ def to_markdown(rows: list[dict], eval_csv: Path, run_dir: Path, printed: str,
              f"Synthetic test accuracy (fold {m['fold']}): {m['total']:.2f} %. Predict options: "
              f"`{' '.join(PREDICT)}`.", "",
              "| scan | true | predicted | p(true) | Grad-CAM |", "|---|---|---|---|---|"]
-    pictures = {p.name.removesuffix(".png"): p for p in explained}
+    # each picture relative to table.md, which lies beside its folder
+    pictures = {p.name.removesuffix(".png"): f"{p.parent.name}/{p.name}" for p in explained}
     for r in rows:
         if r["label"]:
             name = Path(r["file"]).name
-            picture = f"[{pictures[name].parent.name}/{pictures[name].name}]" \
-                      f"({pictures[name].parent.name}/{pictures[name].name})" if name in pictures else ""
+            picture = f"[{pictures[name]}]({pictures[name]})" if name in pictures else ""
             lines.append(f"| `{name}` | {r['label']} | {r['category']} | "
                          f"{float(r['p_' + r['label']]):.2f} | {picture} |")
     summary = [line for line in printed.splitlines() if not line.startswith("wrote ")]

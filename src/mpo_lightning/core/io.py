@@ -4,14 +4,8 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
+import secrets
 from pathlib import Path
-
-
-def _umask() -> int:
-    mask = os.umask(0)  # reading it means setting it: put it back at once
-    os.umask(mask)
-    return mask
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:
@@ -20,9 +14,12 @@ def atomic_write_text(path: str | Path, text: str) -> None:
     file's private 0600: a lab's shared results stay readable by the group."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    # created as open() creates a file (the kernel applies the umask), under a name no other
+    # writer picks (O_EXCL): mkstemp's would be 0600, and reading the umask means setting it,
+    # which another thread creating a file meanwhile would see
+    tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     try:
-        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "w") as f:
             f.write(text)
             f.flush()
