@@ -227,3 +227,41 @@ def test_estimate_counts_the_scans_the_validation_split_leaves_to_train(monkeypa
             for m in ("vgg", "resnet20") for x in ("depth", "reflectance") for k in (0, 1)]
     reproduce.estimate(runs)
     assert sorted(c.model.name for c in timed) == ["resnet20", "vgg"]
+
+
+def test_the_plan_composes_a_run_once_and_its_folds_are_that_config_with_the_fold_set():
+    """``reproduce``'s plan composes each run once and sets ``fold`` in a copy for its other
+    folds; that is only right while nothing in the configs reads the fold except through
+    ``${fold}``: every config file is walked for a ``fold`` key, and a plain run and a member
+    fusion (whose members' checkpoints are per fold), in both profiles, resolve alike."""
+    from omegaconf import OmegaConf
+
+    from mpo_lightning.reproduce import fold_composer
+    from mpo_lightning.runs.config import CONF, compose_train
+
+    def fold_keys(node, where):
+        if isinstance(node, dict):
+            for k, v in node.items():
+                if k == "fold":
+                    yield where, v
+                yield from fold_keys(v, where)
+        elif isinstance(node, list):
+            for v in node:
+                yield from fold_keys(v, where)
+
+    found = []
+    for path in sorted(CONF.rglob("*.yaml")):
+        node = OmegaConf.to_container(OmegaConf.load(path), resolve=False)
+        found += [(path.relative_to(CONF).as_posix(), v) for _, v in fold_keys(node, path)]
+    assert ("train.yaml", 0) in found
+    assert all(v == "${fold}" for p, v in found if p != "train.yaml"), found
+
+    compose = fold_composer()
+    for profile, model in (("quick", "vgg_hcc_rwmp"), ("paper", "adaptive_fusion")):
+        run = [f"experiment={profile}", f"model={model}", "experiment_name=t"]
+        first = compose([*run, "fold=0"])
+        copied = compose([*run, "fold=7"])
+        direct = compose_train([*run, "fold=7"])
+        assert OmegaConf.to_container(copied, resolve=True) == OmegaConf.to_container(direct, resolve=True)
+        assert first.fold == 0 and first.run_dir.endswith("fold=0")  # the first is not changed
+    assert "fold=7" in copied.model.members.depth.ckpt

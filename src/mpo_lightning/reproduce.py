@@ -22,6 +22,31 @@ from .core.errors import ConfigError
 from .paper.tables import load_table, table_names, write_tables
 
 
+def fold_composer():
+    """``compose_train``, composing each run once rather than once per fold (Hydra takes
+    ~1 s a compose: 100 runs' plan took minutes): a run's folds differ only in the root's
+    ``fold``, which everything else interpolates (a test holds that for every table's runs),
+    so a fold is a copy of the run's config with ``fold`` set."""
+    import copy
+
+    from .runs.config import compose_train
+
+    composed: dict = {}
+
+    def compose(overrides: list[str]):
+        folds = [o.split("=", 1)[1] for o in overrides if o.startswith("fold=")]
+        if not folds or not folds[-1].isdigit():
+            return compose_train(overrides)
+        rest = tuple(o for o in overrides if not o.startswith("fold="))
+        if rest not in composed:
+            composed[rest] = compose_train(list(overrides))
+        cfg = copy.deepcopy(composed[rest])
+        cfg.fold = int(folds[-1])
+        return cfg
+
+    return compose
+
+
 def plan(table: str, common: list[str], folds: list[int], extra: list[str],
          siblings: tuple[str, ...] = ()) -> list[dict]:
     """Every run of the table: its overrides, config, whether it is already finished, and
@@ -30,10 +55,10 @@ def plan(table: str, common: list[str], folds: list[int], extra: list[str],
     from hydra.utils import instantiate
     from omegaconf import OmegaConf
 
-    from .runs.config import compose_train
-    from .runs.resume import config_keys, finished_metrics
+    from .runs.resume import config_key, finished_metrics
     from .runs.status import sweep_runs
 
+    compose = fold_composer()
     fingerprints: dict[str, str] = {}  # one per data config: a scan folder is listed once
 
     def fingerprint(cfg) -> str:
@@ -45,9 +70,14 @@ def plan(table: str, common: list[str], folds: list[int], extra: list[str],
         return fingerprints[key]
 
     def finished(overrides: list[str]):
-        cfg = compose_train(overrides)
-        done = finished_metrics(Path(cfg.run_dir), config_keys(cfg), fingerprint(cfg))
-        return cfg, done is not None
+        cfg = compose(overrides)
+        run_dir = Path(cfg.run_dir)
+        if not (run_dir / "metrics.json").is_file():  # no key to compare: none computed
+            return cfg, False
+        # the legacy key only where the key does not match (resolving a config takes ~0.1 s)
+        fp = fingerprint(cfg)
+        return cfg, any(finished_metrics(run_dir, config_key(cfg, legacy=legacy), fp) is not None
+                        for legacy in (False, True))
 
     runs = []
     for sweep in load_table(table)["sweeps"]:
