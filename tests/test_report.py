@@ -265,3 +265,19 @@ def test_the_plan_composes_a_run_once_and_its_folds_are_that_config_with_the_fol
         assert OmegaConf.to_container(copied, resolve=True) == OmegaConf.to_container(direct, resolve=True)
         assert first.fold == 0 and first.run_dir.endswith("fold=0")  # the first is not changed
     assert "fold=7" in copied.model.members.depth.ckpt
+
+
+def test_a_plan_on_a_missing_scan_folder_is_one_line_naming_it(tmp_path, capsys):
+    """The plan checks the data of every run, done or not, before anything is timed or
+    started: a ``--data-root`` that is not there is one line and exit code 2."""
+    from mpo_lightning import reproduce
+    from mpo_lightning.core.cli import run_tool
+
+    missing = tmp_path / "no-such-mpo"
+    with pytest.raises(SystemExit) as exit_:  # as the command line runs it
+        run_tool(reproduce.main, ["unimodal", "--quick", "--data", "mpo_sparse", "--data-root",
+                                  str(missing), "--folds", "0", "--plan", "--outputs", str(tmp_path / "out")])
+    err = capsys.readouterr().err.strip()
+    assert exit_.value.code == 2 and err.count("\n") == 0
+    assert str(missing) in err and "no such directory" in err
+    assert not (tmp_path / "out").exists()

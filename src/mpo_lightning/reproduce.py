@@ -25,7 +25,7 @@ from .paper.tables import load_table, table_names, write_tables
 def fold_composer():
     """``compose_train``, composing each run once rather than once per fold (Hydra takes
     ~1 s a compose: 100 runs' plan took minutes): a run's folds differ only in the root's
-    ``fold``, which everything else interpolates (a test holds that for every table's runs),
+    ``fold``, which everything else interpolates (a test holds that for every config file),
     so a fold is a copy of the run's config with ``fold`` set."""
     import copy
 
@@ -71,11 +71,11 @@ def plan(table: str, common: list[str], folds: list[int], extra: list[str],
 
     def finished(overrides: list[str]):
         cfg = compose(overrides)
+        fp = fingerprint(cfg)  # also what checks the data (a bad data.root: one line, now)
         run_dir = Path(cfg.run_dir)
         if not (run_dir / "metrics.json").is_file():  # no key to compare: none computed
             return cfg, False
         # the legacy key only where the key does not match (resolving a config takes ~0.1 s)
-        fp = fingerprint(cfg)
         return cfg, any(finished_metrics(run_dir, config_key(cfg, legacy=legacy), fp) is not None
                         for legacy in (False, True))
 
