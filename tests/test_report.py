@@ -239,20 +239,20 @@ def test_the_plan_composes_a_run_once_and_its_folds_are_that_config_with_the_fol
     from mpo_lightning.reproduce import fold_composer
     from mpo_lightning.runs.config import CONF, compose_train
 
-    def fold_keys(node, where):
+    def fold_values(node):
         if isinstance(node, dict):
             for k, v in node.items():
                 if k == "fold":
-                    yield where, v
-                yield from fold_keys(v, where)
+                    yield v
+                yield from fold_values(v)
         elif isinstance(node, list):
             for v in node:
-                yield from fold_keys(v, where)
+                yield from fold_values(v)
 
     found = []
     for path in sorted(CONF.rglob("*.yaml")):
         node = OmegaConf.to_container(OmegaConf.load(path), resolve=False)
-        found += [(path.relative_to(CONF).as_posix(), v) for _, v in fold_keys(node, path)]
+        found += [(path.relative_to(CONF).as_posix(), v) for v in fold_values(node)]
     assert ("train.yaml", 0) in found
     assert all(v == "${fold}" for p, v in found if p != "train.yaml"), found
 

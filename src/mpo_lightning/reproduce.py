@@ -71,7 +71,7 @@ def plan(table: str, common: list[str], folds: list[int], extra: list[str],
 
     def finished(overrides: list[str]):
         cfg = compose(overrides)
-        fp = fingerprint(cfg)  # also what checks the data (a bad data.root: one line, now)
+        fp = fingerprint(cfg)  # also checks every run's data: a bad data.root fails here, in one line
         run_dir = Path(cfg.run_dir)
         if not (run_dir / "metrics.json").is_file():  # no key to compare: none computed
             return cfg, False
