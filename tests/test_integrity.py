@@ -195,6 +195,21 @@ def test_a_damaged_cache_is_moved_aside_and_rebuilt(cache_dir, tmp_path, caplog,
     np.testing.assert_array_equal(load_cache(again).panoramas, good)
 
 
+def test_a_cache_built_in_a_parallel_launchers_worker_is_the_one_built_here(cache_dir, tmp_path):
+    # hydra/launcher=parallel runs each job in a joblib (loky) worker; a build's own pool there
+    # once died at start (its children were told to use the 'loky' start method): every run of
+    # a fresh machine's sweep failed with BrokenProcessPool
+    import numpy as np
+    from joblib import Parallel, delayed
+
+    from mpo_lightning.data import build_synthetic, load_cache
+
+    [path] = Parallel(n_jobs=2, backend="loky")(
+        [delayed(build_synthetic)(tmp_path / "tiny", "tiny", workers=2)])
+    np.testing.assert_array_equal(load_cache(Path(path)).panoramas,
+                                  load_cache(cache_dir / "synthetic-tiny-seed0").panoramas)
+
+
 def _small_tree(root: Path, n_sets: int = 2, n_scans: int = 4) -> Path:
     from mpo_lightning import CATEGORIES
     from mpo_lightning.data.synthetic.generate import write_pcd

@@ -13,8 +13,8 @@ import json
 import logging
 import os
 import shutil
+import multiprocessing
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -26,8 +26,19 @@ log = logging.getLogger(__name__)
 
 
 def _pool(workers: int):
-    # spawn, not fork: Open3D's and torch's thread pools do not survive a fork.
-    return ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"))
+    return ProcessPoolExecutor(max_workers=workers, mp_context=spawn_context())
+
+
+def spawn_context():
+    """A context that starts fresh interpreters (not fork: Open3D's and torch's thread pools do
+    not survive one). Inside a joblib worker (``hydra/launcher=parallel``) the default start
+    method is ``loky``, and the stdlib's spawned children, told to use it, die at start (joblib
+    does not know them: BrokenProcessPool); loky's own context spawns them there."""
+    if multiprocessing.get_start_method(allow_none=True) == "loky":
+        from joblib.externals.loky.backend.context import get_context as loky_context
+
+        return loky_context("loky")
+    return multiprocessing.get_context("spawn")
 
 
 def run_jobs(fn, jobs: list, workers: int, desc: str, total: int, initial: int = 0,
