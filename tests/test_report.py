@@ -145,6 +145,18 @@ def test_reproduce_plans_runs_and_tabulates_one_fold(table3_tiny, monkeypatch, c
     split = args.index("--")
     assert reproduce.main([*args[:split], "--plan", *args[split:]]) == 0
     assert "6 runs over folds 0; 6 already done" in capsys.readouterr().out
+    # the same runs planned in the other precision (trainer.precision defaults to what the
+    # machine does fast): other settings, and the plan says how to count them
+    theirs = json.loads(next((tmp_path / "table3_quick").rglob("metrics.json")).read_text())["precision"]
+    other = "bf16-mixed" if theirs == "32-true" else "32-true"
+    with monkeypatch.context() as m:
+        m.setattr(reproduce, "estimate", lambda runs: 0.0)
+        assert reproduce.main([*args[:split], "--plan", *args[split:],
+                               f"trainer.precision={other}"]) == 0
+    out = capsys.readouterr().out
+    assert "0 already done" in out and "6 runs hold a metrics.json of other settings" in out
+    assert (f"those were trained in {theirs}, this plan trains in {other} (trainer.precision, by "
+            f"default what this machine does fast); to count them: -- trainer.precision={theirs}") in out
     # run again in full: no sweep is started for runs that are all done, and the table is
     # written again from the same runs
     (tmp_path / "table3_quick" / "table3.md").unlink()

@@ -70,31 +70,55 @@ def plan(table: str, common: list[str], folds: list[int], extra: list[str],
         return fingerprints[key]
 
     def finished(overrides: list[str]):
+        """(config, done, the precision of a metrics.json of other settings found there)."""
         cfg = compose(overrides)
         fp = fingerprint(cfg)  # also checks every run's data: a bad data.root fails here, in one line
         run_dir = Path(cfg.run_dir)
         if not (run_dir / "metrics.json").is_file():  # no key to compare: none computed
-            return cfg, False
+            return cfg, False, None
         # the legacy key only where the key does not match (resolving a config takes ~0.1 s)
-        return cfg, any(finished_metrics(run_dir, config_key(cfg, legacy=legacy), fp) is not None
-                        for legacy in (False, True))
+        if any(finished_metrics(run_dir, config_key(cfg, legacy=legacy), fp) is not None
+               for legacy in (False, True)):
+            return cfg, True, None
+        try:
+            other = json.loads((run_dir / "metrics.json").read_text()).get("precision") or "?"
+        except (OSError, ValueError):
+            other = "?"
+        return cfg, False, other
 
     runs = []
     for sweep in load_table(table)["sweeps"]:
         for run in sweep_runs(list(sweep)):
             for k in folds:
-                cfg, done = finished([*common, *run, f"fold={k}", *extra])
+                cfg, done, stale = finished([*common, *run, f"fold={k}", *extra])
                 twin = None
                 for name in () if done or Path(cfg.run_dir).exists() else siblings:
                     named = [o if not o.startswith("experiment_name=") else f"experiment_name={name}"
                              for o in common]
-                    other, other_done = finished([*named, *run, f"fold={k}", *extra])
+                    other, other_done, _ = finished([*named, *run, f"fold={k}", *extra])
                     if other_done:
                         twin = Path(other.run_dir)
                         break
                 runs.append({"sweep": sweep, "overrides": run, "fold": k, "cfg": cfg,
-                             "done": done, "twin": twin})
+                             "done": done, "twin": twin, "stale": stale})
     return runs
+
+
+def stale_note(runs: list[dict]) -> None:
+    """Say which runs hold a ``metrics.json`` of other settings (they train again), and when
+    its precision is not this plan's, how to count them: ``trainer.precision`` defaults to what
+    the machine does fast, so a ledger of one machine is other settings on the next."""
+    stale = [r for r in runs if r.get("stale")]
+    if not stale:
+        return
+    print(f"  {len(stale)} runs hold a metrics.json of other settings: they train again "
+          f"(first: {stale[0]['cfg'].run_dir})", flush=True)
+    mine = str(stale[0]["cfg"].trainer.precision)
+    theirs = sorted({r["stale"] for r in stale} - {mine, "?"})
+    if theirs:
+        print(f"  those were trained in {', '.join(theirs)}, this plan trains in {mine} "
+              "(trainer.precision, by default what this machine does fast); to count them: "
+              f"-- trainer.precision={theirs[0]}", flush=True)
 
 
 def adopt_twin(run: dict) -> None:
@@ -225,6 +249,7 @@ def run(table: str, outputs: Path, quick: bool, data: str, data_root: str | None
         mine = [r for r in runs if r["sweep"] == sweep]
         print(f"  {' '.join(sweep):60s} {len(mine):3d} runs, {sum(r['done'] for r in mine):3d} done"
               + (f", {n} reused" if (n := sum(r["twin"] is not None for r in mine)) else ""))
+    stale_note(runs)
     seconds = estimate([{**r, "done": r["done"] or r["twin"] is not None} for r in runs])
     print(f"estimate: at most {_hms(seconds)} of training on this machine for the "
           f"{len(runs) - done - reused} runs left (every epoch up to trainer.max_epochs; early "

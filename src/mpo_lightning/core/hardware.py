@@ -11,7 +11,8 @@ from .errors import ConfigError
 
 @lru_cache(maxsize=1)
 def cpu_has_fast_bf16() -> bool:
-    """AMX or AVX-512 bf16 on this CPU (Linux flags): bf16 autocast is then ~3x faster."""
+    """AMX or AVX-512 bf16 on this CPU (Linux flags): bf16 autocast then trains the VGG ~3x
+    faster than fp32 with AMX (Xeon), ~2x with AVX-512 bf16 alone (2-core EPYC, one thread)."""
     try:
         flags = Path("/proc/cpuinfo").read_text()
     except OSError:
