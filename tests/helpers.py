@@ -68,3 +68,24 @@ class FirstBatchLoss:
                     pl_module.train()
 
         return _Callback()
+
+
+class SigtermAt:
+    """A Lightning callback (``+callbacks.stop._target_=tests.helpers.SigtermAt``, ``hook=``)
+    whose process sends itself SIGTERM at that hook, once: a scheduler's preemption there."""
+
+    def __new__(cls, hook: str):
+        import signal
+
+        import lightning as L
+
+        class _Callback(L.Callback):
+            sent = False
+
+            def _send(self, *args):
+                if not self.sent:
+                    self.sent = True
+                    os.kill(os.getpid(), signal.SIGTERM)
+
+        setattr(_Callback, hook, _Callback._send)
+        return _Callback()

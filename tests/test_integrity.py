@@ -113,6 +113,27 @@ def test_a_run_of_other_settings_left_in_the_folder_is_set_aside_not_resumed(cac
 
 
 @pytest.mark.e2e
+def test_a_sigterm_during_the_test_stops_at_once_and_the_same_command_resumes(cache_dir, tmp_path, caplog):
+    # Lightning alone lets a test run to its end after a SIGTERM (a quick run's rotation sweep:
+    # minutes); here the signal comes in the test's last batch, where Lightning never checks
+    from tests.helpers import run_train
+
+    repo = Path(__file__).resolve().parents[1]
+    run = tmp_path / "default" / "vgg" / "depth" / "fold=0"
+    proc = run_train("+callbacks.stop._target_=tests.helpers.SigtermAt",
+                     "+callbacks.stop.hook=on_test_batch_start", *NO_TEST_FIGURES,
+                     cache_dir=cache_dir, output_root=tmp_path, env={"PYTHONPATH": str(repo)})
+    assert proc.returncode == 143, proc.stderr[-2000:]
+    assert "stopped by SIGTERM: the same command resumes" in proc.stdout + proc.stderr
+    status = json.loads((run / "status.json").read_text())
+    assert status["status"] == "stopped" and not (run / "metrics.json").exists()
+    assert not (run / "error.txt").exists()  # not a failure
+    with caplog.at_level("INFO"):
+        m = _train_tiny(cache_dir=cache_dir, output_root=tmp_path)
+    assert "resuming from" in caplog.text and m["start_epoch"] == m["epochs"] > 0  # tested only
+
+
+@pytest.mark.e2e
 def test_a_damaged_best_ckpt_at_test_time_says_which_weights_it_tested(cache_dir, tmp_path):
     from mpo_lightning.runs.resume import damaged_aside
 

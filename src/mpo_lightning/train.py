@@ -22,6 +22,7 @@ from .core.io import atomic_write_json
 from .runs import config as _resolvers  # noqa: F401  (the config's resolvers)
 from .runs.lock import RunLocked, run_lock
 from .runs.resume import config_keys, damaged_aside, finished_metrics, resume_checkpoint
+from .runs.sigterm import EXIT_CODE, is_sigterm, stop_at_once
 from .runs.status import record_failure, summarize, write_status
 
 log = logging.getLogger("mpo_lightning.train")
@@ -172,7 +173,7 @@ def train(cfg: DictConfig) -> dict:
     # the test writes its own (when callbacks.gradcam runs), or none is left
     if trainer.is_global_zero:
         (run_dir / "gradcam.json").unlink(missing_ok=True)
-    with safe_loading():
+    with safe_loading(), stop_at_once(trainer):
         trainer.test(module, datamodule=datamodule, ckpt_path=best, weights_only=not trust)
     metrics = {
         "model": cfg.model.name,
@@ -218,7 +219,14 @@ def _hydra_main(cfg: DictConfig) -> float | None:
             return None
         with user_errors(log):
             raise
-    except Exception as exc:
+    except BaseException as exc:
+        if is_sigterm(exc):  # not a failure: the same command resumes the run
+            write_status(run_dir, "stopped", signal="SIGTERM", overrides=list(hc.overrides.task))
+            log.warning("stopped by SIGTERM: the same command resumes %s from its last "
+                        "checkpoint", run_dir)
+            raise SystemExit(EXIT_CODE) from None  # a sweep stops too: its process was told to
+        if not isinstance(exc, Exception):  # KeyboardInterrupt, SystemExit: not the run's failure
+            raise
         record_failure(run_dir, exc, list(hc.overrides.task))
         if hc.mode == RunMode.MULTIRUN:
             log.error("job failed: %s (see %s)", exc, run_dir / "error.txt")

@@ -32,5 +32,9 @@ class FitStart(Reports):
     def on_train_start(self, trainer, pl_module) -> None:
         self.results = {"start_epoch": trainer.current_epoch, "start_global_step": trainer.global_step}
 
+    def on_fit_end(self, trainer, pl_module) -> None:
+        if self.results["start_epoch"] is None:  # resumed with nothing left: no train loop ran
+            self.on_train_start(trainer, pl_module)
+
     def report(self) -> dict:
         return self.results

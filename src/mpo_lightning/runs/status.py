@@ -84,9 +84,11 @@ def summarize() -> int:
         if s.get("time", 0) >= _SWEEP["start"] - 1:
             statuses.append((path.parent, s))
     failed = [(d, s) for d, s in statuses if s["status"] == "failed"]
-    counts = {k: sum(s["status"] == k for _, s in statuses) for k in ("completed", "skipped", "failed")}
+    counts = {k: sum(s["status"] == k for _, s in statuses)
+              for k in ("completed", "skipped", "failed", "stopped")}
     print(f"sweep {_SWEEP['dir']}: {counts['completed']} completed, {counts['skipped']} skipped, "
-          f"{counts['failed']} failed")
+          f"{counts['failed']} failed" + (f", {counts['stopped']} stopped (SIGTERM; the same "
+                                          "command resumes)" if counts["stopped"] else ""))
     for d, s in failed:
         print(f"  FAILED {d}: {s.get('error', '?')}  (details: {d / 'error.txt'})")
     return len(failed)
