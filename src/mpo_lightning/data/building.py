@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import json
 import logging
+import multiprocessing
 import os
 import shutil
-import multiprocessing
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
