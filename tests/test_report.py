@@ -293,3 +293,24 @@ def test_a_plan_on_a_missing_scan_folder_is_one_line_naming_it(tmp_path, capsys)
     assert exit_.value.code == 2 and err.count("\n") == 0
     assert str(missing) in err and "no such directory" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_folder_named_for_a_precision_plans_its_runs_in_it(tmp_path, monkeypatch, capsys):
+    # trainer.precision follows the machine (bf16 where it is fast): a ledger of fp32 runs,
+    # planned in bf16, would count as not done and be trained again into itself
+    from mpo_lightning import reproduce
+    from mpo_lightning.core.hardware import default_precision
+
+    assert reproduce.folder_precision(Path("results/32-true"), ["a=1"]) == [
+        "a=1", "trainer.precision=32-true"]
+    assert reproduce.folder_precision(Path("results/32-true"), ["trainer.precision=bf16-mixed"]) == [
+        "trainer.precision=bf16-mixed"]  # what the user gives wins
+    assert reproduce.folder_precision(Path("outputs"), []) == []
+    other = "bf16-mixed" if default_precision() == "32-true" else "32-true"
+    folder = tmp_path / "results" / other
+    runs = []
+    monkeypatch.setattr(reproduce, "estimate", lambda r: runs.extend(r) or 0.0)
+    assert reproduce.main(["unimodal", "--quick", "--folds", "0", "--outputs", str(folder),
+                           "--plan"]) == 0
+    assert f"precision: {other}, the folder's" in capsys.readouterr().out
+    assert len(runs) == 10 and {str(r["cfg"].trainer.precision) for r in runs} == {other}

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -102,6 +103,22 @@ def plan(table: str, common: list[str], folds: list[int], extra: list[str],
                 runs.append({"sweep": sweep, "overrides": run, "fold": k, "cfg": cfg,
                              "done": done, "twin": twin, "stale": stale})
     return runs
+
+
+PRECISION_FOLDER = re.compile(r"(bf16|16|32|64)-(true|mixed)")
+
+
+def folder_precision(outputs: Path, extra: list[str]) -> list[str]:
+    """``extra`` with ``trainer.precision=<name>`` where the folder is named for a precision
+    (a ledger, ``results/<precision>/``) and no precision is given: the default follows the
+    machine (bf16 where it is fast), and a ledger of 32-true runs would be planned as not done
+    and trained again, into itself, in bf16."""
+    name = Path(outputs).name
+    if not PRECISION_FOLDER.fullmatch(name) or any(o.startswith("trainer.precision=") for o in extra):
+        return extra
+    print(f"precision: {name}, the folder's ({outputs}; a ledger holds one precision; "
+          "-- trainer.precision=... to choose)", flush=True)
+    return [*extra, f"trainer.precision={name}"]
 
 
 def stale_note(runs: list[dict]) -> None:
@@ -237,6 +254,7 @@ def run(table: str, outputs: Path, quick: bool, data: str, data_root: str | None
     common = [f"experiment={profile}", f"experiment_name={experiment_name}",
               f"paths.output_root={outputs}", f"data={data}",
               *([f"data.root={data_root}"] if data_root else [])]
+    extra = folder_precision(outputs, extra)
     fold_list = parse_range(folds)
     siblings = tuple(f"{t}_quick" if quick else t for t in table_names() if t != table)
     runs = plan(table, common, fold_list, extra, siblings)
