@@ -149,15 +149,17 @@ def test_a_tiny_run_learns_well_above_chance(cache_dir, tmp_path, modality, fold
     """Ten short epochs of what the entry point runs (``train``, in this process): a broken
     pairing of panoramas and labels, a dead gradient or a test on the wrong scans all end near
     chance (16.7 %, 4 of 24). Half right (12 of 24, three times chance) is the bar: a broken
-    pipeline reaches it with a probability of ~2e-4, and training precision moves a healthy run
-    (fp32 on a CPU without fast bf16 gives reflectance fold 3 14 of 24; bf16 more)."""
+    pipeline reaches it with a probability of ~2e-4. Filters x 0.25, not the tiny profile's
+    0.125: at 0.125 precision and CPU moved a healthy run across the bar (depth fold 0 9 of
+    24 in bf16 on an AVX-512-bf16 EPYC, 13 in fp32; reflectance fold 3 13-14 in fp32); at 0.25
+    these and depth fold 5 gave 16-22 of 24 in both precisions there."""
     import json
 
     from mpo_lightning.train import train
     from tests.helpers import NO_TEST_FIGURES, tiny_config
 
     train(tiny_config(f"data.modality={modality}", f"fold={fold}", "trainer.max_epochs=10",
-                      "optim.lr=1e-2", "data.batch_size=16", *NO_TEST_FIGURES,
+                      "model_width=0.25", "optim.lr=1e-2", "data.batch_size=16", *NO_TEST_FIGURES,
                       cache_dir=cache_dir, output_root=tmp_path))
     m = json.loads((tmp_path / "default" / "vgg" / modality / f"fold={fold}" / "metrics.json").read_text())
     assert m["n_test"] == 24 and m["total"] >= 50, m["total"]
