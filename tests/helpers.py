@@ -72,20 +72,29 @@ class FirstBatchLoss:
 
 class SigtermAt:
     """A Lightning callback (``+callbacks.stop._target_=tests.helpers.SigtermAt``, ``hook=``)
-    whose process sends itself SIGTERM at that hook, once: a scheduler's preemption there."""
+    whose process sends itself SIGTERM at that hook, once: a scheduler's preemption there.
+    ``record``: a file where, when the run stops, it writes how many training steps ended."""
 
-    def __new__(cls, hook: str):
+    def __new__(cls, hook: str, record: str | None = None):
+        import json
         import signal
 
         import lightning as L
 
         class _Callback(L.Callback):
-            sent = False
+            sent, steps = False, 0
 
             def _send(self, *args):
                 if not self.sent:
                     self.sent = True
                     os.kill(os.getpid(), signal.SIGTERM)
+
+            def on_train_batch_end(self, *args):
+                self.steps += 1
+
+            def on_exception(self, *args):
+                if record:
+                    Path(record).write_text(json.dumps({"steps": self.steps}))
 
         setattr(_Callback, hook, _Callback._send)
         return _Callback()

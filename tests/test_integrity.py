@@ -113,21 +113,27 @@ def test_a_run_of_other_settings_left_in_the_folder_is_set_aside_not_resumed(cac
 
 
 @pytest.mark.e2e
-def test_a_sigterm_during_the_test_stops_at_once_and_the_same_command_resumes(cache_dir, tmp_path, caplog):
-    # Lightning alone lets a test run to its end after a SIGTERM (a quick run's rotation sweep:
-    # minutes); here the signal comes in the test's last batch, where Lightning never checks
+def test_a_sigterm_in_fit_or_test_stops_at_once_and_the_same_command_resumes(cache_dir, tmp_path, caplog):
+    # Lightning stops fit after the step, but alone it lets a test run to its end (a quick
+    # run's rotation sweep: minutes); here the signal comes in fit's first step, then in the
+    # test's last batch, where Lightning never checks
     from tests.helpers import run_train
 
     repo = Path(__file__).resolve().parents[1]
-    run = tmp_path / "default" / "vgg" / "depth" / "fold=0"
-    proc = run_train("+callbacks.stop._target_=tests.helpers.SigtermAt",
-                     "+callbacks.stop.hook=on_test_batch_start", *NO_TEST_FIGURES,
-                     cache_dir=cache_dir, output_root=tmp_path, env={"PYTHONPATH": str(repo)})
-    assert proc.returncode == 143, proc.stderr[-2000:]
-    assert "stopped by SIGTERM: the same command resumes" in proc.stdout + proc.stderr
-    status = json.loads((run / "status.json").read_text())
-    assert status["status"] == "stopped" and not (run / "metrics.json").exists()
-    assert not (run / "error.txt").exists()  # not a failure
+    run, steps = tmp_path / "default" / "vgg" / "depth" / "fold=0", tmp_path / "steps.json"
+    for hook in ("on_train_batch_start", "on_test_batch_start"):
+        proc = run_train("+callbacks.stop._target_=tests.helpers.SigtermAt",
+                         f"+callbacks.stop.hook={hook}", f"+callbacks.stop.record={steps}",
+                         *NO_TEST_FIGURES, cache_dir=cache_dir, output_root=tmp_path,
+                         env={"PYTHONPATH": str(repo)})
+        assert proc.returncode == 143, proc.stderr[-2000:]
+        assert "stopped by SIGTERM: the same command resumes" in proc.stdout + proc.stderr
+        status = json.loads((run / "status.json").read_text())
+        assert status["status"] == "stopped" and not (run / "metrics.json").exists()
+        assert not (run / "error.txt").exists()  # not a failure
+        if hook == "on_train_batch_start":  # after that step, not at the epoch's end
+            assert json.loads(steps.read_text())["steps"] <= 1
+            assert not (run / "checkpoints" / "last.ckpt").exists()
     with caplog.at_level("INFO"):
         m = _train_tiny(cache_dir=cache_dir, output_root=tmp_path)
     assert "resuming from" in caplog.text and m["start_epoch"] == m["epochs"] > 0  # tested only
