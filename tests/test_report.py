@@ -305,6 +305,8 @@ def test_a_folder_named_for_a_precision_plans_its_runs_in_it(tmp_path, monkeypat
         "a=1", "trainer.precision=32-true"]
     assert reproduce.folder_precision(Path("results/32-true"), ["trainer.precision=bf16-mixed"]) == [
         "trainer.precision=bf16-mixed"]  # what the user gives wins
+    assert reproduce.folder_precision(Path("results/32-true"), ["++trainer.precision=bf16-mixed"]) == [
+        "++trainer.precision=bf16-mixed"]
     assert reproduce.folder_precision(Path("outputs"), []) == []
     other = "bf16-mixed" if default_precision() == "32-true" else "32-true"
     folder = tmp_path / "results" / other

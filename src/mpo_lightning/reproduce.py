@@ -114,7 +114,8 @@ def folder_precision(outputs: Path, extra: list[str]) -> list[str]:
     machine (bf16 where it is fast), and a ledger of 32-true runs would be planned as not done
     and trained again, into itself, in bf16."""
     name = Path(outputs).name
-    if not PRECISION_FOLDER.fullmatch(name) or any(o.startswith("trainer.precision=") for o in extra):
+    given = any(o.lstrip("+").startswith("trainer.precision=") for o in extra)  # also ++key=
+    if not PRECISION_FOLDER.fullmatch(name) or given:
         return extra
     print(f"precision: {name}, the folder's ({outputs}; a ledger holds one precision; "
           "-- trainer.precision=... to choose)", flush=True)
