@@ -194,6 +194,63 @@ def test_reproduce_plans_runs_and_tabulates_one_fold(table3_tiny, monkeypatch, c
     assert not (target / ".run.lock").exists()
 
 
+@pytest.mark.xdist_group("table3")
+def test_a_member_without_its_checkpoint_is_trained_not_adopted(table3_tiny, tmp_path, monkeypatch,
+                                                                 capsys):
+    """The member fusions load their members' ``best.ckpt``. A finished twin without it (a
+    ledger keeps no checkpoints) would be adopted and the fusions then fail: it is trained in
+    the table's folder instead; one with it is adopted. A finished run of the table's own
+    folder without it is named in the plan."""
+    import shutil
+
+    from mpo_lightning import reproduce
+    from mpo_lightning.runs.config import compose_train
+    from mpo_lightning.runs.resume import config_key
+
+    assert table3_tiny["rc"] == 0, table3_tiny["out"][-3000:]
+    src, args = table3_tiny["root"] / "table3_quick", table3_tiny["args"]
+    split = args.index("--")
+    members = {"vgg/depth/fold=0": False, "vgg_hcc_rwmp/reflectance/fold=0": True}  # with best.ckpt?
+    for run, with_ckpt in members.items():  # finished in the uni-modal table's folder
+        target = tmp_path / "unimodal_quick" / run
+        shutil.copytree(src / run, target,
+                        ignore=None if with_ckpt else shutil.ignore_patterns("*.ckpt"))
+        model, modality, _ = run.split("/")
+        cfg = compose_train(["experiment=quick", "experiment_name=unimodal_quick",
+                             f"paths.output_root={tmp_path}", "data=synthetic", f"model={model}",
+                             f"data.modality={modality}", "fold=0", *args[split + 1:]])
+        metrics = json.loads((target / "metrics.json").read_text())
+        (target / "metrics.json").write_text(json.dumps({**metrics, "config_key": config_key(cfg)}))
+    common = ["experiment=quick", "experiment_name=table3_quick", f"paths.output_root={tmp_path}",
+              "data=synthetic"]
+    runs = reproduce.plan("table3", common, [0], args[split + 1:], ("unimodal_quick",))
+    by_model = {r["cfg"].model.name: r for r in runs}
+    assert by_model["vgg"]["twin"] is None and by_model["vgg"]["no_checkpoint"] == "twin"
+    assert by_model["vgg_hcc_rwmp"]["twin"] == tmp_path / "unimodal_quick" / "vgg_hcc_rwmp/reflectance/fold=0"
+    assert "no_checkpoint" not in by_model["vgg_hcc_rwmp"]
+    monkeypatch.setattr(reproduce, "estimate", lambda runs: 0.0)  # the plan, not its timing
+    plan_args = [*args[:split], "--plan", *args[split:]]
+    plan_args[plan_args.index("--outputs") + 1] = str(tmp_path)
+    assert reproduce.main(plan_args) == 0
+    out = capsys.readouterr().out
+    assert "0 already done, 1 finished in another table's folder (reused" in out
+    assert ("1 runs finished in another table's folder have no best.ckpt, which this table's "
+            f"member fusions load: trained here (first: {tmp_path}/table3_quick/vgg/depth/fold=0)") in out
+    # the same member finished in the table's own folder, without its checkpoint
+    shutil.copytree(src / "vgg/depth/fold=0", tmp_path / "table3_quick" / "vgg/depth/fold=0",
+                    ignore=shutil.ignore_patterns("*.ckpt"))
+    runs = reproduce.plan("table3", common, [0], args[split + 1:], ("unimodal_quick",))
+    vgg = next(r for r in runs if r["cfg"].model.name == "vgg")
+    assert vgg["done"] and vgg["no_checkpoint"] == "done"
+    assert reproduce.main(plan_args) == 0
+    assert "1 finished runs have no best.ckpt, which this table's member fusions load" in capsys.readouterr().out
+    # once its fusions are done, a member's checkpoint is needed by none
+    for fusion in ("softmax_average", "adaptive_fusion"):
+        shutil.copytree(src / fusion, tmp_path / "table3_quick" / fusion)
+    runs = reproduce.plan("table3", common, [0], args[split + 1:], ("unimodal_quick",))
+    assert not any(r.get("no_checkpoint") for r in runs)
+
+
 def test_table_title_names_each_models_rate_and_epochs():
     from mpo_lightning.reproduce import _per_model, _precision, _schedule, _validation
     from mpo_lightning.runs.config import compose_train

@@ -102,7 +102,43 @@ def plan(table: str, common: list[str], folds: list[int], extra: list[str],
                         break
                 runs.append({"sweep": sweep, "overrides": run, "fold": k, "cfg": cfg,
                              "done": done, "twin": twin, "stale": stale})
+    members_without_checkpoint(runs)
     return runs
+
+
+def members_without_checkpoint(runs: list[dict]) -> None:
+    """Mark the members whose ``best.ckpt`` a member fusion still to run will load, but that
+    have none: a twin without it (a ledger keeps no checkpoints) is trained here instead of
+    adopted (``no_checkpoint``: "twin"); a finished run without it is only named ("done"):
+    ``train`` skips a finished run, and its fusions fail until the checkpoint is there."""
+    from .models import model_spec
+
+    needed = {os.path.normpath(str(r["cfg"].model.members[m].ckpt))
+              for r in runs if not r["done"] and model_spec(r["cfg"].model.name).needs_members
+              for m in ("depth", "reflectance")}
+    for r in runs:
+        best = Path(r["cfg"].run_dir) / "checkpoints" / "best.ckpt"
+        if os.path.normpath(str(best)) not in needed or best.is_file():
+            continue
+        if r["twin"] is not None and not (r["twin"] / "checkpoints" / "best.ckpt").is_file():
+            r["twin"], r["no_checkpoint"] = None, "twin"
+        elif r["done"]:
+            r["no_checkpoint"] = "done"
+
+
+def checkpoint_note(runs: list[dict]) -> None:
+    """Say which members :func:`members_without_checkpoint` marked, and what follows."""
+    twins = [r for r in runs if r.get("no_checkpoint") == "twin"]
+    done = [r for r in runs if r.get("no_checkpoint") == "done"]
+    if twins:
+        print(f"  {len(twins)} runs finished in another table's folder have no best.ckpt, which "
+              f"this table's member fusions load: trained here (first: {twins[0]['cfg'].run_dir})",
+              flush=True)
+    if done:
+        print(f"  {len(done)} finished runs have no best.ckpt, which this table's member fusions "
+              f"load (a ledger keeps no checkpoints): those fusions fail until it is there; "
+              f"delete such a run's metrics.json to train it again (first: "
+              f"{done[0]['cfg'].run_dir})", flush=True)
 
 
 PRECISION_FOLDER = re.compile(r"(bf16|16|32|64)-(true|mixed)")
@@ -269,6 +305,7 @@ def run(table: str, outputs: Path, quick: bool, data: str, data_root: str | None
         print(f"  {' '.join(sweep):60s} {len(mine):3d} runs, {sum(r['done'] for r in mine):3d} done"
               + (f", {n} reused" if (n := sum(r["twin"] is not None for r in mine)) else ""))
     stale_note(runs)
+    checkpoint_note(runs)
     seconds = estimate([{**r, "done": r["done"] or r["twin"] is not None} for r in runs])
     print(f"estimate: at most {_hms(seconds)} of training on this machine for the "
           f"{len(runs) - done - reused} runs left (every epoch up to trainer.max_epochs; early "
