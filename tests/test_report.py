@@ -243,7 +243,8 @@ def test_a_member_without_its_checkpoint_is_trained_not_adopted(table3_tiny, tmp
     vgg = next(r for r in runs if r["cfg"].model.name == "vgg")
     assert vgg["done"] and vgg["no_checkpoint"] == "done"
     assert reproduce.main(plan_args) == 0
-    assert "1 finished runs have no best.ckpt, which this table's member fusions load" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "1 finished runs have no best.ckpt, which this table's member fusions load" in out
     # once its fusions are done, a member's checkpoint is needed by none
     for fusion in ("softmax_average", "adaptive_fusion"):
         shutil.copytree(src / fusion, tmp_path / "table3_quick" / fusion)
