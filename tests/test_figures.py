@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 
+from mpo_lightning import CATEGORIES
 from mpo_lightning.models import create
 from mpo_lightning.paper.figures import ANGLES, periodicity, rotation_accuracy
 from tests.helpers import NO_TEST_FIGURES, run_train, tiny_config
@@ -123,6 +124,8 @@ def test_every_figure_from_a_ledger_of_one_tiny_fold(cache_dir, tmp_path, caplog
                 assert entry["signed_positive_share"][""] == 0
                 assert f"{name}, {model}" in readme or "zero ReLU'd averages" in readme
     assert len(json.loads((out / "gradcam_rotation.json").read_text())) == 4  # 2 scans x 2 models
+    examples = json.loads((out / "examples.json").read_text())  # which scans the examples show
+    assert examples["folds"] == [0] and sorted(examples["scans"]) == sorted(CATEGORIES)
 
 
 def test_reproduce_figures_plans_the_unimodal_runs(tmp_path, monkeypatch, capsys):

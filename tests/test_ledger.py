@@ -250,3 +250,17 @@ def test_the_readme_s_sim_to_real_table_and_figure_are_the_ledger_s(tmp_path):
     assert not (data_path.parent / data["ckpt"]).exists()  # the ledger keeps no model
     explain([f"data={tmp_path / 'd.json'}", f"out={tmp_path / 'f.png'}"])
     assert (tmp_path / "f.png").stat().st_size > 10_000
+
+
+def test_the_readme_s_headline_table_is_the_ledger_s_table3():
+    """Each row of the README's headline table is its row of the kept table3 (the total and the
+    paper's number), in the same order: a README left behind by a re-run shows here."""
+    readme = (LEDGER.parent / "README.md").read_text().splitlines()
+    head = readme.index("| Input | Approach | Total (ours) | Paper |")
+    ours = [[c.strip().strip("*") for c in line.split("|")[1:-1]]
+            for line in readme[head + 2:] if line.startswith("| ")][:6]
+    kept = (LEDGER / "32-true" / "table3_quick" / "table3.md").read_text().splitlines()
+    rows = [[c.strip() for c in line.split("|")[1:-1]] for line in kept
+            if line.startswith(("| depth", "| reflectance"))]
+    want = [[r[0], r[1], r[-1].split(" (")[0], r[-1].split(" (")[1].split(",")[0]] for r in rows]
+    assert ours == want and len(want) == 6

@@ -322,12 +322,18 @@ def gradcam_average_figure(runs: Runs, out: Path, size: tuple[int, int] = (32, 3
     return "; ".join(notes) + "." if notes else ""
 
 
+def example_folds(root: Path) -> list[int]:
+    """The folds the examples come from: the first and the middle one of the baseline's runs
+    (two different test sets), by a rule that does not depend on what the runs learned."""
+    folds = sorted(fold_runs(root, "vgg", "depth"))
+    return folds[:1] + folds[len(folds) // 2:][:1] if len(folds) > 1 else folds
+
+
 def examples_figure(runs: Runs, out: Path) -> str:
     """Two scans per category from two different sets (the test sets of two folds), each
     from the middle of its set's scans, depth above reflectance."""
-    folds = sorted(fold_runs(runs.root, "vgg", "depth"))
-    picks = folds[:1] + folds[len(folds) // 2:][:1] if len(folds) > 1 else folds
-    rows = []
+    picks = example_folds(runs.root)
+    rows, scans = [], {}
     for name in CATEGORIES:
         row = []
         for fold in picks:
@@ -337,12 +343,16 @@ def examples_figure(runs: Runs, out: Path) -> str:
             i = _middle_of(y, name)
             if i is None:
                 continue
+            scans.setdefault(name, []).append({"fold": fold, "index": i,
+                                               "scan_sum": float(x[i].double().sum())})
             row.append((x[i, 0].float().numpy(), None, f"{name}, depth (set {fold}, scan {i})"))
             if xr is not None:
                 row.append((xr[i, 0].float().numpy(), None, f"{name}, reflectance (set {fold})"))
         rows.append(row)
     fig = grid(rows, suptitle="Examples from two different sets of each category")
     _save_both(fig, out, "examples")
+    # which scans: the folds are the ledger's, the indices and sums tie them to the data
+    atomic_write_text(out / "examples.json", json.dumps({"folds": picks, "scans": scans}, indent=1))
     return f"scans from the test sets of folds {' and '.join(map(str, picks))} (different sets)."
 
 
