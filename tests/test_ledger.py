@@ -255,10 +255,12 @@ def test_the_readme_s_sim_to_real_table_and_figure_are_the_ledger_s(tmp_path):
 def test_the_readme_s_headline_table_is_the_ledger_s_table3():
     """Each row of the README's headline table is its row of the kept table3 (the total and the
     paper's number), in the same order: a README left behind by a re-run shows here."""
+    from itertools import takewhile
+
     readme = (LEDGER.parent / "README.md").read_text().splitlines()
     head = readme.index("| Input | Approach | Total (ours) | Paper |")
-    ours = [[c.strip().strip("*") for c in line.split("|")[1:-1]]
-            for line in readme[head + 2:] if line.startswith("| ")][:6]
+    ours = [[c.strip().strip("*") for c in line.split("|")[1:-1]]  # the table's rows, to its end
+            for line in takewhile(lambda line: line.startswith("| "), readme[head + 2:])]
     kept = (LEDGER / "32-true" / "table3_quick" / "table3.md").read_text().splitlines()
     rows = [[c.strip() for c in line.split("|")[1:-1]] for line in kept
             if line.startswith(("| depth", "| reflectance"))]
