@@ -25,6 +25,11 @@ def test_single_run_writes_metrics_checkpoints_and_events(cache_dir, tmp_path):
     assert (m["model"], m["modality"], m["fold"], m["n_test"]) == ("vgg", "reflectance", 3, 24)
     assert 0 <= m["total"] <= 100 and set(m["per_category"]) == set(CATEGORIES)
     assert m["epochs"] >= 1 and m["wall_s"] > 0 and m["config"]["model"]["width"] == 0.125
+    import torch
+
+    # the machine its wall time is of (fp32 figures differ by vector ISA)
+    assert m["machine"]["isa"] == torch.backends.cpu.get_cpu_capability()
+    assert m["machine"]["threads"] >= 1 and m["machine"]["torch"] == torch.__version__
     assert sum(map(sum, m["confusion"])) == 24
     # the confusion matrix and the total agree
     assert m["total"] == pytest.approx(100 * sum(m["confusion"][i][i] for i in range(6)) / 24)

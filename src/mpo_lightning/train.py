@@ -17,7 +17,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from .core.cli import expand_ranges, user_errors
 from .core.errors import ConfigError, MPOError
-from .core.hardware import use_channels_last
+from .core.hardware import machine, use_channels_last
 from .core.io import atomic_write_json
 from .runs import config as _resolvers  # noqa: F401  (the config's resolvers)
 from .runs.lock import RunLocked, run_lock
@@ -192,6 +192,7 @@ def train(cfg: DictConfig) -> dict:
         "precision": str(trainer.precision),
         "data_fingerprint": data_fingerprint,
         "wall_s": round(time.time() - start, 2),
+        "machine": machine(),  # wall_s is of this machine; fp32 figures can differ by CPU kind
         "config_key": key,
         "init_from": None if parent is None else {k: parent[k] for k in ("path", "config_key")},
         "config": OmegaConf.to_container(cfg, resolve=True),

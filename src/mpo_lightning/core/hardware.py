@@ -13,10 +13,7 @@ from .errors import ConfigError
 def cpu_has_fast_bf16() -> bool:
     """AMX or AVX-512 bf16 on this CPU (Linux flags): bf16 autocast then trains the VGG ~3x
     faster than fp32 with AMX (Xeon), ~2x with AVX-512 bf16 alone (2-core EPYC, one thread)."""
-    try:
-        flags = Path("/proc/cpuinfo").read_text()
-    except OSError:
-        return False
+    flags = _cpuinfo()
     return " amx_bf16" in flags or " avx512_bf16" in flags
 
 
@@ -27,6 +24,28 @@ def default_precision() -> str:
     if torch.cuda.is_available():
         return "bf16-mixed" if torch.cuda.is_bf16_supported() else "16-mixed"
     return "bf16-mixed" if cpu_has_fast_bf16() else "32-true"
+
+
+def machine() -> dict:
+    """What a run's wall time and its last bits depend on, for its ``metrics.json``: fp32 runs
+    of one config on CPUs of another vector ISA (AVX2, AVX-512) take other kernels and can
+    end other figures, deterministic algorithms or not."""
+    import platform
+
+    import torch
+
+    cpu = next((line.split(":", 1)[1].strip() for line in _cpuinfo().splitlines()
+                if line.startswith("model name")), platform.processor() or platform.machine())
+    gpu = torch.cuda.get_device_name() if torch.cuda.is_available() else None
+    return {"cpu": cpu, "isa": torch.backends.cpu.get_cpu_capability(), "gpu": gpu,
+            "threads": torch.get_num_threads(), "torch": torch.__version__}
+
+
+def _cpuinfo() -> str:
+    try:
+        return Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return ""
 
 
 def default_deterministic() -> str | bool:
