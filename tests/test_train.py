@@ -27,7 +27,7 @@ def test_single_run_writes_metrics_checkpoints_and_events(cache_dir, tmp_path):
     assert m["epochs"] >= 1 and m["wall_s"] > 0 and m["config"]["model"]["width"] == 0.125
     import torch
 
-    # the machine its wall time is of (fp32 figures differ by vector ISA)
+    # the machine its wall time is of (fp32 figures differ between CPUs)
     assert m["machine"]["isa"] == torch.backends.cpu.get_cpu_capability()
     assert m["machine"]["threads"] >= 1 and m["machine"]["torch"] == torch.__version__
     assert sum(map(sum, m["confusion"])) == 24

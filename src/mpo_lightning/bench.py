@@ -765,17 +765,12 @@ BENCHES = {"projection": bench_projection, "simulator": bench_simulator, "cache"
 
 
 def _machine() -> dict:
-    """What the figures were measured on, written beside them."""
-    import platform
+    """What the figures were measured on, written beside them (a run's ``machine``, as text)."""
+    from .core.hardware import machine
 
-    import torch
-
-    cpuinfo = Path("/proc/cpuinfo")
-    names = [line.split(":", 1)[1].strip() for line in
-             (cpuinfo.read_text().splitlines() if cpuinfo.exists() else []) if line.startswith("model name")]
-    return {"cpu": names[0] if names else platform.processor(), "cpu_threads": str(torch.get_num_threads()),
-            "torch": torch.__version__, "numpy": np.__version__,
-            "gpu": torch.cuda.get_device_name() if torch.cuda.is_available() else "none"}
+    m = machine()
+    return {"cpu": m["cpu"], "cpu_isa": m["isa"], "cpu_threads": str(m["threads"]),
+            "torch": m["torch"], "numpy": np.__version__, "gpu": m["gpu"] or "none"}
 
 
 def _print(figures: dict) -> bool:

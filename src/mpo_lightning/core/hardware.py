@@ -27,9 +27,9 @@ def default_precision() -> str:
 
 
 def machine() -> dict:
-    """What a run's wall time and its last bits depend on, for its ``metrics.json``: fp32 runs
-    of one config on CPUs of another vector ISA (AVX2, AVX-512) take other kernels and can
-    end other figures, deterministic algorithms or not."""
+    """What a run's wall time and its last bits depend on, for its ``metrics.json`` and the
+    bench: one fp32 config, seed and deterministic algorithms trained on two CPUs (an AVX-512
+    Xeon and an AVX-512 EPYC) ended other figures, while on one CPU it repeats bit for bit."""
     import platform
 
     import torch
