@@ -16,7 +16,7 @@ REPRO      = $(PY) -m mpo_lightning.reproduce --outputs $(OUTPUTS) --data $(DATA
              $(if $(FOLDS),--folds $(FOLDS))
 
 .DEFAULT_GOAL := help
-.PHONY: help install test train tensorboard lint clean docs docs-serve bench reproduce-table3 reproduce-unimodal reproduce-figures keep-results rekey-runs real-pictures drive-timeline sim2real
+.PHONY: help install test train tensorboard lint clean docs docs-serve bench reproduce-table3 reproduce-unimodal reproduce-figures readme-figures keep-results rekey-runs real-pictures drive-timeline sim2real
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z0-9_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-16s %s\n", $$1, $$2}'
@@ -50,6 +50,10 @@ reproduce-unimodal:  ## the paper's uni-modal table: 4 VGG variants + ResNet-20,
 
 reproduce-figures:  ## the paper's result figures (OUTPUTS/figures/), from the uni-modal table's runs (run what is missing)
 	$(REPRO) figures
+
+readme-figures:  ## docs/figures/quick/: the README's and docs' figures and their numbers, drawn from the ledger results/32-true (no checkpoint)
+	$(PY) -m mpo_lightning.reproduce figures --quick --outputs results/32-true
+	cp results/32-true/figures/*.png results/32-true/figures/*.json docs/figures/quick/
 
 RESULTS ?=
 keep-results:  ## copy each run's metrics.json and the tables from OUTPUTS into the ledger RESULTS=results/<precision> (git keeps those)

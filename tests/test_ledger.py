@@ -252,6 +252,72 @@ def test_the_readme_s_sim_to_real_table_and_figure_are_the_ledger_s(tmp_path):
     assert (tmp_path / "f.png").stat().st_size > 10_000
 
 
+DOCS_FIGURES = LEDGER.parent / "docs" / "figures" / "quick"  # the README's and docs' figures
+FIGURES_LEDGER = LEDGER / "next" / "32-true" / "unimodal_quick"  # what `make readme-figures` draws them from
+
+
+def _same(kept, made, where: str = "") -> None:
+    """Nested JSON equal, numbers to 1e-6."""
+    if isinstance(kept, dict):
+        assert isinstance(made, dict) and sorted(kept) == sorted(made), where
+        for k in kept:
+            _same(kept[k], made[k], f"{where}/{k}")
+    elif isinstance(kept, list):
+        assert isinstance(made, list) and len(kept) == len(made), where
+        for i, (a, b) in enumerate(zip(kept, made)):
+            _same(a, b, f"{where}[{i}]")
+    elif isinstance(kept, (int, float)) and not isinstance(kept, bool):
+        assert made == pytest.approx(kept, abs=1e-6), where
+    else:
+        assert kept == made, where
+
+
+def test_the_docs_figures_are_what_the_ledger_gives(tmp_path):
+    """Every figure in docs/figures/quick keeps its numbers beside it, and they are what the
+    ledger's files give now: a figure of runs the ledger does not hold (an older simulator, a
+    re-run not drawn again) shows here."""
+    from mpo_lightning.paper import figures as F
+
+    pictures = sorted(p.stem for p in DOCS_FIGURES.glob("*.png"))
+    assert pictures == ["confusion", "examples", "gradcam_average_depth",
+                        "gradcam_average_reflectance", "gradcam_rotation", "rotation"]
+    kept = {name: json.loads((DOCS_FIGURES / f"{name}.json").read_text()) for name in pictures}
+    # drawn again from the ledger's files, the numbers come out the same
+    runs = F.Runs(FIGURES_LEDGER)
+    F.confusion_figure(FIGURES_LEDGER, tmp_path)
+    F.rotation_figure(runs, tmp_path)
+    F.gradcam_average_figure(runs, tmp_path)
+    assert not runs.lacking, runs.lacking  # every run of the ledger has its figure data
+    for name in ("confusion", "rotation", "gradcam_average_depth", "gradcam_average_reflectance"):
+        _same(kept[name], json.loads((tmp_path / f"{name}.json").read_text()), name)
+    # and read straight from the runs' files: the confusion counts, the rotation means per angle
+    for key, entry in kept["confusion"].items():
+        model, modality = key.split("/")
+        mats = [json.loads((r / "metrics.json").read_text())["confusion"]
+                for r in F.fold_runs(FIGURES_LEDGER, model, modality).values()]
+        assert entry["folds"] == len(mats) == 10 and entry["counts"] == np.sum(mats, 0).tolist()
+    assert len(kept["rotation"]) == 10  # five models, two modalities
+    for key, curve in kept["rotation"].items():
+        model, modality = key.split("/")
+        acc = [json.loads((r / "metrics.json").read_text())["rotation"]["accuracy"]
+               for r in F.fold_runs(FIGURES_LEDGER, model, modality).values()]
+        assert curve["folds"] == 10 and len(curve["angle"]) == F.ANGLES + 1
+        assert curve["mean"] == pytest.approx(np.mean(acc, 0).tolist(), abs=1e-9), key
+    for modality in F.MODALITIES:  # every category's average has its extent, or says why not
+        for key, entry in kept[f"gradcam_average_{modality}"].items():
+            assert entry["correct"] > 0, key
+            assert entry["relu_max"][""] > 1e-3 or entry["signed_positive_share"][""] == 0, key
+    # the figures of scans: which scans is the ledger's (the fixed examples of fold 0)
+    for key, entry in kept["gradcam_rotation"].items():
+        model, modality, category = key.split("/")
+        g = json.loads((FIGURES_LEDGER / model / modality / "fold=0" / "gradcam.json").read_text())
+        ex = next(e for e in g["examples"] if e["class"] == CATEGORIES.index(category))
+        assert (entry["index"], entry["pred"]) == (ex["index"], ex["pred"]), key
+    assert len(kept["gradcam_rotation"]) == 8  # coast and residential, two modalities, the pair
+    assert kept["examples"]["folds"] == F.example_folds(FIGURES_LEDGER) == [0, 5]
+    assert sorted(kept["examples"]["scans"]) == sorted(CATEGORIES)
+
+
 def test_the_readme_s_headline_table_is_the_ledger_s_table3():
     """Each row of the README's headline table is its row of the kept table3 (the total and the
     paper's number), in the same order: a README left behind by a re-run shows here."""
