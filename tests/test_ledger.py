@@ -253,7 +253,7 @@ def test_the_readme_s_sim_to_real_table_and_figure_are_the_ledger_s(tmp_path):
 
 
 DOCS_FIGURES = LEDGER.parent / "docs" / "figures" / "quick"  # the README's and docs' figures
-FIGURES_LEDGER = LEDGER / "next" / "32-true" / "unimodal_quick"  # what `make readme-figures` draws them from
+FIGURES_LEDGER = LEDGER / "32-true" / "unimodal_quick"  # what `make readme-figures` draws them from
 
 
 def _same(kept, made, where: str = "") -> None:
