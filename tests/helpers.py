@@ -98,3 +98,8 @@ class SigtermAt:
 
         setattr(_Callback, hook, _Callback._send)
         return _Callback()
+
+
+def untimed(runs) -> dict:
+    """``reproduce.estimate`` for tests of the plan, not of its timing."""
+    return {"train": 0.0, "test": 0.0}

@@ -107,10 +107,13 @@ class Member(nn.Module):
     def forward_features(self, x):
         return F.avg_pool2d(x, 32)
 
-    def forward(self, x):
+    def classify(self, features):
         if self.probs is not None:
-            return self.probs.log().expand(len(x), -1) + 0 * self.scale
-        return self.scale * x.mean(2).reshape(len(x), 6, -1).mean(-1)
+            return self.probs.log().expand(len(features), -1) + 0 * self.scale
+        return self.scale * features.reshape(len(features), 6, -1).mean(-1)  # 64-column blocks
+
+    def forward(self, x):
+        return self.classify(self.forward_features(x))
 
 
 PD = [0.5, 0.3, 0.1, 0.05, 0.03, 0.02]

@@ -9,7 +9,7 @@ import torch
 from mpo_lightning import CATEGORIES
 from mpo_lightning.models import create
 from mpo_lightning.paper.figures import ANGLES, periodicity, rotation_accuracy
-from tests.helpers import NO_TEST_FIGURES, run_train, tiny_config
+from tests.helpers import NO_TEST_FIGURES, run_train, tiny_config, untimed
 
 
 def test_rotation_sweep_has_96_angles_and_agrees_with_rolling_by_hand():
@@ -40,14 +40,20 @@ def test_periodicity_tells_a_30_degree_ripple_from_a_drift():
 def test_the_sweeps_shortcut_for_circular_models_equals_the_full_sweep(name):
     """HCC: the trunk once per shift modulo 32, pool5 rolled for the rest (RWMP: not even
     that); the full sweep rolls the input at every angle. Both must give the same counts."""
-    from mpo_lightning.callbacks.rotation import circular_period, shift_correct
+    from mpo_lightning.callbacks.rotation import circular_period, shift_correct, trunk_passes
 
     torch.manual_seed(0)
     net = create(name, width=0.125, num_classes=6).eval()
     x, y = torch.rand(12, 1, 32, 384), torch.randint(0, 6, (12,))
     shifts = list(range(0, 384, 4))
+    passes = []
+    hook = net.features.register_forward_hook(lambda *_: passes.append(1))
     with torch.inference_mode():
         fast = shift_correct(net, x, y, shifts)
+    hook.remove()
+    # what the plan's estimate counts: 96 passes, or 8 (one per residue mod 32) with HCC
+    assert len(passes) == trunk_passes(net, shifts, 384) == (8 if name.startswith("vgg_hcc") else 96)
+    with torch.inference_mode():
         full = torch.stack([(net(torch.roll(x, s, -1)).argmax(1) == y).sum() for s in shifts]).float()
     torch.testing.assert_close(fast, full)
     assert (circular_period(net) == 32) == name.startswith("vgg_hcc")
@@ -131,7 +137,7 @@ def test_every_figure_from_a_ledger_of_one_tiny_fold(cache_dir, tmp_path, caplog
 def test_reproduce_figures_plans_the_unimodal_runs(tmp_path, monkeypatch, capsys):
     from mpo_lightning import reproduce
 
-    monkeypatch.setattr(reproduce, "estimate", lambda runs: 0.0)  # the plan, not its timing
+    monkeypatch.setattr(reproduce, "estimate", untimed)  # the plan, not its timing
     assert reproduce.run("figures", tmp_path, True, "synthetic", None, "0", [], plan_only=True) == 0
     out = capsys.readouterr().out
     assert "plan: unimodal (quick profile), 1 sweeps, 10 runs over folds 0; 0 already done" in out

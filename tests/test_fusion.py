@@ -37,6 +37,60 @@ def test_gate_weights_are_a_distribution_and_only_the_gate_trains():
     torch.testing.assert_close(logp.exp().sum(-1), torch.ones(5), rtol=1e-4, atol=1e-4)
 
 
+class _TwoPassGate(AdaptiveFusion):
+    """The gate as it was: its own trunk passes under no_grad, then each member whole."""
+
+    def forward(self, x):
+        w = self.weights(x)
+        pd, pr = self.member_probs(x)
+        return torch.log(w[:, :1] * pd + w[:, 1:] * pr + 1e-12)
+
+
+@pytest.mark.parametrize("reflectance_member", ["vgg_hcc_rwmp", "resnet20"])
+def test_gate_runs_each_member_trunk_once_and_gives_what_two_passes_gave(reflectance_member):
+    """The gate and the members' heads share one pass of each trunk: the probabilities, the
+    gate's gradient and Grad-CAM's maps are what the two passes gave."""
+    from mpo_lightning.viz.gradcam import gradcam_pair
+
+    torch.manual_seed(0)
+    d, r = create("vgg", width=0.125).eval(), create(reflectance_member, width=0.125).eval()
+    fused = AdaptiveFusion(d, r)
+    before = _TwoPassGate(d, r)
+    before.gate = fused.gate  # the same gate and members: only the forward differs
+    x, y = torch.rand(6, 2, 32, 384), torch.randint(0, 6, (6,))
+
+    passes = []
+    for trunk in (d.features, getattr(r, "features", None) or r.layers):
+        trunk.register_forward_hook(lambda *_: passes.append(1))
+    out = fused.eval()(x)
+    assert len(passes) == 2  # one trunk pass per member
+    torch.testing.assert_close(out, before.eval()(x), rtol=0, atol=1e-6)
+
+    grads = []
+    for net in (fused.train(), before.train()):
+        torch.manual_seed(1)  # the gate's dropout alike
+        net.zero_grad()
+        torch.nn.functional.cross_entropy(net(x), y).backward()
+        grads.append([p.grad.clone() for p in net.gate.parameters()])
+    for a, b in zip(*grads):
+        torch.testing.assert_close(a, b)
+
+    cams = [gradcam_pair(net.eval(), x, y, "pool5", None) for net in (fused, before)]
+    for stream in ("depth", "reflectance"):
+        assert cams[0][stream][0].abs().sum() > 0
+        for a, b in zip(cams[0][stream], cams[1][stream]):  # ReLU'd and signed
+            torch.testing.assert_close(a, b)
+
+
+def test_a_gate_member_without_a_head_on_its_features_is_refused():
+    class Trunk(torch.nn.Module):  # forward_features, but no classify to reuse them with
+        def forward_features(self, x):
+            return x[..., :12]
+
+    with pytest.raises(ConfigError, match=r"model.members.reflectance: adaptive_fusion needs .*Trunk"):
+        AdaptiveFusion(members()[0], Trunk())
+
+
 def test_late_fusion_sees_both_modalities():
     torch.manual_seed(0)
     net = create("late_fusion", in_channels=2, width=0.125).eval()

@@ -6,7 +6,7 @@ import pytest
 from mpo_lightning import CATEGORIES
 from mpo_lightning.paper.tables import build, paper_results
 from mpo_lightning.report import main
-from tests.helpers import NO_TEST_FIGURES, run_train
+from tests.helpers import NO_TEST_FIGURES, run_train, untimed
 
 
 def fake_runs(root, folds=range(10)):
@@ -139,7 +139,7 @@ def test_reproduce_plans_runs_and_tabulates_one_fold(table3_tiny, monkeypatch, c
     assert table3_tiny["rc"] == 0, table3_tiny["out"][-3000:]
     out = table3_tiny["out"]
     assert "plan: table3 (quick profile), 4 sweeps, 6 runs over folds 0; 0 already done" in out
-    assert "estimate: at most" in out
+    assert "estimate: about" in out and "testing (the rotation sweep and Grad-CAM included)" in out
     md = (tmp_path / "table3_quick" / "table3.md").read_text()
     assert md.count("| 1/1 |") == 6 and "QUICK profile" in md and "SGD lr 0.01, cosine" in md
     split = args.index("--")
@@ -150,7 +150,7 @@ def test_reproduce_plans_runs_and_tabulates_one_fold(table3_tiny, monkeypatch, c
     theirs = json.loads(next((tmp_path / "table3_quick").rglob("metrics.json")).read_text())["precision"]
     other = "bf16-mixed" if theirs == "32-true" else "32-true"
     with monkeypatch.context() as m:
-        m.setattr(reproduce, "estimate", lambda runs: 0.0)
+        m.setattr(reproduce, "estimate", untimed)
         assert reproduce.main([*args[:split], "--plan", *args[split:],
                                f"trainer.precision={other}"]) == 0
     out = capsys.readouterr().out
@@ -167,7 +167,7 @@ def test_reproduce_plans_runs_and_tabulates_one_fold(table3_tiny, monkeypatch, c
     # the uni-modal table shares two of these runs (vgg on depth, vgg_hcc_rwmp on
     # reflectance): planned as reused, not trained again, and once adopted they are its own
     uni = ["unimodal", *args[1:]]
-    monkeypatch.setattr(reproduce, "estimate", lambda runs: 0.0)  # the plan, not its timing
+    monkeypatch.setattr(reproduce, "estimate", untimed)  # the plan, not its timing
     assert reproduce.main([*uni[:split], "--plan", *uni[split:]]) == 0
     assert ("10 runs over folds 0; 0 already done, 2 finished in another table's folder "
             "(reused, not trained again)") in capsys.readouterr().out
@@ -228,7 +228,7 @@ def test_a_member_without_its_checkpoint_is_trained_not_adopted(table3_tiny, tmp
     assert by_model["vgg"]["twin"] is None and by_model["vgg"]["no_checkpoint"] == "twin"
     assert by_model["vgg_hcc_rwmp"]["twin"] == tmp_path / "unimodal_quick" / "vgg_hcc_rwmp/reflectance/fold=0"
     assert "no_checkpoint" not in by_model["vgg_hcc_rwmp"]
-    monkeypatch.setattr(reproduce, "estimate", lambda runs: 0.0)  # the plan, not its timing
+    monkeypatch.setattr(reproduce, "estimate", untimed)  # the plan, not its timing
     plan_args = [*args[:split], "--plan", *args[split:]]
     plan_args[plan_args.index("--outputs") + 1] = str(tmp_path)
     assert reproduce.main(plan_args) == 0
@@ -276,27 +276,65 @@ def test_table_title_names_each_models_rate_and_epochs():
     assert _schedule(paper) == "" and _validation(paper) == ""
 
 
-def test_estimate_counts_the_scans_the_validation_split_leaves_to_train(monkeypatch):
+def _unit(step_s=1.0, eval_scan_s=0.0, figures_scan_s=0.0):
+    return lambda cfg: {"step_s": step_s, "eval_scan_s": eval_scan_s, "figures_scan_s": figures_scan_s}
+
+
+def test_estimate_counts_the_scans_the_validation_split_leaves_to_train():
     """The plan's bound steps through the training scans that ``data.val_split`` leaves: all
     nine non-test sets with ``none`` (the quick profile), eight with ``set``."""
-    from mpo_lightning import reproduce
     from mpo_lightning.runs.config import compose_train
+    from mpo_lightning.runs.estimate import estimate
 
-    monkeypatch.setattr(reproduce, "_seconds_per_step", lambda cfg: 1.0)
     batches = {}
     for split in ("none", "set", "random"):
         cfg = compose_train(["experiment=quick", "model=vgg", f"data.val_split={split}"])
         assert cfg.data.preset == "quick" and cfg.data.batch_size == 64 and cfg.trainer.max_epochs == 8
-        batches[split] = reproduce.estimate([{"done": False, "cfg": cfg}]) / (8 * 1.15)
+        batches[split] = estimate([{"done": False, "cfg": cfg}], timer=_unit())["train"] / 8
     # 20 scans in each of 6 x 10 sets: 1080, 960 and 1080 - 6 * 18 training scans
     assert batches == pytest.approx({"none": 17, "set": 15, "random": 16})
-    timed = []  # one timing per step shape: depth and reflectance are one channel each
-    monkeypatch.setattr(reproduce, "_seconds_per_step", lambda cfg: timed.append(cfg) or 1.0)
+    timed = []  # one timing per shape: depth and reflectance are one channel each, and a
+    # member fusion's folds differ only in their members' checkpoints
     runs = [{"done": False, "cfg": compose_train(["experiment=quick", f"model={m}",
                                                   f"data.modality={x}", f"fold={k}"])}
-            for m in ("vgg", "resnet20") for x in ("depth", "reflectance") for k in (0, 1)]
-    reproduce.estimate(runs)
-    assert sorted(c.model.name for c in timed) == ["resnet20", "vgg"]
+            for m, modalities in (("vgg", ("depth", "reflectance")), ("resnet20", ("depth", "reflectance")),
+                                  ("adaptive_fusion", ("both",)), ("softmax_average", ("both",)))
+            for x in modalities for k in (0, 1)]
+    estimate(runs, timer=lambda cfg: timed.append(cfg) or _unit()(cfg))
+    assert sorted(c.model.name for c in timed) == ["adaptive_fusion", "resnet20", "softmax_average", "vgg"]
+
+
+def test_estimate_counts_validation_every_epoch_and_the_test_with_its_figure_data():
+    """Validation costs one evaluation pass a scan every epoch; the test one a test scan plus
+    its figure data, and the figure data of Grad-CAM's 24 fixed scans; a model with nothing
+    to train (softmax average) costs its test only."""
+    from mpo_lightning.runs.config import compose_train
+    from mpo_lightning.runs.estimate import FIXED_EXAMPLES, estimate
+
+    cfg = compose_train(["experiment=quick", "model=vgg", "data.val_split=set"])  # 960 / 120 / 120
+    got = estimate([{"done": False, "cfg": cfg}], timer=_unit(1, 2, 3))
+    assert got == {"train": 8 * (15 * 1 + 120 * 2), "test": 120 * (2 + 3) + FIXED_EXAMPLES * 3}
+    bare = compose_train(["experiment=quick", "model=vgg", "~callbacks.gradcam"])
+    assert estimate([{"done": False, "cfg": bare}], timer=_unit(1, 2, 3))["test"] == 120 * 5
+    mean = compose_train(["experiment=quick", "model=softmax_average"])
+    assert estimate([{"done": False, "cfg": mean}], timer=_unit(0.0, 2.0, 3.0))["train"] == 0
+    assert estimate([{"done": True, "cfg": cfg}], timer=_unit()) == {"train": 0, "test": 0}
+
+
+def test_the_timing_measures_what_each_model_does_at_train_and_test():
+    """Measured here on untrained weights (a member fusion's members built from their model
+    names: their checkpoints need not exist): softmax average trains nothing, the gate does;
+    the figure data costs nothing once both callbacks are off."""
+    from mpo_lightning.runs.config import compose_train
+    from mpo_lightning.runs.estimate import time_model
+
+    small = ["experiment=quick", "model_width=0.125", "data.batch_size=8", "trainer.precision=32-true"]
+    t = {m: time_model(compose_train([*small, f"model={m}"]))
+         for m in ("vgg_hcc_rwmp", "softmax_average", "adaptive_fusion")}
+    assert t["softmax_average"]["step_s"] == 0 < t["adaptive_fusion"]["step_s"]
+    assert all(v["eval_scan_s"] > 0 and v["figures_scan_s"] > 0 for v in t.values())
+    off = time_model(compose_train([*small, "model=vgg", "~callbacks.gradcam", "~callbacks.rotation"]))
+    assert off["figures_scan_s"] == 0 and off["step_s"] > 0
 
 
 def test_the_plan_composes_a_run_once_and_its_folds_are_that_config_with_the_fold_set():
@@ -369,7 +407,7 @@ def test_a_folder_named_for_a_precision_plans_its_runs_in_it(tmp_path, monkeypat
     other = "bf16-mixed" if default_precision() == "32-true" else "32-true"
     folder = tmp_path / "results" / other
     runs = []
-    monkeypatch.setattr(reproduce, "estimate", lambda r: runs.extend(r) or 0.0)
+    monkeypatch.setattr(reproduce, "estimate", lambda r: runs.extend(r) or {"train": 0.0, "test": 0.0})
     assert reproduce.main(["unimodal", "--quick", "--folds", "0", "--outputs", str(folder),
                            "--plan"]) == 0
     assert f"precision: {other}, the folder's" in capsys.readouterr().out

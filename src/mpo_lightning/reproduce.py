@@ -21,6 +21,7 @@ from pathlib import Path
 from .core.cli import parse_range, run_tool
 from .core.errors import ConfigError
 from .paper.tables import load_table, table_names, write_tables
+from .runs.estimate import estimate
 
 
 def fold_composer():
@@ -211,68 +212,6 @@ def adopt_twin(run: dict) -> None:
     partial.rename(target)
 
 
-def _seconds_per_step(cfg) -> float:
-    """One training step of the run's model at its batch size and precision, timed here by
-    the bench's bare loop (a few steps, in the layout the entry point picks)."""
-    import torch
-    from omegaconf import OmegaConf
-
-    from .data.inputs import CHANNELS
-    from .models import create, model_spec
-    from .models.timing import bare_loop_images_per_s
-
-    if model_spec(cfg.model.name).needs_members:
-        return 0.0  # nothing to train from scratch: its members' runs are counted
-    kwargs = {k: v for k, v in OmegaConf.to_container(cfg.model, resolve=True).items() if k != "name"}
-    c, batch = len(CHANNELS[cfg.data.modality]), cfg.data.batch_size
-    net = create(cfg.model.name, in_channels=c, **kwargs)
-    x, y = torch.rand(batch, c, 32, 384), torch.randint(0, 6, (batch,))
-    # one step to warm up, two timed: an "at most" estimate of hours needs no more, and on a
-    # small table the timing would cost more than the training
-    rate = bare_loop_images_per_s(net, x, y, batch, 2, str(cfg.trainer.precision).startswith("bf16"),
-                                  channels_last=cfg.perf.channels_last, warmup=1)
-    return batch / rate
-
-
-def _n_train(cfg) -> int:
-    """The run's training scans, split as the data module splits them (``data.val_split``),
-    from the preset's scan counts: the cache need not exist yet."""
-    import numpy as np
-
-    from .data.folds import fold_split
-    from .data.synthetic.simulator import scans_per_set
-
-    counts = scans_per_set(cfg.data.preset)  # (categories, sets)
-    cells = np.indices(counts.shape).reshape(2, -1)
-    category, scan_set = (np.repeat(i, counts.ravel()) for i in cells)
-    split = fold_split(category, scan_set, int(cfg.fold), cfg.data.val_split,
-                       float(cfg.data.val_fraction), int(cfg.data.split_seed))
-    return len(split["train"])
-
-
-def estimate(runs: list[dict]) -> float | None:
-    """Upper bound of the wall time of the runs not yet done, every epoch up to the cap; None
-    for scan folders, whose size is known only once they are ingested."""
-    from .data.inputs import CHANNELS
-
-    step_s: dict = {}
-    total = 0.0
-    for r in runs:
-        if r["done"]:
-            continue
-        cfg = r["cfg"]
-        if cfg.data.source != "synthetic":
-            return None
-        # what the step time depends on: depth and reflectance (one channel each) time alike
-        key = (str(cfg.model), len(CHANNELS[cfg.data.modality]), cfg.data.batch_size,
-               str(cfg.trainer.precision), cfg.perf.channels_last)
-        if key not in step_s:
-            step_s[key] = _seconds_per_step(cfg)
-        steps = -(-_n_train(cfg) // cfg.data.batch_size) * int(cfg.trainer.max_epochs)
-        total += steps * step_s[key] * 1.15  # validation, checkpoints and test on top
-    return total
-
-
 def _hms(seconds: float) -> str:
     h, rem = divmod(int(seconds), 3600)
     return f"{h} h {rem // 60} min" if h else f"{rem // 60} min {rem % 60} s"
@@ -306,10 +245,16 @@ def run(table: str, outputs: Path, quick: bool, data: str, data_root: str | None
               + (f", {n} reused" if (n := sum(r["twin"] is not None for r in mine)) else ""))
     stale_note(runs)
     checkpoint_note(runs)
+    left = len(runs) - done - reused
+    if left:
+        print("estimate: timing each model's training step and test here (seconds a model)",
+              flush=True)
     seconds = estimate([{**r, "done": r["done"] or r["twin"] is not None} for r in runs])
-    print(f"estimate: at most {_hms(seconds)} of training on this machine for the "
-          f"{len(runs) - done - reused} runs left (every epoch up to trainer.max_epochs; early "
-          "stopping cuts it)" if seconds is not None else
+    print(f"estimate: about {_hms(sum(seconds.values()))} on this machine for the {left} runs "
+          f"left, one at a time: {_hms(seconds['train'])} training (every epoch up to "
+          f"trainer.max_epochs; early stopping cuts it), {_hms(seconds['test'])} testing (the "
+          "rotation sweep and Grad-CAM included)"
+          if seconds is not None else
           f"estimate: none before data={data} is ingested (its size is not known yet)", flush=True)
     if plan_only:
         return 0

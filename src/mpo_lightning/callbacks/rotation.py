@@ -22,7 +22,9 @@ def circular_period(net: torch.nn.Module) -> int | None:
     """Columns by which a circular shift of the input moves the model's pool5 by exactly one
     column: the VGG with HCC, whose every convolution commutes with the shift and whose five
     2 x 2 pools each halve it (32); None for a model without that property."""
-    return 2 ** 5 if getattr(net, "hcc", False) and hasattr(net, "classify") else None
+    from ..models.zoo.vgg import VGG  # ResNet-20's strides and global pool give no such period
+
+    return 2 ** 5 if isinstance(net, VGG) and net.hcc else None
 
 
 def shift_correct(net: torch.nn.Module, x: torch.Tensor, y: torch.Tensor,
@@ -32,13 +34,14 @@ def shift_correct(net: torch.nn.Module, x: torch.Tensor, y: torch.Tensor,
     modulo p, and pool5 is rolled for the rest (with RWMP not even that: the row maxima do not
     move), which is exact, not an approximation: a test holds it against the full sweep."""
     correct = torch.zeros(len(shifts), device=y.device)
-    period = circular_period(net)
-    if period is None or x.shape[-1] % period:
+    residues = _residues(net, shifts, x.shape[-1])
+    if residues is None:
         for i, s in enumerate(shifts):
             correct[i] = (net(torch.roll(x, s, -1)).argmax(1) == y).sum()
         return correct
+    period = circular_period(net)
     invariant = bool(getattr(net, "rwmp", False))
-    for r in sorted({s % period for s in shifts}):
+    for r in residues:
         features = net.forward_features(torch.roll(x, r, -1))
         same = net.classify(features).argmax(1) if invariant else None
         for i, s in enumerate(shifts):
@@ -46,6 +49,22 @@ def shift_correct(net: torch.nn.Module, x: torch.Tensor, y: torch.Tensor,
                 pred = same if invariant else net.classify(torch.roll(features, s // period, -1)).argmax(1)
                 correct[i] = (pred == y).sum()
     return correct
+
+
+def _residues(net: torch.nn.Module, shifts: list[int], width: int) -> list[int] | None:
+    """The shifts modulo the model's :func:`circular_period` whose trunk :func:`shift_correct`
+    runs, or None: a full pass per shift."""
+    period = circular_period(net)
+    if period is None or width % period:
+        return None
+    return sorted({s % period for s in shifts})
+
+
+def trunk_passes(net: torch.nn.Module, shifts: list[int], width: int) -> int:
+    """How many passes of the model's trunk :func:`shift_correct` makes for ``shifts`` (the
+    plan's estimate counts them): one per shift, or one per residue for a circular model."""
+    residues = _residues(net, shifts, width)
+    return len(shifts) if residues is None else len(residues)
 
 
 def rotation_shifts(step_deg: float, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from ...core.errors import ConfigError
 from ..registry import BOTH, model_spec, register_model
 from .vgg import VGG
 
@@ -92,6 +93,11 @@ class AdaptiveFusion(_FrozenPair):
     def __init__(self, depth: nn.Module, reflectance: nn.Module, hidden: int = 128,
                  dropout: float = 0.5):
         super().__init__(depth, reflectance)
+        for name, m in (("depth", depth), ("reflectance", reflectance)):
+            if not (hasattr(m, "forward_features") and hasattr(m, "classify")):
+                raise ConfigError(f"model.members.{name}: adaptive_fusion needs a member with "
+                                  f"forward_features (its pool5) and classify (the head on it); "
+                                  f"{type(m).__name__} lacks one")
         with torch.no_grad():
             probe = torch.zeros(1, 1, 32, 384)
             n_in = sum(m.forward_features(probe).numel() for m in (depth, reflectance))
@@ -101,14 +107,26 @@ class AdaptiveFusion(_FrozenPair):
 
     def weights(self, x: torch.Tensor) -> torch.Tensor:
         with torch.no_grad():
-            fd = torch.flatten(self.depth_model.forward_features(x[:, 0:1]), 1)
-            fr = torch.flatten(self.reflectance_model.forward_features(x[:, 1:2]), 1)
+            features = self._features(x)
+        return self._gate(*features)
+
+    def _features(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return (self.depth_model.forward_features(x[:, 0:1]),
+                self.reflectance_model.forward_features(x[:, 1:2]))
+
+    def _gate(self, fd: torch.Tensor, fr: torch.Tensor) -> torch.Tensor:
+        # detached: no gradient reaches the members through the gate (nor Grad-CAM's pool5).
         # The gate is small: run it in fp32 so that (w_d, w_r) sums to 1 under bf16 autocast.
-        with torch.autocast(x.device.type, enabled=False):
-            return self.gate(torch.cat([fd, fr], 1).float()).softmax(-1)
+        f = torch.cat([torch.flatten(fd.detach(), 1), torch.flatten(fr.detach(), 1)], 1)
+        with torch.autocast(f.device.type, enabled=False):
+            return self.gate(f.float()).softmax(-1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        w = self.weights(x)
+        # each member's trunk once, for the gate and for its own head (it ran twice: the
+        # fusion's gate epochs and its test cost two passes of both members a scan)
+        fd, fr = self._features(x)
+        w = self._gate(fd, fr)
         self.last_weights = w.detach()
-        pd, pr = self.member_probs(x)
+        pd = self.depth_model.classify(fd).float().softmax(-1)
+        pr = self.reflectance_model.classify(fr).float().softmax(-1)
         return torch.log(w[:, 0:1] * pd + w[:, 1:2] * pr + 1e-12)

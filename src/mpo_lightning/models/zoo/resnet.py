@@ -65,8 +65,11 @@ class ResNet20(nn.Module):
         """No pool5 here: Grad-CAM on the last stage's output (8 x 96) stands in for it."""
         return {"": self.layers if layer == "pool5" else getattr(self, layer)}
 
+    def classify(self, features: torch.Tensor) -> torch.Tensor:
+        return self.fc(torch.flatten(self.pool(features), 1))
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.fc(torch.flatten(self.pool(self.forward_features(x)), 1))
+        return self.classify(self.forward_features(x))
 
 
 @register_model()
