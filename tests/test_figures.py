@@ -40,7 +40,8 @@ def test_periodicity_tells_a_30_degree_ripple_from_a_drift():
 def test_the_sweeps_shortcut_for_circular_models_equals_the_full_sweep(name):
     """HCC: the trunk once per shift modulo 32, pool5 rolled for the rest (RWMP: not even
     that); the full sweep rolls the input at every angle. Both must give the same counts."""
-    from mpo_lightning.callbacks.rotation import circular_period, shift_correct, trunk_passes
+    from mpo_lightning.callbacks.rotation import shift_correct
+    from mpo_lightning.models.shifts import circular_period, trunk_passes
 
     torch.manual_seed(0)
     net = create(name, width=0.125, num_classes=6).eval()
@@ -52,13 +53,46 @@ def test_the_sweeps_shortcut_for_circular_models_equals_the_full_sweep(name):
         fast = shift_correct(net, x, y, shifts)
     hook.remove()
     # what the plan's estimate counts: 96 passes, or 8 (one per residue mod 32) with HCC
-    assert len(passes) == trunk_passes(net, shifts, 384) == (8 if name.startswith("vgg_hcc") else 96)
+    assert [(net, len(passes))] == trunk_passes(net, shifts, 384)
+    assert len(passes) == (8 if name.startswith("vgg_hcc") else 96)
     with torch.inference_mode():
         full = torch.stack([(net(torch.roll(x, s, -1)).argmax(1) == y).sum() for s in shifts]).float()
     torch.testing.assert_close(fast, full)
     assert (circular_period(net) == 32) == name.startswith("vgg_hcc")
     if name == "vgg_hcc_rwmp":  # exactly periodic: every 30 deg (32 columns) the same
         assert torch.equal(fast.reshape(12, 8), fast[:8].expand(12, 8))
+
+
+@pytest.mark.parametrize("fusion", ["softmax_average", "adaptive_fusion"])
+def test_a_member_fusions_sweep_shifts_each_member_its_own_way(fusion):
+    """The HCC + RWMP member's trunk runs once per residue modulo 32, the baseline's once a
+    shift; the counts are the full sweep's, which rolls the input through the whole fusion."""
+    from mpo_lightning.callbacks.rotation import shift_correct
+    from mpo_lightning.models import model_spec
+    from mpo_lightning.models.shifts import trunk_passes
+
+    torch.manual_seed(0)
+    d, r = create("vgg", width=0.125).eval(), create("vgg_hcc_rwmp", width=0.125).eval()
+    net = model_spec(fusion).builder(d, r).eval()
+    x, y = torch.rand(12, 2, 32, 384), torch.randint(0, 6, (12,))
+    shifts = list(range(0, 384, 4))
+    passes = {"depth": 0, "reflectance": 0}
+    for name, m in (("depth", d), ("reflectance", r)):
+        m.features.register_forward_hook(lambda *_, name=name: passes.__setitem__(name, passes[name] + 1))
+    with torch.inference_mode():
+        fast = shift_correct(net, x, y, shifts)
+        assert passes == {"depth": 96, "reflectance": 8}
+        assert trunk_passes(net, shifts, 384) == [(d, 96), (r, 8)]
+        full = torch.stack([(net(torch.roll(x, s, -1)).argmax(1) == y).sum() for s in shifts]).float()
+    torch.testing.assert_close(fast, full)
+
+
+def test_resnet20_with_hcc_has_no_circular_period():
+    """Its strided convolutions and global pool move no pool5 column by a whole shift: its
+    sweep must run the trunk at every shift."""
+    from mpo_lightning.models.shifts import circular_period
+
+    assert circular_period(create("resnet20", hcc=True, width=0.25)) is None
 
 
 def _kept_without_checkpoints(runs, ledger):

@@ -42,7 +42,8 @@ class _TwoPassGate(AdaptiveFusion):
 
     def forward(self, x):
         w = self.weights(x)
-        pd, pr = self.member_probs(x)
+        pd = self.depth_model(x[:, :1]).softmax(-1)
+        pr = self.reflectance_model(x[:, 1:]).softmax(-1)
         return torch.log(w[:, :1] * pd + w[:, 1:] * pr + 1e-12)
 
 
@@ -82,13 +83,14 @@ def test_gate_runs_each_member_trunk_once_and_gives_what_two_passes_gave(reflect
             torch.testing.assert_close(a, b)
 
 
-def test_a_gate_member_without_a_head_on_its_features_is_refused():
+@pytest.mark.parametrize("fusion", [SoftmaxAverage, AdaptiveFusion])
+def test_a_member_without_a_head_on_its_features_is_refused(fusion):
     class Trunk(torch.nn.Module):  # forward_features, but no classify to reuse them with
         def forward_features(self, x):
             return x[..., :12]
 
-    with pytest.raises(ConfigError, match=r"model.members.reflectance: adaptive_fusion needs .*Trunk"):
-        AdaptiveFusion(members()[0], Trunk())
+    with pytest.raises(ConfigError, match=rf"model.members.reflectance: {fusion.__name__} needs .*Trunk"):
+        fusion(members()[0], Trunk())
 
 
 def test_late_fusion_sees_both_modalities():

@@ -178,6 +178,38 @@ def bench_figure_data(test_scans: int = 120, train_scans: int = 1080, epochs: in
     return out
 
 
+def bench_fusion_sweep(scans: int = 32) -> dict:
+    """A member fusion's 96-angle sweep (softmax average of ``vgg`` and ``vgg_hcc_rwmp``, the
+    quick profile's width, this machine's precision): each member shifted its own way (the
+    HCC member's trunk 8 times, the other's 96) against the input rolled through the whole
+    fusion at every angle, on the same scans; the counts must be the same."""
+    import torch
+
+    from .callbacks.rotation import rotation_shifts, shift_correct
+    from .core.hardware import default_precision
+    from .models import SoftmaxAverage, create
+    from .models.inference import prepare_for_inference
+
+    torch.manual_seed(0)
+    fused = SoftmaxAverage(create("vgg", width=0.5).eval(), create("vgg_hcc_rwmp", width=0.5).eval())
+    fast = prepare_for_inference(fused)
+    x = torch.rand(scans, 2, 32, 384).contiguous(memory_format=torch.channels_last)
+    y = torch.randint(0, 6, (scans,))
+    shifts = rotation_shifts(3.75, 384)[1].tolist()
+    with torch.inference_mode(), torch.autocast("cpu", torch.bfloat16,
+                                                enabled=default_precision() == "bf16-mixed"):
+        t = time.perf_counter()
+        swept = shift_correct(fast, x, y, shifts)
+        members = time.perf_counter() - t
+        t = time.perf_counter()
+        full = torch.stack([(fast(torch.roll(x, s, -1)).argmax(1) == y).sum() for s in shifts])
+        whole = time.perf_counter() - t
+    if not torch.equal(swept, full.to(swept)):
+        raise RuntimeError("the member fusion's sweep differs from the full sweep")
+    return {"fusion_sweep_s_per_1000_test_images": members / scans * 1000,
+            "fusion_sweep_over_full_sweep": members / whole}
+
+
 def bench_gist(sizes: tuple[int, ...] = (64, 1024)) -> dict:
     """GIST's peak memory (tracemalloc, which sees NumPy's buffers) for two numbers of images:
     in chunks it does not grow with the dataset (all at once it took ~7 MB per scan)."""
@@ -748,6 +780,7 @@ GOALS = {
     "pcap_rotations_per_s": (">=", 100.0),
     "bag_scans_per_s": (">=", 200.0),
     "figure_data_share_vgg": ("<=", 1 / 3),  # of a quick run: the figures' data, written at test
+    "fusion_sweep_over_full_sweep": ("<=", 0.6),  # (96 + 8) / (2 x 96) trunk passes: 0.54
     "deploy_int8_same_category": (">=", 0.99),
     "deploy_int8_accuracy_loss_points": ("<=", 1.0),
     "deploy_int8_probe_lost": ("<=", 0.0),  # real probe scans fp32 gets right and int8 not
@@ -758,7 +791,7 @@ GOALS = {
 }
 BENCHES = {"projection": bench_projection, "simulator": bench_simulator, "cache": bench_cache,
            "predict": bench_predict, "training": bench_training, "callbacks": bench_callbacks,
-           "figure_data": bench_figure_data,
+           "figure_data": bench_figure_data, "fusion_sweep": bench_fusion_sweep,
            "channels_last": bench_channels_last, "gist": bench_gist, "precision": bench_precision,
            "readers": bench_readers, "checksum": bench_checksum, "onnx": bench_onnx,
            "stream": bench_stream, "deploy": bench_deploy, "peak": bench_peak}

@@ -12,59 +12,24 @@ import numpy as np
 import torch
 
 from ..core.io import atomic_write_text
+from ..models.shifts import shifted_outputs, sweep_order
 from ..viz.figures import publish, rotation_curves
 from .report import Reports
 
 POOL5_PERIOD = 30.0  # deg: one column of pool5 (384 columns / 32)
 
 
-def circular_period(net: torch.nn.Module) -> int | None:
-    """Columns by which a circular shift of the input moves the model's pool5 by exactly one
-    column: the VGG with HCC, whose every convolution commutes with the shift and whose five
-    2 x 2 pools each halve it (32); None for a model without that property."""
-    from ..models.zoo.vgg import VGG  # ResNet-20's strides and global pool give no such period
-
-    return 2 ** 5 if isinstance(net, VGG) and net.hcc else None
-
-
 def shift_correct(net: torch.nn.Module, x: torch.Tensor, y: torch.Tensor,
                   shifts: list[int]) -> torch.Tensor:
     """The number of scans of ``(x, y)`` classified correctly after each circular shift of the
-    columns. For a model with a :func:`circular_period` p the convolutions run once per shift
-    modulo p, and pool5 is rolled for the rest (with RWMP not even that: the row maxima do not
-    move), which is exact, not an approximation: a test holds it against the full sweep."""
+    columns, each trunk run as few times as exactness allows
+    (:func:`~mpo_lightning.models.shifts.shifted_outputs`: once per residue modulo 32 for a
+    circular VGG, and for each member of a member fusion its own way)."""
     correct = torch.zeros(len(shifts), device=y.device)
-    residues = _residues(net, shifts, x.shape[-1])
-    if residues is None:
-        for i, s in enumerate(shifts):
-            correct[i] = (net(torch.roll(x, s, -1)).argmax(1) == y).sum()
-        return correct
-    period = circular_period(net)
-    invariant = bool(getattr(net, "rwmp", False))
-    for r in residues:
-        features = net.forward_features(torch.roll(x, r, -1))
-        same = net.classify(features).argmax(1) if invariant else None
-        for i, s in enumerate(shifts):
-            if s % period == r:
-                pred = same if invariant else net.classify(torch.roll(features, s // period, -1)).argmax(1)
-                correct[i] = (pred == y).sum()
+    out = shifted_outputs(net, x)
+    for i in sweep_order(shifts):
+        correct[i] = (out(shifts[i]).argmax(1) == y).sum()
     return correct
-
-
-def _residues(net: torch.nn.Module, shifts: list[int], width: int) -> list[int] | None:
-    """The shifts modulo the model's :func:`circular_period` whose trunk :func:`shift_correct`
-    runs, or None: a full pass per shift."""
-    period = circular_period(net)
-    if period is None or width % period:
-        return None
-    return sorted({s % period for s in shifts})
-
-
-def trunk_passes(net: torch.nn.Module, shifts: list[int], width: int) -> int:
-    """How many passes of the model's trunk :func:`shift_correct` makes for ``shifts`` (the
-    plan's estimate counts them): one per shift, or one per residue for a circular model."""
-    residues = _residues(net, shifts, width)
-    return len(shifts) if residues is None else len(residues)
 
 
 def rotation_shifts(step_deg: float, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

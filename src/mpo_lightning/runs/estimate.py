@@ -58,12 +58,13 @@ def time_model(cfg) -> dict[str, float]:
     """Seconds per training step (0: nothing trains, as softmax average), per scan of an
     evaluation pass (validation and the test itself), and per test scan of the figure data
     (the rotation sweep at ``callbacks.rotation.step_deg``, in trunk passes as
-    :func:`~mpo_lightning.callbacks.rotation.trunk_passes` counts them, and Grad-CAM)."""
+    :func:`~mpo_lightning.models.shifts.trunk_passes` counts them, and Grad-CAM)."""
     import torch
 
-    from ..callbacks.rotation import rotation_shifts, trunk_passes
+    from ..callbacks.rotation import rotation_shifts
     from ..data.inputs import CHANNELS
     from ..models.inference import prepare_for_inference
+    from ..models.shifts import trunk_passes
     from ..models.timing import bare_loop_images_per_s
     from ..viz.gradcam import class_maps
 
@@ -85,8 +86,10 @@ def time_model(cfg) -> dict[str, float]:
         if callbacks.get("rotation"):
             _, shifts, _ = rotation_shifts(float(callbacks.rotation.step_deg), x.shape[-1])
             fast = prepare_for_inference(net)
-            xf = xe.contiguous(memory_format=torch.channels_last)
-            figures += trunk_passes(fast, shifts.tolist(), x.shape[-1]) * _timed(lambda: fast(xf)) / n
+            for module, passes in trunk_passes(fast, shifts.tolist(), x.shape[-1]):
+                # a member fusion's members take one channel each; a whole pass bounds a trunk's
+                xm = (xe if module is fast else xe[:, :1]).contiguous(memory_format=torch.channels_last)
+                figures += passes * _timed(lambda m=module, xm=xm: m(xm)) / n
     if callbacks.get("gradcam"):  # a backward pass per stream: a few scans tell, unwarmed
         layer, k = callbacks.gradcam.get("layer", "pool5"), min(n, 16)
         figures += _timed(lambda: class_maps(net, [(xe[:k], ye[:k])], 6, layer, size=None),

@@ -48,10 +48,18 @@ def late_fusion(**kw) -> LateFusion:
 
 
 class _FrozenPair(nn.Module):
-    """Two trained uni-modal models, frozen and kept in eval mode."""
+    """Two trained uni-modal models, frozen and kept in eval mode, each a trunk
+    (``forward_features``, its pool5) and a head on it (``classify``): the fusion ``combine``s
+    the two pool5s, so each trunk runs once a scan, and a rotation sweep shifts each member's
+    pool5 its own way (:meth:`shifted`)."""
 
     def __init__(self, depth: nn.Module, reflectance: nn.Module):
         super().__init__()
+        for name, m in (("depth", depth), ("reflectance", reflectance)):
+            if not (hasattr(m, "forward_features") and hasattr(m, "classify")):
+                raise ConfigError(f"model.members.{name}: {type(self).__name__} needs a member "
+                                  f"with forward_features (its pool5) and classify (the head on "
+                                  f"it); {type(m).__name__} lacks one")
         self.depth_model, self.reflectance_model = depth, reflectance
         for p in self.members().parameters():
             p.requires_grad_(False)
@@ -68,18 +76,37 @@ class _FrozenPair(nn.Module):
         return {"depth": self.depth_model.gradcam_layers(layer)[""],
                 "reflectance": self.reflectance_model.gradcam_layers(layer)[""]}
 
-    def member_probs(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        return (self.depth_model(x[:, 0:1]).float().softmax(-1),
-                self.reflectance_model(x[:, 1:2]).float().softmax(-1))
+    def member_features(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return (self.depth_model.forward_features(x[:, 0:1]),
+                self.reflectance_model.forward_features(x[:, 1:2]))
+
+    def probs(self, fd: torch.Tensor, fr: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return (self.depth_model.classify(fd).float().softmax(-1),
+                self.reflectance_model.classify(fr).float().softmax(-1))
+
+    def combine(self, fd: torch.Tensor, fr: torch.Tensor) -> torch.Tensor:
+        raise NotImplementedError
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.combine(*self.member_features(x))
+
+    def shifted(self, x: torch.Tensor):
+        """``out(s)`` for the input rolled by ``s`` columns: each member's pool5 shifted as
+        :class:`~mpo_lightning.models.shifts.ShiftedFeatures` does (the HCC member's trunk
+        once per residue modulo 32, the other's once a shift)."""
+        from ..shifts import ShiftedFeatures
+
+        fd = ShiftedFeatures(self.depth_model, x[:, 0:1])
+        fr = ShiftedFeatures(self.reflectance_model, x[:, 1:2])
+        return lambda s: self.combine(fd(s), fr(s))
 
 
 @register_model("softmax_average", modalities=BOTH, needs_members=True, log_probs=True)
 class SoftmaxAverage(_FrozenPair):
     """P(x) = (f_d(x_d) + f_r(x_r)) / 2. Returns log P, so argmax and cross-entropy apply."""
 
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        pd, pr = self.member_probs(x)
+    def combine(self, fd: torch.Tensor, fr: torch.Tensor) -> torch.Tensor:
+        pd, pr = self.probs(fd, fr)
         return torch.log((pd + pr) / 2 + 1e-12)
 
 
@@ -93,11 +120,6 @@ class AdaptiveFusion(_FrozenPair):
     def __init__(self, depth: nn.Module, reflectance: nn.Module, hidden: int = 128,
                  dropout: float = 0.5):
         super().__init__(depth, reflectance)
-        for name, m in (("depth", depth), ("reflectance", reflectance)):
-            if not (hasattr(m, "forward_features") and hasattr(m, "classify")):
-                raise ConfigError(f"model.members.{name}: adaptive_fusion needs a member with "
-                                  f"forward_features (its pool5) and classify (the head on it); "
-                                  f"{type(m).__name__} lacks one")
         with torch.no_grad():
             probe = torch.zeros(1, 1, 32, 384)
             n_in = sum(m.forward_features(probe).numel() for m in (depth, reflectance))
@@ -107,12 +129,8 @@ class AdaptiveFusion(_FrozenPair):
 
     def weights(self, x: torch.Tensor) -> torch.Tensor:
         with torch.no_grad():
-            features = self._features(x)
+            features = self.member_features(x)
         return self._gate(*features)
-
-    def _features(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        return (self.depth_model.forward_features(x[:, 0:1]),
-                self.reflectance_model.forward_features(x[:, 1:2]))
 
     def _gate(self, fd: torch.Tensor, fr: torch.Tensor) -> torch.Tensor:
         # detached: no gradient reaches the members through the gate (nor Grad-CAM's pool5).
@@ -121,12 +139,8 @@ class AdaptiveFusion(_FrozenPair):
         with torch.autocast(f.device.type, enabled=False):
             return self.gate(f.float()).softmax(-1)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        # each member's trunk once, for the gate and for its own head (it ran twice: the
-        # fusion's gate epochs and its test cost two passes of both members a scan)
-        fd, fr = self._features(x)
+    def combine(self, fd: torch.Tensor, fr: torch.Tensor) -> torch.Tensor:
         w = self._gate(fd, fr)
         self.last_weights = w.detach()
-        pd = self.depth_model.classify(fd).float().softmax(-1)
-        pr = self.reflectance_model.classify(fr).float().softmax(-1)
+        pd, pr = self.probs(fd, fr)
         return torch.log(w[:, 0:1] * pd + w[:, 1:2] * pr + 1e-12)
