@@ -74,11 +74,13 @@ def time_model(cfg) -> dict[str, float]:
     x, y = torch.rand(batch, c, 32, 384), torch.randint(0, 6, (batch,))
     step = 0.0
     if any(p.requires_grad for p in net.parameters()):
-        # one step to warm up, two timed: an "at most" estimate of hours needs no more
+        # one step to warm up, two timed: an estimate of hours needs no more
         step = batch / bare_loop_images_per_s(net, x, y, batch, 2, bf16,
                                               channels_last=cfg.perf.channels_last, warmup=1)
     net.eval()
-    n = min(int(cfg.data.eval_batch_size), split_sizes(cfg)["test"])  # the test's batches
+    # a batch as the test's, of at most 32 scans: a pass's cost grows with them on a CPU, and
+    # each timing then takes a fraction of a second
+    n = min(int(cfg.data.eval_batch_size), split_sizes(cfg)["test"], 32)
     xe, ye = torch.rand(n, c, 32, 384), torch.randint(0, 6, (n,))
     callbacks, figures = cfg.get("callbacks") or {}, 0.0
     with torch.inference_mode(), torch.autocast("cpu", torch.bfloat16, enabled=bf16):
