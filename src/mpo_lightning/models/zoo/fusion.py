@@ -141,6 +141,7 @@ class AdaptiveFusion(_FrozenPair):
 
     def combine(self, fd: torch.Tensor, fr: torch.Tensor) -> torch.Tensor:
         w = self._gate(fd, fr)
-        self.last_weights = w.detach()
+        if not torch.compiler.is_exporting():  # the exported graph returns P only
+            self.last_weights = w.detach()
         pd, pr = self.probs(fd, fr)
         return torch.log(w[:, 0:1] * pd + w[:, 1:2] * pr + 1e-12)
