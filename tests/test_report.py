@@ -1,4 +1,5 @@
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -140,6 +141,7 @@ def test_reproduce_plans_runs_and_tabulates_one_fold(table3_tiny, monkeypatch, c
     out = table3_tiny["out"]
     assert "plan: table3 (quick profile), 4 sweeps, 6 runs over folds 0; 0 already done" in out
     assert "estimate: about" in out and "testing (the rotation sweep and Grad-CAM included)" in out
+    assert re.search(r"^  adaptive_fusion +\d+ min \d+ s$", out, re.M)  # and per model
     md = (tmp_path / "table3_quick" / "table3.md").read_text()
     assert md.count("| 1/1 |") == 6 and "QUICK profile" in md and "SGD lr 0.01, cosine" in md
     split = args.index("--")
@@ -312,13 +314,14 @@ def test_estimate_counts_validation_every_epoch_and_the_test_with_its_figure_dat
     from mpo_lightning.runs.estimate import FIXED_EXAMPLES, estimate
 
     cfg = compose_train(["experiment=quick", "model=vgg", "data.val_split=set"])  # 960 / 120 / 120
-    got = estimate([{"done": False, "cfg": cfg}], timer=_unit(1, 2, 3))
-    assert got == {"train": 8 * (15 * 1 + 120 * 2), "test": 120 * (2 + 3) + FIXED_EXAMPLES * 3}
+    got = estimate([{"done": False, "cfg": cfg}] * 2, timer=_unit(1, 2, 3))
+    train, test = 8 * (15 * 1 + 120 * 2), 120 * (2 + 3) + FIXED_EXAMPLES * 3
+    assert got == {"train": 2 * train, "test": 2 * test, "by_model": {"vgg": 2 * (train + test)}}
     bare = compose_train(["experiment=quick", "model=vgg", "~callbacks.gradcam"])
     assert estimate([{"done": False, "cfg": bare}], timer=_unit(1, 2, 3))["test"] == 120 * 5
     mean = compose_train(["experiment=quick", "model=softmax_average"])
     assert estimate([{"done": False, "cfg": mean}], timer=_unit(0.0, 2.0, 3.0))["train"] == 0
-    assert estimate([{"done": True, "cfg": cfg}], timer=_unit()) == {"train": 0, "test": 0}
+    assert estimate([{"done": True, "cfg": cfg}], timer=_unit()) == {"train": 0, "test": 0, "by_model": {}}
 
 
 def test_the_timing_measures_what_each_model_does_at_train_and_test():

@@ -250,12 +250,15 @@ def run(table: str, outputs: Path, quick: bool, data: str, data_root: str | None
         print("estimate: timing each model's training step and test here (seconds a model)",
               flush=True)
     seconds = estimate([{**r, "done": r["done"] or r["twin"] is not None} for r in runs])
-    print(f"estimate: about {_hms(sum(seconds.values()))} on this machine for the {left} runs "
-          f"left, one at a time: {_hms(seconds['train'])} training (every epoch up to "
-          f"trainer.max_epochs; early stopping cuts it), {_hms(seconds['test'])} testing (the "
-          "rotation sweep and Grad-CAM included)"
-          if seconds is not None else
-          f"estimate: none before data={data} is ingested (its size is not known yet)", flush=True)
+    if seconds is None:
+        print(f"estimate: none before data={data} is ingested (its size is not known yet)", flush=True)
+    else:
+        print(f"estimate: about {_hms(seconds['train'] + seconds['test'])} on this machine for the "
+              f"{left} runs left, one at a time: {_hms(seconds['train'])} training (every epoch up "
+              f"to trainer.max_epochs; early stopping cuts it), {_hms(seconds['test'])} testing "
+              "(the rotation sweep and Grad-CAM included)"
+              + "".join(f"\n  {m:60s} {_hms(t):>14s}" for m, t in seconds.get("by_model", {}).items()),
+              flush=True)
     if plan_only:
         return 0
     for r in runs:

@@ -120,14 +120,15 @@ def _architecture(cfg) -> str:
     return str(model)
 
 
-def estimate(runs: list[dict], timer=time_model) -> dict[str, float] | None:
-    """The bound of the runs not yet done, training and testing apart; None for scan folders,
-    whose size is known only once they are ingested. One timing per shape that costs the same
-    (depth and reflectance, one channel each, time alike)."""
+def estimate(runs: list[dict], timer=time_model) -> dict | None:
+    """The wall time of the runs not yet done, training and testing apart, and per model
+    (``by_model``: the sum of both); None for scan folders, whose size is known only once they
+    are ingested. One timing per shape that costs the same (depth and reflectance, one channel
+    each, time alike)."""
     from ..data.inputs import CHANNELS
 
     timings: dict = {}
-    total = {"train": 0.0, "test": 0.0}
+    total: dict = {"train": 0.0, "test": 0.0, "by_model": {}}
     for r in runs:
         if r["done"]:
             continue
@@ -140,6 +141,9 @@ def estimate(runs: list[dict], timer=time_model) -> dict[str, float] | None:
                str(callbacks.get("rotation")), str(callbacks.get("gradcam")))
         if key not in timings:
             timings[key] = timer(cfg)
-        for part, seconds in run_seconds(cfg, timings[key]).items():
-            total[part] += seconds
+        seconds = run_seconds(cfg, timings[key])
+        for part in ("train", "test"):
+            total[part] += seconds[part]
+        name = cfg.model.name
+        total["by_model"][name] = total["by_model"].get(name, 0.0) + seconds["train"] + seconds["test"]
     return total
