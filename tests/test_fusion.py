@@ -61,7 +61,7 @@ def test_gate_runs_each_member_trunk_once_and_gives_what_two_passes_gave(reflect
     x, y = torch.rand(6, 2, 32, 384), torch.randint(0, 6, (6,))
 
     passes = []
-    for trunk in (d.features, getattr(r, "features", None) or r.layers):
+    for trunk in (d.features, r.features if hasattr(r, "features") else r.layers):
         trunk.register_forward_hook(lambda *_: passes.append(1))
     out = fused.eval()(x)
     assert len(passes) == 2  # one trunk pass per member
