@@ -324,6 +324,30 @@ def test_estimate_counts_validation_every_epoch_and_the_test_with_its_figure_dat
     assert estimate([{"done": True, "cfg": cfg}], timer=_unit()) == {"train": 0, "test": 0, "by_model": {}}
 
 
+def test_estimate_counts_the_gates_member_passes_and_its_cross_fitted_members():
+    """The adaptive fusion's gate: its members run once over every view of the gate's scans,
+    then the gate steps through those rows; ``oof`` first trains ``gate_folds`` copies of each
+    member on (k - 1) / k of the training scans for the epochs, and scores every view."""
+    from mpo_lightning.runs.config import compose_train
+    from mpo_lightning.runs.estimate import estimate
+
+    def timer(cfg):
+        return {"step_s": 1.0, "eval_scan_s": 2.0, "figures_scan_s": 0.0,
+                "member_step_s": {"depth": 3.0, "reflectance": 5.0}}
+
+    def train_s(*overrides):
+        cfg = compose_train(["experiment=quick", "model=adaptive_fusion", *overrides])
+        return estimate([{"done": False, "cfg": cfg}], timer=timer)["train"]
+
+    # 1080 training scans (val_split=none), batches of 64, 8 epochs
+    assert train_s("model.gate_data=train") == 1080 * 2 + 8 * 17
+    assert train_s("model.gate_data=train", "model.gate_views=4") == 4 * 1080 * 2 + 8 * 68
+    # two copies a member, each 8 epochs of ceil(540 / 64) = 9 steps, then scoring
+    assert train_s("model.gate_data=oof") == 2 * 1080 * 2 + 2 * 9 * 8 * (3 + 5) + 8 * 17
+    # val: the 120 scans of set k + 1, and no validation pass (they are the gate's data)
+    assert train_s("model.gate_data=val", "data.val_split=set") == 120 * 2 + 8 * 2
+
+
 def test_the_timing_measures_what_each_model_does_at_train_and_test():
     """Measured here on untrained weights (a member fusion's members built from their model
     names: their checkpoints need not exist): softmax average trains nothing, the gate does;

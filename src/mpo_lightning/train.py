@@ -70,6 +70,22 @@ def _within(path: str | None, run_dir: Path) -> str | None:
         return str(path)
 
 
+def gate_training_data(cfg: DictConfig, net, datamodule, members: dict, trainer):
+    """The adaptive fusion's gate data (``model.gate_data``), built from the set-up fold."""
+    from .models.gate_data import gate_datamodule
+
+    if net.gate_data == "oof" and trainer.world_size > 1:
+        raise ConfigError("model.gate_data=oof trains its cross-fitted members in this process: "
+                          "run it on one device (trainer.devices=1)")
+    datamodule.prepare_data()
+    datamodule.setup("fit")
+    t = cfg.trainer
+    sub = {"accelerator": t.get("accelerator", "auto"), "devices": 1,
+           "precision": t.get("precision", "32-true"), "deterministic": t.get("deterministic"),
+           "benchmark": t.get("benchmark")}
+    return gate_datamodule(net, datamodule, members, Path(cfg.run_dir), sub, int(cfg.seed))
+
+
 def train(cfg: DictConfig) -> dict:
     from .models import model_spec
 
@@ -116,6 +132,10 @@ def train(cfg: DictConfig) -> dict:
         return {**done, "skipped": True}
     if cfg.data.get("val_split") == "none":
         without_validation(cfg)
+    elif cfg.model.get("gate_data") == "val":  # validation would score the gate's own data
+        log.info("model.gate_data=val: the gate trains on the validation set, so nothing "
+                 "validates it")
+        without_validation(cfg)
     L.seed_everything(cfg.seed, workers=True)
     model_kwargs = {k: v for k, v in OmegaConf.to_container(cfg.model, resolve=True).items()
                     if k != "name"}
@@ -152,12 +172,17 @@ def train(cfg: DictConfig) -> dict:
 
     start = time.time()
     best = best_val_loss = None
+    gate = None
     if any(p.requires_grad for p in net.parameters()):
+        fit_data = datamodule
+        if getattr(net, "gate_data", None):  # the gate trains on its members' outputs
+            gate = gate_training_data(cfg, net, datamodule, model_kwargs["members"], trainer)
+            fit_data = gate
         resume = resume_checkpoint(run_dir, trust, resumable)
         if resume:
             log.info("resuming from %s", resume)
         with safe_loading():  # Lightning's own load: the weights-only unpickler too
-            trainer.fit(module, datamodule=datamodule, ckpt_path=resume, weights_only=not trust)
+            trainer.fit(module, datamodule=fit_data, ckpt_path=resume, weights_only=not trust)
         ranked = next((cb for cb in trainer.checkpoint_callbacks if cb.monitor), None)  # best.ckpt's
         best = (ranked.best_model_path or None) if ranked else None
         if ranked and str(ranked.monitor).startswith("val/"):
@@ -182,6 +207,7 @@ def train(cfg: DictConfig) -> dict:
         "total": float(trainer.callback_metrics["test/acc"]) * 100,
         "test_loss": float(trainer.callback_metrics["test/loss"]),
         **collect_reports(trainer),  # per_category, confusion, gate, rotation, start_epoch
+        **({"gate": {**gate.info, **collect_reports(trainer).get("gate", {})}} if gate else {}),
         "n_test": datamodule.counts["test"],
         "n_train": datamodule.counts["train"],
         "n_val": datamodule.counts["val"],

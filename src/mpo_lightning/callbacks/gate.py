@@ -1,12 +1,29 @@
 """The adaptive fusion's gate: its mean weights (w_depth, w_reflectance) per true category,
-over validation (each epoch) and test, to TensorBoard and ``metrics.json``."""
+over validation (each epoch) and test, to TensorBoard and ``metrics.json``; and whether it
+trusts the right member: each member's accuracy and confidence, how often exactly one of
+them is right, and the AUROC of w_reflectance on those scans (reflectance right and depth
+wrong the positives), for the test (and the last validation)."""
 
 from __future__ import annotations
 
 import torch
 
+from ..models.gate_data import summary
 from ..models.registry import model_spec
 from .report import Reports
+
+
+def gate_auroc(w_r: torch.Tensor, p_depth: torch.Tensor, p_reflectance: torch.Tensor,
+               y: torch.Tensor) -> float | None:
+    """AUROC of ``w_r`` separating the scans where only reflectance is right from those where
+    only depth is; None where either kind is absent (it is then undefined)."""
+    from torchmetrics.functional.classification import binary_auroc
+
+    d, r = p_depth.argmax(1) == y, p_reflectance.argmax(1) == y
+    one = d ^ r
+    if r[one].all() or d[one].all():
+        return None
+    return float(binary_auroc(w_r[one].float(), r[one].long()))
 
 
 class GateWeights(Reports):
@@ -22,6 +39,7 @@ class GateWeights(Reports):
         k = len(pl_module.class_names)
         self.sums = torch.zeros(k, 2, device=pl_module.device)
         self.counts = torch.zeros(k, device=pl_module.device)
+        self.scans: list[tuple[torch.Tensor, ...]] = []
 
     def on_validation_epoch_start(self, trainer, pl_module) -> None:
         self._start(pl_module)
@@ -35,6 +53,8 @@ class GateWeights(Reports):
             y = batch[1]
             self.sums.index_add_(0, y, net.last_weights.to(self.sums))
             self.counts += torch.bincount(y, minlength=len(self.counts)).to(self.counts)
+            self.scans.append((net.last_weights[:, 1].cpu(), *(p.cpu() for p in net.last_probs),
+                               y.cpu()))
 
     def on_validation_batch_end(self, trainer, pl_module, outputs, batch, batch_idx, dataloader_idx=0):
         self._add(pl_module, batch)
@@ -53,8 +73,16 @@ class GateWeights(Reports):
             pl_module.log(f"{stage}/gate_depth_{name}", wd)
             pl_module.log(f"{stage}/gate_reflectance_{name}", wr)
             out[name] = {"depth": wd, "reflectance": wr}
+        diagnosis = {}
+        if self.scans and trainer.world_size == 1:  # per scan: this rank's shard only under DDP
+            w_r, pd, pr, y = (torch.cat(t) for t in zip(*self.scans))
+            diagnosis = {**summary(pd, pr, y), "auroc_w_reflectance": gate_auroc(w_r, pd, pr, y),
+                         "w_reflectance": float(w_r.mean())}
+        gate = self.results.setdefault("gate", {})
+        if diagnosis:
+            gate[stage] = diagnosis
         if stage == "test":
-            self.results = {"gate_weights": out}
+            self.results["gate_weights"] = out
 
     def on_validation_epoch_end(self, trainer, pl_module) -> None:
         self._epoch_end(trainer, pl_module, "val")

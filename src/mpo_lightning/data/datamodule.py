@@ -223,6 +223,13 @@ class MPODataModule(L.LightningDataModule):
         """The panoramas (float16) and labels of ``train``, ``val`` or ``test``, where they live."""
         return self._split[split].x, self._split[split].y
 
+    def augment_batch(self, x: torch.Tensor, channels: list[int]) -> torch.Tensor:
+        """A training batch as training sees it: flipped and shifted, then domain-randomised;
+        ``channels``: the panorama channels ``x`` holds (0 depth, 1 reflectance)."""
+        x = random_flip_shift(x, 0.5 if self.hparams.flip else 0.0, self.hparams.shift)
+        return domain_randomize(x, self.augment, *(channels.index(c) if c in channels else None
+                                                     for c in (0, 1)))
+
     def _load_split(self) -> dict[str, _Batches]:
         h = self.hparams
         cache = load_cache(self.cache_path or self._cache_path())
@@ -238,6 +245,7 @@ class MPODataModule(L.LightningDataModule):
         x = torch.from_numpy(np.ascontiguousarray(panoramas[:, CHANNELS[self.modality]]))
         y = torch.from_numpy(cache.category)
         self.counts = {k: len(v) for k, v in split.items()}
+        self.sets = {k: np.asarray(cache.set[v]) for k, v in split.items()}  # cross-fitting groups by set
         log.info("fold %d (%s): train %d, val %d, test %d scans", h.fold, self.modality,
                  *self.counts.values())
         # a whole fold fits on the device (34,200 scans in float16: 1.7 GB); setup moves it
@@ -277,10 +285,7 @@ class MPODataModule(L.LightningDataModule):
     def on_after_batch_transfer(self, batch, dataloader_idx: int):
         x, y = batch
         if self.trainer is not None and self.trainer.training:
-            x = random_flip_shift(x, 0.5 if self.hparams.flip else 0.0, self.hparams.shift)
-            channels = CHANNELS[self.modality]
-            x = domain_randomize(x, self.augment, *(channels.index(c) if c in channels else None
-                                                     for c in (0, 1)))
+            x = self.augment_batch(x, CHANNELS[self.modality])
         if self.channels_last:
             x = x.contiguous(memory_format=torch.channels_last)
         return x, y

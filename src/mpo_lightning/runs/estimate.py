@@ -1,10 +1,13 @@
 """The plan's bound of a table's wall time, measured on this machine before anything trains:
 each model's training step, and its test per scan (the test pass, the rotation sweep's trunk
 passes and Grad-CAM's backward passes, which the quick and paper profiles spend as long on as
-a fusion's training), on random scans of the run's shape, untrained weights."""
+a fusion's training), on random scans of the run's shape, untrained weights. The adaptive
+fusion's gate steps on its members' outputs, which it computes once before (and, for
+``model.gate_data=oof``, cross-fitted copies of its members train first)."""
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 
@@ -72,11 +75,22 @@ def time_model(cfg) -> dict[str, float]:
     bf16 = str(cfg.trainer.precision).startswith("bf16")
     c, batch = len(CHANNELS[cfg.data.modality]), int(cfg.data.batch_size)
     x, y = torch.rand(batch, c, 32, 384), torch.randint(0, 6, (batch,))
-    step = 0.0
-    if any(p.requires_grad for p in net.parameters()):
-        # one step to warm up, two timed: an estimate of hours needs no more
-        step = batch / bare_loop_images_per_s(net, x, y, batch, 2, bf16,
+    step, members = 0.0, {}
+
+    def step_s(model, xs):  # one step to warm up, two timed: an estimate of hours needs no more
+        return batch / bare_loop_images_per_s(model, xs, y, batch, 2, bf16,
                                               channels_last=cfg.perf.channels_last, warmup=1)
+
+    if getattr(net, "gate_data", None):  # the gate steps on its members' outputs
+        from ..models.gate_data import member_outputs
+
+        inputs = member_outputs(net, x, batch, bf16)
+        step = _timed(lambda: _gate_step(net, inputs, y), warmup=True)
+        if net.gate_data == "oof":  # and each cross-fitted member trains as its member did
+            members = {m: step_s(copy.deepcopy(getattr(net, f"{m}_model")).requires_grad_(True),
+                                 x[:, i:i + 1]) for i, m in enumerate(("depth", "reflectance"))}
+    elif any(p.requires_grad for p in net.parameters()):
+        step = step_s(net, x)
     net.eval()
     # a batch as the test's, of at most 32 scans: a pass's cost grows with them on a CPU, and
     # each timing then takes a fraction of a second
@@ -96,7 +110,31 @@ def time_model(cfg) -> dict[str, float]:
         layer, k = callbacks.gradcam.get("layer", "pool5"), min(n, 16)
         figures += _timed(lambda: class_maps(net, [(xe[:k], ye[:k])], 6, layer, size=None),
                           warmup=False) / k
-    return {"step_s": step, "eval_scan_s": evaluate, "figures_scan_s": figures}
+    return {"step_s": step, "eval_scan_s": evaluate, "figures_scan_s": figures,
+            "member_step_s": members}
+
+
+def _gate_step(net, inputs, y) -> None:
+    import torch.nn.functional as F
+
+    net.train()
+    F.cross_entropy(net(inputs), y).backward()
+
+
+def gate_seconds(cfg, timing: dict, n: dict[str, int]) -> tuple[float, int]:
+    """What the adaptive fusion's gate costs before it trains (the members over every view of
+    its scans; for ``oof``, each cross-fitted member's training, as long as ``trainer.max_epochs``,
+    and its scoring) and how many rows it then steps through an epoch."""
+    m = cfg.model
+    views, batch = int(m.get("gate_views", 1)), int(cfg.data.batch_size)
+    scans = n["val"] if m.get("gate_data") == "val" else n["train"]
+    seconds = views * scans * timing["eval_scan_s"]
+    if m.get("gate_data") == "oof":
+        k = int(m.get("gate_folds", 2))
+        steps = k * math.ceil(scans * (k - 1) / k / batch) * int(cfg.trainer.max_epochs)
+        seconds += steps * sum(timing["member_step_s"].values())
+        seconds += views * scans * timing["eval_scan_s"]  # each view scored by the copies
+    return seconds, views * scans
 
 
 def run_seconds(cfg, timing: dict[str, float]) -> dict[str, float]:
@@ -104,8 +142,12 @@ def run_seconds(cfg, timing: dict[str, float]) -> dict[str, float]:
     then the test with its figure data."""
     n = split_sizes(cfg)
     epochs = int(cfg.trainer.max_epochs) if timing["step_s"] else 0
-    train = epochs * (math.ceil(n["train"] / int(cfg.data.batch_size)) * timing["step_s"]
-                      + n["val"] * timing["eval_scan_s"])
+    before, rows = 0.0, n["train"]
+    if cfg.model.get("gate_data"):
+        before, rows = gate_seconds(cfg, timing, n)
+    val = 0 if cfg.model.get("gate_data") == "val" else n["val"]  # the gate's own data then
+    train = before + epochs * (math.ceil(rows / int(cfg.data.batch_size)) * timing["step_s"]
+                               + val * timing["eval_scan_s"])
     fixed = FIXED_EXAMPLES if (cfg.get("callbacks") or {}).get("gradcam") else 0
     test = (n["test"] * (timing["eval_scan_s"] + timing["figures_scan_s"])
             + fixed * timing["figures_scan_s"])

@@ -115,17 +115,26 @@ class SoftmaxAverage(_FrozenPair):
 class AdaptiveFusion(_FrozenPair):
     """P(x) = w_d f_d(x_d) + w_r f_r(x_r), (w_d, w_r) = g(pool5_d, pool5_r) (Mees et al. 2016).
     Only the gate trains; returning log P makes cross-entropy the negative log of the weighted
-    probability of the correct label."""
+    probability of the correct label. What it trains on (``gate_data``: the members' training
+    scans, the validation set, or out-of-fold probabilities) is built before it trains, as
+    :class:`~mpo_lightning.models.gate_data.GateInputs` (the members' outputs, which
+    :meth:`forward` takes in place of scans): see :mod:`~mpo_lightning.models.gate_data`."""
 
     def __init__(self, depth: nn.Module, reflectance: nn.Module, hidden: int = 128,
-                 dropout: float = 0.5):
+                 dropout: float = 0.5, gate_data: str = "train", gate_folds: int = 2,
+                 gate_views: int = 1):
         super().__init__(depth, reflectance)
+        from ..gate_data import check_gate_options
+
+        self.gate_data, self.gate_folds, self.gate_views = check_gate_options(gate_data, gate_folds,
+                                                                              gate_views)
         with torch.no_grad():
             probe = torch.zeros(1, 1, 32, 384)
             n_in = sum(m.forward_features(probe).numel() for m in (depth, reflectance))
         self.gate = nn.Sequential(nn.Linear(n_in, hidden), nn.ReLU(inplace=True),
                                   nn.Dropout(dropout), nn.Linear(hidden, 2))
         self.last_weights: torch.Tensor | None = None
+        self.last_probs: tuple[torch.Tensor, torch.Tensor] | None = None
 
     def weights(self, x: torch.Tensor) -> torch.Tensor:
         with torch.no_grad():
@@ -139,9 +148,21 @@ class AdaptiveFusion(_FrozenPair):
         with torch.autocast(f.device.type, enabled=False):
             return self.gate(f.float()).softmax(-1)
 
-    def combine(self, fd: torch.Tensor, fr: torch.Tensor) -> torch.Tensor:
-        w = self._gate(fd, fr)
+    def mix(self, w: torch.Tensor, pd: torch.Tensor, pr: torch.Tensor) -> torch.Tensor:
+        """log(w_d p_d + w_r p_r), leaving ``w`` and the members' ``p`` for the callbacks."""
         if not torch.compiler.is_exporting():  # the exported graph returns P only
             self.last_weights = w.detach()
-        pd, pr = self.probs(fd, fr)
+            self.last_probs = (pd.detach(), pr.detach())
         return torch.log(w[:, 0:1] * pd + w[:, 1:2] * pr + 1e-12)
+
+    def combine(self, fd: torch.Tensor, fr: torch.Tensor) -> torch.Tensor:
+        w = self._gate(fd, fr)
+        return self.mix(w, *self.probs(fd, fr))
+
+    def forward(self, x):
+        from ..gate_data import GateInputs
+
+        if isinstance(x, GateInputs):  # the gate's training batches: the members' outputs
+            return self.mix(self._gate(x.depth, x.reflectance), x.p_depth.float(),
+                            x.p_reflectance.float())
+        return super().forward(x)

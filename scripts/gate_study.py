@@ -1,0 +1,199 @@
+"""The adaptive fusion's gate, measured (issue 54): for each fold, what the gate trains on
+(``model.gate_data``, ``gate_folds``, ``gate_views``) and what else might help it generalise
+(an entropy term, a temperature, dropping one member's features), each fitted as ``train``
+fits it (Lightning, the quick profile's schedule) over several seeds and scored on the fold's
+test scans: accuracy, the AUROC of w_reflectance where exactly one member is right, and the
+members' and softmax average's accuracy beside it. Choose on a development world
+(``--sim-seed 1``), never on the tabled one. Usage:
+
+    python scripts/gate_study.py --root DIR --sim-seed 1 --folds 0..4 --out gate_study.json
+
+``DIR`` holds the members as ``reproduce table3 --quick`` writes them
+(``DIR/table3_quick/{vgg/depth,vgg_hcc_rwmp/reflectance}/fold=K/checkpoints/best.ckpt``);
+out-of-fold probabilities are kept in ``DIR/gate_study/`` and reused.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import time
+from pathlib import Path
+
+import lightning as L
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from mpo_lightning.callbacks.gate import gate_auroc
+from mpo_lightning.core.cli import parse_range
+from mpo_lightning.models import load_member
+from mpo_lightning.models.gate_data import (
+    GateDataModule,
+    GateInputs,
+    gate_datamodule,
+    member_outputs,
+)
+from mpo_lightning.models.module import PlaceClassifier
+from mpo_lightning.models.zoo.fusion import AdaptiveFusion
+from mpo_lightning.runs.config import compose_train, datamodule
+
+# gate variants beyond the data: name -> (entropy weight, temperature, member dropout)
+REGULARISERS = {"plain": (0.0, 1.0, 0.0), "entropy0.1": (0.1, 1.0, 0.0),
+                "entropy0.5": (0.5, 1.0, 0.0), "temp4": (0.0, 4.0, 0.0),
+                "drop0.25": (0.0, 1.0, 0.25)}
+
+
+class Variant(AdaptiveFusion):
+    """The gate with a temperature on its logits and, in training, one member's features
+    dropped (zeroed) at random per scan."""
+
+    temperature, member_dropout = 1.0, 0.0
+
+    def set_variant(self, temperature: float, member_dropout: float):
+        self.temperature, self.member_dropout = temperature, member_dropout
+
+    def mix(self, w, pd, pr):
+        self.live_weights = w  # with its graph, for the entropy term
+        return super().mix(w, pd, pr)
+
+    def _gate(self, fd, fr):
+        fd, fr = torch.flatten(fd.detach(), 1).float(), torch.flatten(fr.detach(), 1).float()
+        if self.training and self.member_dropout:
+            drop = torch.rand(len(fd), device=fd.device) < self.member_dropout
+            which = torch.rand(len(fd), device=fd.device) < 0.5
+            fd = fd * ~(drop & which)[:, None]
+            fr = fr * ~(drop & ~which)[:, None]
+        return (self.gate(torch.cat([fd, fr], 1)) / self.temperature).softmax(-1)
+
+
+class EntropyClassifier(PlaceClassifier):
+    """The fusion's loss plus ``entropy`` x (- the gate weights' entropy): a pull to even
+    weights."""
+
+    def __init__(self, net, entropy: float = 0.0, **kw):
+        super().__init__(net, **kw)
+        self.entropy = entropy
+
+    def training_step(self, batch, batch_idx):
+        out = self._step(batch, "train")
+        if self.entropy:
+            w = self.net.live_weights
+            out["loss"] = out["loss"] + self.entropy * (w * torch.log(w + 1e-12)).sum(1).mean()
+        return out
+
+
+def fit_gate(net: Variant, gate_dm, cfg, entropy: float, seed: int) -> None:
+    torch.manual_seed(seed)
+    for m in net.gate:
+        if hasattr(m, "reset_parameters"):
+            m.reset_parameters()
+    module = EntropyClassifier(net, entropy, **cfg.optim, model_name="adaptive_fusion",
+                               modality="both", in_channels=2)
+    trainer = L.Trainer(max_epochs=int(cfg.trainer.max_epochs), logger=False,
+                        enable_checkpointing=False, enable_model_summary=False,
+                        enable_progress_bar=False, num_sanity_val_steps=0, limit_val_batches=0,
+                        precision="32-true", deterministic=True, accelerator="cpu", devices=1)
+    trainer.fit(module, datamodule=gate_dm)
+
+
+@torch.no_grad()
+def score(net, test: GateInputs, y: torch.Tensor) -> dict:
+    net.eval()
+    logp = net(test)
+    w_r = net.last_weights[:, 1]
+    return {"acc": float((logp.argmax(1) == y).float().mean()),
+            "auroc": gate_auroc(w_r, test.p_depth, test.p_reflectance, y),
+            "w_reflectance": float(w_r.mean())}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--root", required=True, type=Path)
+    ap.add_argument("--sim-seed", type=int, default=1)
+    ap.add_argument("--folds", default="0..4")
+    ap.add_argument("--data", default="train:2:1,train:2:4,oof:2:1,oof:2:4",
+                    help="gate data variants: MODE[:FOLDS:VIEWS], comma-separated")
+    ap.add_argument("--regularisers", default=",".join(REGULARISERS))
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("overrides", nargs="*", help="train config overrides after the profile's")
+    args = ap.parse_args()
+    logging.getLogger("lightning.pytorch").setLevel(logging.WARNING)
+    results = json.loads(args.out.read_text()) if args.out.is_file() else {}
+    for fold in parse_range(args.folds):
+        overrides = ["experiment=quick", "experiment_name=table3_quick", "data=synthetic",
+                     f"paths.output_root={args.root}", f"data.sim_seed={args.sim_seed}",
+                     "model=adaptive_fusion", f"fold={fold}", "trainer.precision=32-true",
+                     *args.overrides]
+        cfg = compose_train(overrides)
+        dm = datamodule(cfg)
+        dm.prepare_data()
+        dm.setup("fit")
+        members = {m: {**dict(cfg.model.members[m]), "fold": fold} for m in ("depth", "reflectance")}
+        x_test, y_test = dm.tensors("test")
+        row = results.setdefault(str(fold), {})
+        nets = [load_member(members[m], m) for m in ("depth", "reflectance")]
+        test = member_outputs(Variant(*nets), x_test, 256)
+        right = {m: p.argmax(1) == y_test for m, p in (("depth", test.p_depth),
+                                                       ("reflectance", test.p_reflectance))}
+        average = (test.p_depth + test.p_reflectance).argmax(1) == y_test
+        row["members"] = {**{m: float(r.float().mean()) for m, r in right.items()},
+                          "softmax_average": float(average.float().mean()),
+                          "one_right": float((right["depth"] ^ right["reflectance"]).float().mean())}
+        specs = [(spec.split(":") + ["2", "1"])[:3] for spec in args.data.split(",")]
+        for mode, k in dict.fromkeys((m, k) for m, k, _ in specs):
+            # built once with the most views; view v of a scan is the same for any count
+            most = max(int(v) for m, kk, v in specs if (m, kk) == (mode, k))
+            net = Variant(*nets, gate_data=mode, gate_folds=int(k), gate_views=most)
+            start = time.perf_counter()
+            cache = args.root / "gate_study" / f"seed{args.sim_seed}" / f"fold{fold}" / f"{mode}K{k}V{most}"
+            sub = {"accelerator": "cpu", "devices": 1, "precision": "32-true",
+                   "deterministic": True, "benchmark": True}
+            full = gate_datamodule(net, dm, members, cache, sub, seed=0)
+            built = time.perf_counter() - start
+            n = full.info["scans"]
+            for v in sorted({int(v) for m, kk, v in specs if (m, kk) == (mode, k)}):
+                gate_dm = GateDataModule(dm, GateInputs(*(t[:v * n] for t in full.inputs)),
+                                         full.y[:v * n], full.batch_size, full.info)
+                spec = f"{mode}:{k}:{v}"
+                for name in args.regularisers.split(","):
+                    entropy, temperature, dropout = REGULARISERS[name]
+                    net.set_variant(temperature, dropout)
+                    runs = []
+                    for s in range(args.seeds):
+                        fit_gate(net, gate_dm, cfg, entropy, seed=s)
+                        runs.append(score(net, test, y_test))
+                    key = f"{spec}/{name}"
+                    row[key] = {"runs": runs, "built_s": round(built, 1),
+                                "gate_train": full.info["train"]}
+                    aurocs = [r["auroc"] for r in runs if r["auroc"] is not None]
+                    print(f"fold {fold} {key:24s} acc {np.mean([r['acc'] for r in runs]) * 100:6.2f} "
+                          f"auroc {np.mean(aurocs) if aurocs else float('nan'):.3f} "
+                          f"w_r {np.mean([r['w_reflectance'] for r in runs]):.2f}  "
+                          f"(members {row['members']['depth'] * 100:.1f} / "
+                          f"{row['members']['reflectance'] * 100:.1f}, average "
+                          f"{row['members']['softmax_average'] * 100:.1f}; data {built:.0f} s)",
+                          flush=True)
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(results, indent=1))
+    summarise(results)
+
+
+def summarise(results: dict) -> None:
+    keys = sorted({k for row in results.values() for k in row if k != "members"})
+    print(f"\n{'variant':28s} {'acc':>7s} {'auroc':>6s} {'w_r':>5s}  folds")
+    ref = {m: np.mean([row["members"][m] for row in results.values()]) * 100
+           for m in ("depth", "reflectance", "softmax_average")}
+    for key in keys:
+        rows = [row[key] for row in results.values() if key in row]
+        acc = np.mean([r["acc"] for row in rows for r in row["runs"]]) * 100
+        au = [r["auroc"] for row in rows for r in row["runs"] if r["auroc"] is not None]
+        w = np.mean([r["w_reflectance"] for row in rows for r in row["runs"]])
+        print(f"{key:28s} {acc:7.2f} {np.mean(au) if au else float('nan'):6.3f} {w:5.2f}  {len(rows)}")
+    print("members: depth %.2f, reflectance %.2f, softmax average %.2f" % tuple(ref.values()))
+
+
+if __name__ == "__main__":
+    main()

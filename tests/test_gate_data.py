@@ -1,0 +1,202 @@
+"""What the adaptive fusion's gate trains on (``model.gate_data``): the validation set holds no
+training scan, a cross-fitted member never scores a scan it trained on, and a gate whose data
+shows one member always wrong learns to trust the other."""
+
+from types import SimpleNamespace
+
+import lightning as L
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from mpo_lightning.callbacks.gate import gate_auroc
+from mpo_lightning.core.errors import ConfigError
+from mpo_lightning.models import AdaptiveFusion, create, register_model, unregister_model
+from mpo_lightning.models.gate_data import (
+    GateDataModule,
+    GateInputs,
+    cross_fit,
+    gate_datamodule,
+    member_outputs,
+    set_groups,
+)
+from mpo_lightning.models.module import PlaceClassifier
+from tests.helpers import tiny_config
+
+QUIET = {"logger": False, "enable_checkpointing": False, "enable_model_summary": False,
+         "enable_progress_bar": False, "num_sanity_val_steps": 0, "limit_val_batches": 0,
+         "accelerator": "cpu", "devices": 1}
+
+
+def _member_checkpoint(path, model: str, modality: str, val_split: str, epochs: int = 1,
+                       lr: float = 1e-2, **model_kwargs) -> dict:
+    """A checkpoint of an untrained member in the layout ``train`` writes (what the fusion
+    and the cross-fit read of it)."""
+    torch.manual_seed(0)
+    net = create(model, in_channels=1, **model_kwargs)
+    torch.save({"state_dict": {f"net.{k}": v for k, v in net.state_dict().items()},
+                "hyper_parameters": {"model_name": model, "modality": modality, "in_channels": 1,
+                                     "model_kwargs": model_kwargs, "lr": lr, "momentum": 0.9,
+                                     "weight_decay": 0.0, "schedule": "constant", "fold": 0,
+                                     "class_names": ["c"] * 6},
+                "datamodule_hyper_parameters": {"val_split": val_split, "batch_size": 16},
+                "epoch": epochs - 1}, path)
+    return {"model": model, "ckpt": str(path), "fold": 0}
+
+
+def _members(tmp_path, val_split: str) -> dict:
+    return {"depth": _member_checkpoint(tmp_path / "d.ckpt", "vgg", "depth", val_split, width=0.125),
+            "reflectance": _member_checkpoint(tmp_path / "r.ckpt", "vgg_hcc_rwmp", "reflectance",
+                                              val_split, width=0.125)}
+
+
+def _fusion(members: dict, **kw) -> AdaptiveFusion:
+    from mpo_lightning.models import load_member
+
+    return AdaptiveFusion(*(load_member(members[m], m) for m in ("depth", "reflectance")), **kw)
+
+
+def _fold(cache_dir, tmp_path, *overrides):
+    from hydra.utils import instantiate
+
+    cfg = tiny_config("model=adaptive_fusion", *overrides, cache_dir=cache_dir, output_root=tmp_path)
+    dm = instantiate(cfg.data)
+    dm.prepare_data()
+    dm.setup("fit")
+    return dm
+
+
+class _Seen(L.Callback):
+    """Every batch the gate's loss was computed on, as the training step received it."""
+
+    def __init__(self):
+        self.depth: list[torch.Tensor] = []
+
+    def on_train_batch_start(self, trainer, pl_module, batch, batch_idx):
+        self.depth.append(batch[0].depth.float())
+
+
+def test_gate_data_val_never_puts_a_training_scan_into_the_gates_loss(cache_dir, tmp_path):
+    members = _members(tmp_path, "set")
+    dm = _fold(cache_dir, tmp_path)
+    fusion = _fusion(members, gate_data="val")
+    gate_dm = gate_datamodule(fusion, dm, members, tmp_path, {"accelerator": "cpu"})
+    seen = _Seen()
+    trainer = L.Trainer(max_epochs=2, callbacks=[seen], **QUIET)
+    trainer.fit(PlaceClassifier(fusion, lr=1e-2, model_name="adaptive_fusion"), datamodule=gate_dm)
+    rows = torch.cat(seen.depth).flatten(1)
+    batch = int(dm.hparams.eval_batch_size)
+    per_split = {s: member_outputs(fusion, dm.tensors(s)[0], batch).depth.float().flatten(1)
+                 for s in ("train", "val")}
+    closest = {s: torch.cdist(rows, f, compute_mode="donot_use_mm_for_euclid_dist").min(1).values
+               for s, f in per_split.items()}
+    assert len(rows) == 2 * dm.counts["val"]  # every validation scan, each epoch
+    assert (closest["val"] == 0).all()  # each row is a validation scan's own features
+    assert (closest["train"] > 0).all()  # and none is a training scan's
+
+
+def test_gate_data_val_refuses_members_that_trained_on_the_validation_set(cache_dir, tmp_path):
+    members = _members(tmp_path, "none")
+    dm = _fold(cache_dir, tmp_path)
+    with pytest.raises(ConfigError, match="depth member was trained with data.val_split=none"):
+        gate_datamodule(_fusion(members, gate_data="val"), dm, members, tmp_path, {})
+    dm = _fold(cache_dir, tmp_path, "data.val_split=none")
+    members = _members(tmp_path, "set")
+    with pytest.raises(ConfigError, match="data.val_split=none gives no whole set"):
+        gate_datamodule(_fusion(members, gate_data="val"), dm, members, tmp_path, {})
+
+
+class _Pixels(nn.Module):
+    """A member that can memorise: a linear classifier on the raw pixels (its "pool5")."""
+
+    def __init__(self, in_channels: int = 1, num_classes: int = 6, **kw):
+        super().__init__()
+        self.fc2 = nn.Linear(in_channels * 32 * 384, num_classes)
+
+    def forward_features(self, x):
+        return x
+
+    def classify(self, f):
+        return self.fc2(torch.flatten(f, 1))
+
+    def forward(self, x):
+        return self.classify(x)
+
+
+def _no_augmentation():
+    return SimpleNamespace(augment_batch=lambda x, channels: x)
+
+
+def test_gate_data_oof_no_member_scores_a_scan_it_trained_on(tmp_path):
+    # random labels on noise: a member scores its own training scans right (memorised), any
+    # other scan at chance, so out-of-fold accuracy tells whether a scan leaked
+    register_model("pixels")(_Pixels)
+    try:
+        g = torch.Generator().manual_seed(0)
+        n = 72
+        x = torch.rand(n, 2, 32, 384, generator=g)
+        y = torch.randint(0, 6, (n,), generator=g)
+        sets = np.repeat(np.arange(6), n // 6)
+        recipe = {"model_name": "pixels", "model_kwargs": {}, "epochs": 25, "batch_size": 12,
+                  "optim": {"lr": 0.05, "momentum": 0.9, "weight_decay": 0.0, "schedule": "constant"}}
+        recipes = {"depth": recipe, "reflectance": recipe}
+        p_d, p_r = cross_fit(recipes, _no_augmentation(),
+                             x, y, sets, 3, [x], {"accelerator": "cpu", "devices": 1}, seed=0)
+        for p in (p_d, p_r):
+            assert p.shape == (n, 6)
+            torch.testing.assert_close(p.sum(1), torch.ones(n))
+            assert (p.argmax(1) == y).float().mean() < 0.45
+        # the same recipe, each scan's copy in the other group: the copies' scores are of
+        # scans their member trained on, and memorised (else the check above could not fail)
+        twice, labels = torch.cat([x, x]), torch.cat([y, y])
+        p_own, _ = cross_fit(recipes, _no_augmentation(), twice, labels,
+                             np.concatenate([2 * sets, 2 * sets + 1]), 2, [twice],
+                             {"accelerator": "cpu", "devices": 1}, seed=0)
+        assert (p_own.argmax(1) == labels).float().mean() > 0.9
+    finally:
+        unregister_model("pixels")
+
+
+def test_cross_fitting_groups_are_whole_sets_that_cover_the_training_sets():
+    sets = np.array([1, 1, 2, 3, 3, 3, 5, 6, 8, 9])
+    groups = set_groups(sets, 3)
+    assert sorted(np.concatenate(groups).tolist()) == [1, 2, 3, 5, 6, 8, 9]
+    assert all(not set(a) & set(b) for i, a in enumerate(groups) for b in groups[i + 1:])
+    with pytest.raises(ConfigError, match="only 7 scanning sets"):
+        set_groups(sets, 8)
+
+
+@pytest.mark.parametrize("right", ["reflectance", "depth"])
+def test_a_gate_shown_one_member_always_wrong_learns_to_trust_the_other(right):
+    torch.manual_seed(0)
+    fusion = AdaptiveFusion(create("vgg", width=0.125), create("vgg_hcc_rwmp", width=0.125))
+    n = 256
+    y = torch.randint(0, 6, (n,))
+    good, bad = (torch.nn.functional.one_hot(c, 6) * 0.85 + 0.025 for c in (y, (y + 1) % 6))
+    p = {"depth": good if right == "depth" else bad, "reflectance": good if right != "depth" else bad}
+
+    def inputs(k):  # features that say nothing of which member is right
+        return GateInputs(torch.rand(k, 64, 1, 12), torch.rand(k, 64, 1, 12), p["depth"][:k],
+                          p["reflectance"][:k])
+
+    gate_dm = GateDataModule(None, inputs(n), y, 32, {})
+    trainer = L.Trainer(max_epochs=8, **QUIET)
+    trainer.fit(PlaceClassifier(fusion, lr=1e-2, schedule="cosine", model_name="adaptive_fusion"),
+                datamodule=gate_dm)
+    fusion.eval()
+    with torch.no_grad():
+        fusion(inputs(64)._replace(depth=torch.rand(64, 64, 1, 12)))
+    w = fusion.last_weights[:, 1 if right == "reflectance" else 0]
+    assert w.mean() > 0.9, w.mean()
+
+
+def test_gate_auroc_ranks_w_reflectance_on_the_scans_only_one_member_gets_right():
+    y = torch.zeros(6, dtype=torch.long)
+    hot = torch.eye(6)
+    p_d = hot[[0, 0, 1, 1, 0, 1]]  # depth right on scans 0, 1, 4
+    p_r = hot[[1, 1, 0, 0, 0, 1]]  # reflectance right on 2, 3, 4; both wrong on 5
+    # exactly one right: 0, 1 (depth), 2, 3 (reflectance); 4 and 5 do not count
+    w_r = torch.tensor([0.1, 0.6, 0.5, 0.9, 0.0, 1.0])
+    assert gate_auroc(w_r, p_d, p_r, y) == pytest.approx(0.75)  # 3 of the 4 pairs ordered
+    assert gate_auroc(w_r, p_d, p_d, y) is None  # no scan with only one right
