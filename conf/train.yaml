@@ -21,7 +21,8 @@ seed: 0
 trust_checkpoint: false   # true: unpickle resume / member checkpoints the unsafe way (only for files you trust)
 init_from: null           # a checkpoint of ours whose weights this run starts from (same model, width, channels)
 freeze: null              # features: only the fully connected head trains (convolutions and their batch norms kept)
-run_dir: ${paths.output_root}/${experiment_name}/${model.name}/${data.modality}/fold=${fold}
+variant: null             # a table row's named variant (conf/table): its runs in <experiment>/<variant>/<model>/...
+run_dir: ${paths.output_root}/${experiment_name}/${mpo_subdir:${variant}}${model.name}/${data.modality}/fold=${fold}
 
 # Speed knobs (see docs/performance.md). Grad-CAM always runs in fp32 on the
 # uncompiled module.

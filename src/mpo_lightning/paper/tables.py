@@ -21,7 +21,9 @@ TABLES_DIR = Path(__file__).resolve().parents[1] / "conf" / "table"
 
 def load_table(name: str) -> dict:
     """``conf/table/<name>.yaml``: the table's sweeps (for the driver) and rows (for the report):
-    each row (paper's table, input, approach = our model, our modality)."""
+    each row (paper's table, input, approach = our model, our modality, variant), the variant
+    (None where the row does not name one) the runs' ``variant``: the same model under other
+    settings, in its own folder."""
     from omegaconf import OmegaConf
 
     path = TABLES_DIR / f"{name}.yaml"
@@ -29,7 +31,7 @@ def load_table(name: str) -> dict:
         raise ConfigError(f"table={name!r}: no {path} (tables: "
                           f"{', '.join(sorted(p.stem for p in TABLES_DIR.glob('*.yaml')))})")
     spec = OmegaConf.to_container(OmegaConf.load(path))
-    spec["rows"] = [tuple(r) for r in spec["rows"]]
+    spec["rows"] = [(*r, None) if len(r) == 4 else tuple(r) for r in spec["rows"]]
     return spec
 
 
@@ -49,12 +51,13 @@ def paper_results() -> dict:
 
 
 def collect(root: Path) -> dict:
-    """(model, modality) -> {fold: metrics} from every metrics.json under ``root``."""
+    """(model, modality, variant) -> {fold: metrics} from every metrics.json under ``root``."""
     runs: dict = {}
     for path in sorted(Path(root).rglob("metrics.json")):
         try:
             m = json.loads(path.read_text())
-            runs.setdefault((m["model"], m["modality"]), {})[int(m["fold"])] = m
+            variant = (m.get("config") or {}).get("variant")
+            runs.setdefault((m["model"], m["modality"], variant), {})[int(m["fold"])] = m
         except (OSError, ValueError, KeyError):
             continue  # an unreadable file is a missing fold, reported as such
     return runs
@@ -64,10 +67,11 @@ def build(root: Path, table: str = "table3", n_folds: int = 10) -> list[dict]:
     paper = paper_results()
     runs = collect(root)
     rows = []
-    for key_table, inp, approach, modality in load_table(table)["rows"]:
-        folds = runs.get((approach, modality), {})
+    for key_table, inp, approach, modality, variant in load_table(table)["rows"]:
+        folds = runs.get((approach, modality, variant), {})
         present = sorted(f for f in folds if f < n_folds)
-        row = {"input": inp, "approach": approach, "n_folds": len(present),
+        label = f"{approach} ({variant})" if variant else approach
+        row = {"input": inp, "approach": label, "n_folds": len(present),
                "missing": [f for f in range(n_folds) if f not in folds],
                "paper": paper.get((key_table, inp, approach), {})}
         for c in COLUMNS:

@@ -15,6 +15,7 @@ CONF = Path(__file__).resolve().parents[1] / "conf"
 
 OmegaConf.register_new_resolver("mpo_precision", default_precision, replace=True)
 OmegaConf.register_new_resolver("mpo_deterministic", default_deterministic, replace=True)
+OmegaConf.register_new_resolver("mpo_subdir", lambda name: f"{name}/" if name else "", replace=True)
 OmegaConf.register_new_resolver("mpo_cuda", lambda: __import__("torch").cuda.is_available(),
                                 replace=True)
 

@@ -22,7 +22,8 @@ LATER_OPTIONS = (("data", "reflectance", "raw"), ("data", "randomize", "falloff"
                  ("data", "randomize", "laser_gain", None), ("init_from", None), ("freeze", None),
                  ("data", "augment", "range_cut", None), ("data", "target", None),
                  ("data", "target_weight", 1.0), ("data", "randomize", "speckle", None),
-                 ("data", "randomize", "albedo", None), ("data", "randomize", "open_streets", None))
+                 ("data", "randomize", "albedo", None), ("data", "randomize", "open_streets", None),
+                 ("variant", None))
 
 
 def config_key(cfg: DictConfig, resumable: bool = False, legacy: bool = False) -> str:
