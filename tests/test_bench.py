@@ -53,3 +53,28 @@ def test_deploy_bench_measures_the_int8_model_beside_the_model_it_replaces(cache
     torch.save(ckpt, other)
     with pytest.raises(ConfigError, match="--reference .*tested on other scans"):
         bench.bench_deploy(str(FIXTURE), str(other), cache=cache)  # refused before measuring
+
+
+def test_a_failing_bench_is_a_failed_figure_and_the_others_are_still_written(tmp_path, capsys):
+    """``--only deploy projection`` with a checkpoint that is not there: deploy's failure is
+    recorded with its reason, projection is measured, the JSON holds both, and the exit is 1."""
+    out = tmp_path / "b.json"
+    code = bench.main(["--only", "deploy", "projection", "--ckpt", str(tmp_path / "none.ckpt"),
+                       "--json", str(out)])
+    r = json.loads(out.read_text())["results"]
+    assert code == 1
+    assert "none.ckpt: no such file" in r["deploy_failed"]
+    assert r["projection_points"] == 70_000
+    assert "deploy_failed" in capsys.readouterr().out
+
+
+def test_a_refused_int8_export_leaves_the_deploy_bench_measuring_the_rest(cache_dir, monkeypatch):
+    from mpo_lightning import quantize
+    from tests.test_export import FIXTURE
+
+    monkeypatch.setattr(quantize, "AGREEMENT", 1.01)  # no int8 model agrees that well
+    out = bench.bench_deploy(str(FIXTURE), cache=str(cache_dir / "synthetic-tiny-seed0"),
+                             copies=2, calib_n=32, rounds=1)
+    assert "int8 picks fp32's category on only" in out["deploy_int8_refused"]
+    assert out["deploy_onnx_fp32_test_accuracy"] >= 0 and out["deploy_onnx_fp32_stream_scans_per_s"] > 0
+    assert not any(k.startswith("deploy_onnx_int8") for k in out)

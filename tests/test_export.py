@@ -1,6 +1,7 @@
 """ONNX export: the zoo's models in ONNX Runtime give PyTorch's probabilities."""
 
 import json
+import re
 
 import numpy as np
 import onnx
@@ -96,6 +97,51 @@ def test_int8_export_agrees_with_fp32_on_held_out_scans_and_predict_reads_it(cac
     rows = {f.name: predict([f"ckpt={f}", f"input={scan}", f"out={tmp_path / (f.stem + '.csv')}"])[0]
             for f in (fp32, int8)}
     assert rows["m8.onnx"]["category"] == rows["m32.onnx"]["category"]
+
+
+def _changing_int8(cache_dir):
+    """A model whose answers vary from scan to scan (untrained: the fixture's answers do not),
+    its hyper-parameters, and the fixture's fold: int8 calibrated on blank scans changes them."""
+    from mpo_lightning.models.inference import load_model
+    from mpo_lightning.quantize import cache_scans, fold_data
+
+    _, hp = load_model(FIXTURE)
+    calib, held, _ = cache_scans(fold_data(FIXTURE, cache_dir / "synthetic-tiny-seed0"), 16)
+    torch.manual_seed(0)
+    return create("vgg", width=0.125).eval(), hp, calib * 0, held
+
+
+def test_a_refused_int8_export_names_each_scan_whose_category_changed(cache_dir, tmp_path, caplog):
+    """int8 calibrated on blank scans changes real answers: the refusal gives the share, the
+    accuracy against the labels and the changed scans with fp32's and int8's answers; nothing
+    is written. ``check=false`` writes the same model with a warning and says so in its
+    metadata, and the refusal's scans are the ones whose category differs between the two."""
+    from mpo_lightning.quantize import probabilities
+
+    net, hp, blank, held = _changing_int8(cache_dir)
+    out = tmp_path / "m8.onnx"
+    with pytest.raises(ExportError) as refused:
+        export(net, hp, out, int8=(blank, held, "blank scans"))
+    said = str(refused.value)
+    assert list(tmp_path.iterdir()) == []
+    assert re.search(r"m8.onnx: int8 picks fp32's category on only [\d.]+% of 24 held-out scans "
+                     r"\(< 99%\); right on [\d.]+% of them, fp32 on [\d.]+%; changed: ", said)
+    with caplog.at_level("WARNING"):
+        export(net, hp, out, check=False, int8=(blank, held, "blank scans"))
+    assert "check=false: written without comparing" in caplog.text
+    meta = {p.key: p.value for p in onnx.load(str(out)).metadata_props}
+    assert meta["checked"] == "false" and meta["precision"] == "int8"
+    export(net, hp, tmp_path / "m32.onnx")
+    fp32, int8 = (probabilities(f, held.x) for f in (tmp_path / "m32.onnx", out))
+    changed = np.flatnonzero(fp32.argmax(1) != int8.argmax(1))
+    assert 0 < len(changed) < len(held.x)
+    for i in changed[:5]:  # the message shows five
+        want = (f"{held.names[i]}: fp32 {CATEGORIES[fp32[i].argmax()]} {fp32[i].max():.2f} -> "
+                f"int8 {CATEGORIES[int8[i].argmax()]} {int8[i].max():.2f} (true {CATEGORIES[held.y[i]]})")
+        assert want in said
+    assert f"and {len(changed) - 5} more" in said if len(changed) > 5 else True
+    for i in np.flatnonzero(fp32.argmax(1) == int8.argmax(1)):
+        assert f"{held.names[i]}: " not in said
 
 
 def test_an_int8_export_that_disagrees_is_refused_and_nothing_is_written(cache_dir, tmp_path,

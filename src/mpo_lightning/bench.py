@@ -4,6 +4,7 @@ its goal, references timed side by side in the same process."""
 from __future__ import annotations
 
 import argparse
+import logging
 import math
 import sys
 import time
@@ -12,7 +13,10 @@ from pathlib import Path
 import numpy as np
 
 from .core.cli import run_tool
+from .core.errors import MPOError
 from .data.projection import HDL32E, Sensor, resize_bilinear, to_panorama
+
+log = logging.getLogger(__name__)
 
 
 def _best_of(fn, repeat: int = 5, number: int = 20) -> float:
@@ -667,7 +671,7 @@ def bench_deploy(ckpt: str | None = None, reference: str | None = None, cache: s
     import torch
 
     from .core.errors import ConfigError
-    from .export import export
+    from .export import ExportError, export
     from .models.inference import forward, inference_dtype, load_model, prepare_for_inference, probabilities
     from .quantize import agreement, cache_scans, fold_data
     from .sim2real import PREDICT as PROBE_OPTIONS
@@ -683,8 +687,8 @@ def bench_deploy(ckpt: str | None = None, reference: str | None = None, cache: s
                               dm.tensors("test")[0].numpy()):
             raise ConfigError(f"--reference {reference}: tested on other scans than --ckpt {ckpt} "
                               "(another fold, preset or cache): give a checkpoint of the same fold")
-    calib, test, _ = cache_scans(dm, calib_n)
-    y = dm.tensors("test")[1].numpy()
+    calib, held, _ = cache_scans(dm, calib_n)
+    test, y = held.x, held.y
     one, sixteen = test[:1], test[:16]
     out = {"deploy_test_scans": float(len(test))}
 
@@ -707,24 +711,40 @@ def bench_deploy(ckpt: str | None = None, reference: str | None = None, cache: s
     with tempfile.TemporaryDirectory() as tmp:
         fp32, int8 = Path(tmp) / "m.onnx", Path(tmp) / "m8.onnx"
         export(net, hp, fp32)
-        export(net, hp, int8, int8=(calib, test, "bench"))
+        try:
+            export(net, hp, int8, int8=(calib, held, "bench"))
+        except ExportError as exc:  # a refused int8 model: a failed figure, the rest measured
+            out["deploy_int8_refused"] = str(exc)
+            int8 = None
         for name, path in (("onnx_fp32", fp32), ("onnx_int8", int8)):
-            session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
-            measure(name, lambda x, s=session: s.run(None, {"panorama": x})[0])
-        agree = agreement(fp32, int8, test)
-        right = _probe_right({"fp32": (ckpt, PROBE_OPTIONS), "int8": (int8, ())}, tmp)
+            if path is not None:
+                session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+                measure(name, lambda x, s=session: s.run(None, {"panorama": x})[0])
         drive = _drive(tmp, copies)
-        out["deploy_onnx_int8_stream_scans_per_s"] = _stream(int8, drive, tmp)[1]
+        out["deploy_onnx_fp32_stream_scans_per_s"] = _stream(fp32, drive, tmp)[1]
+        if int8 is None:
+            right = _probe_right({"fp32": (ckpt, PROBE_OPTIONS)}, tmp)
+        else:
+            agree = agreement(fp32, int8, held)
+            right = _probe_right({"fp32": (ckpt, PROBE_OPTIONS), "int8": (int8, ())}, tmp)
+            out["deploy_onnx_int8_stream_scans_per_s"] = _stream(int8, drive, tmp)[1]
         if reference:
             out["deploy_reference_fp32_test_accuracy"] = accuracy(torch_run(ref_net, ref_hp), test)
             out["deploy_reference_fp32_stream_scans_per_s"] = _stream(reference, drive, tmp, PROBE_OPTIONS)[1]
             right.update(_probe_right({"reference": (reference, PROBE_OPTIONS)}, tmp))
+    if int8 is None:
+        if right:
+            out["deploy_probe_scans"] = float(len(right["scans"]))
+            out["deploy_probe_fp32_right"] = float(len(right["fp32"]))
+        return out
     out["deploy_int8_same_category"] = agree["same_category"]
     out["deploy_int8_max_prob_diff"] = agree["max_prob_diff"]
     out["deploy_int8_accuracy_loss_points"] = (out["deploy_onnx_fp32_test_accuracy"]
                                                - out["deploy_onnx_int8_test_accuracy"])
     out["deploy_int8_speedup_vs_onnx_fp32"] = (out["deploy_onnx_fp32_latency_ms"]
                                                / out["deploy_onnx_int8_latency_ms"])
+    out["deploy_int8_stream_over_onnx_fp32"] = (out["deploy_onnx_int8_stream_scans_per_s"]
+                                                / out["deploy_onnx_fp32_stream_scans_per_s"])
     if right:
         out["deploy_probe_scans"] = float(len(right["scans"]))
         out["deploy_probe_fp32_right"] = float(len(right["fp32"]))
@@ -785,6 +805,7 @@ GOALS = {
     "deploy_int8_accuracy_loss_points": ("<=", 1.0),
     "deploy_int8_probe_lost": ("<=", 0.0),  # real probe scans fp32 gets right and int8 not
     "deploy_onnx_int8_stream_scans_per_s": (">=", 30.0),  # 3x a 10 Hz sensor, end to end
+    "deploy_int8_stream_over_onnx_fp32": (">", 1.0),  # int8 only where it is the faster
     # against the model it replaces (--reference: the full-width fp32 one)
     "deploy_int8_loss_vs_reference_points": ("<=", 1.0),
     "deploy_int8_probe_lost_vs_reference": ("<=", 0.0),
@@ -811,11 +832,14 @@ def _print(figures: dict) -> bool:
     ok = True
     for key, value in figures.items():
         goal = GOALS.get(key)
-        if isinstance(value, str):
+        if isinstance(value, str) and key.endswith(("_failed", "_refused")):
+            ok = False
+            print(f"{key:34s} FAILED: {value}")
+        elif isinstance(value, str):
             print(f"{key:34s} {value:>12s}")
         elif goal:
             op, target = goal
-            met = value <= target if op == "<=" else value >= target
+            met = {"<=": value <= target, ">=": value >= target, ">": value > target}[op]
             ok &= met
             print(f"{key:34s} {value:12.3f}   goal {op} {target:g}   {'ok' if met else 'MISSED'}")
         else:
@@ -835,13 +859,22 @@ def main(argv: list[str] | None = None) -> int:
     results: dict = _machine()
     ok = _print(results)
     names = args.only or list(BENCHES)
+    failed = {}
     for i, name in enumerate(names, 1):  # printed as each finishes: the whole set takes minutes
         print(f"# [{i}/{len(names)}] {name}", flush=True)
-        figures = (BENCHES[name](args.ckpt) if name == "precision"
-                   else BENCHES[name](args.ckpt, args.reference) if name == "deploy"
-                   else BENCHES[name]())
+        try:
+            figures = (BENCHES[name](args.ckpt) if name == "precision"
+                       else BENCHES[name](args.ckpt, args.reference) if name == "deploy"
+                       else BENCHES[name]())
+        except Exception as exc:  # one failing part loses its own figures, not the others'
+            if not isinstance(exc, MPOError):
+                log.exception("bench %s failed", name)
+            figures = {f"{name}_failed": f"{type(exc).__name__}: {exc}"}
+            failed[name] = figures[f"{name}_failed"]
         ok &= _print(figures)
         results.update(figures)
+    if failed:
+        print(f"failed: {', '.join(failed)} (the other figures were measured)", flush=True)
     if args.json:
         from .core.io import atomic_write_json
 

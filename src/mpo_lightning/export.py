@@ -11,7 +11,8 @@ written.
 ``quantize=int8`` writes the model quantized for CPUs without fast bf16 (ONNX Runtime static
 quantization: int8 weights per channel, uint8 activations calibrated on ``calib=``, by default
 the checkpoint's own training cache). It is checked against its fp32 export on held-out scans
-(the cache's test split): the same category on at least 99 % of them, or nothing is written.
+(the cache's test split): the same category on at least 99 % of them, or nothing is written
+and the refusal names the scans that changed, with fp32's and int8's answers.
 """
 
 from __future__ import annotations
@@ -34,7 +35,9 @@ USAGE = __doc__.strip() + """
   optional: opset=18 check=true trust_checkpoint=false (true: unpickle a checkpoint that wants
   more than our own types, which runs its code)
   quantize=none|int8 calib=<cache folder, or scan files: a file, folder or glob> (default: the
-  checkpoint's training cache) calib_n=256 (calibration scans)"""
+  checkpoint's training cache) calib_n=256 (calibration scans) probe=<labels csv> (labelled real
+  scans on which int8 is compared with fp32 too; reported)
+  check=false: nothing compared, written with a warning and metadata checked=false"""
 TOLERANCE = 1e-4
 REAL_PANORAMA = "sparse_mpo_depth_sample.npy"
 
@@ -110,11 +113,14 @@ def check_inputs(hp: dict, real_dir: Path | None = None) -> tuple[torch.Tensor, 
 
 
 def export(net: nn.Module, hp: dict, out: Path, opset: int = 18, check: bool = True,
-           real_dir: Path | None = None, int8: tuple | None = None) -> dict:
+           real_dir: Path | None = None, int8: tuple | None = None, probe=None) -> dict:
     """Write ``net`` (a checkpoint's network, :func:`load_checkpoint_model`) to ``out``;
-    returns what the check measured. ``int8``: (calibration panoramas, held-out panoramas,
-    what they are) of :func:`mpo_lightning.quantize.calibration_scans`: the model is written
-    quantized, once it agrees with its fp32 export on the held-out ones."""
+    returns what the check measured. ``int8``: (calibration panoramas, held-out scans, what
+    they are) of :func:`mpo_lightning.quantize.calibration_scans`: the model is written
+    quantized, once it agrees with its fp32 export on the held-out ones; ``probe``: labelled
+    scans (:func:`~mpo_lightning.quantize.probe_scans`) whose answers are compared too.
+    ``check=False`` compares nothing (ONNX Runtime against PyTorch, int8 against fp32): the
+    model is written with a warning, and its metadata says it was not checked."""
     import onnx
 
     from .models.registry import model_spec
@@ -125,13 +131,17 @@ def export(net: nn.Module, hp: dict, out: Path, opset: int = 18, check: bool = T
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
     qtmp = out.with_name(f".{out.name}.int8-{os.getpid()}")
+    checked = {"checked": "true" if check else "false"}
+    if not check:
+        log.warning("%s: check=false: written without comparing ONNX Runtime with PyTorch%s",
+                    out, " nor int8 with fp32" if int8 is not None else "")
     try:
         torch.onnx.export(model, (x[:2],), tmp, input_names=["panorama"],
                           output_names=["probabilities"], opset_version=opset, dynamo=True,
                           dynamic_shapes=({0: torch.export.Dim("batch")},), verbose=False,
                           external_data=False)  # one file to copy onto the robot
         proto = onnx.load(str(tmp))
-        _with_metadata(proto, {**metadata(hp), "precision": "fp32"})
+        _with_metadata(proto, {**metadata(hp), "precision": "fp32", **checked})
         onnx.save(proto, str(tmp))
         report = {"checked_on": names, "max_abs_diff": None}
         if check:
@@ -140,17 +150,15 @@ def export(net: nn.Module, hp: dict, out: Path, opset: int = 18, check: bool = T
                 raise ExportError(f"{out}: ONNX Runtime's probabilities differ from PyTorch's by "
                                   f"{diff:.2e} (> {TOLERANCE:g}) on {len(names)} scans; not written")
         if int8 is not None:
-            from .quantize import AGREEMENT, agreement, quantize_int8
+            from .quantize import quantize_int8
 
             calib, held_out, what = int8
             quantize_int8(tmp, qtmp, calib)
-            report["int8"] = agree = {**agreement(tmp, qtmp, held_out), "calibration": what}
-            if agree["same_category"] < AGREEMENT:
-                raise ExportError(f"{out}: int8 picks fp32's category on only "
-                                  f"{agree['same_category']:.1%} of {agree['n']} held-out scans "
-                                  f"(< {AGREEMENT:.0%}); not written")
+            if check:
+                report["int8"] = check_int8(out, tmp, qtmp, held_out, what, probe)
             proto = onnx.load(str(qtmp))
-            _with_metadata(proto, {**metadata(hp), "precision": "int8", "calibration": what})
+            _with_metadata(proto, {**metadata(hp), "precision": "int8", "calibration": what,
+                                   **checked})
             onnx.save(proto, str(qtmp))
             os.replace(qtmp, out)
         else:
@@ -160,6 +168,24 @@ def export(net: nn.Module, hp: dict, out: Path, opset: int = 18, check: bool = T
         qtmp.unlink(missing_ok=True)
     report["ops"] = sorted({n.op_type for n in proto.graph.node})
     return report
+
+
+def check_int8(out: Path, fp32: Path, int8: Path, held_out, what: str, probe=None) -> dict:
+    """int8 against fp32 on the held-out scans (and the probe's): the report, or an
+    :class:`ExportError` naming the scans whose category changed."""
+    from .quantize import AGREEMENT, agreement, describe_changes
+
+    agree = {**agreement(fp32, int8, held_out), "calibration": what}
+    if probe is not None:
+        agree["probe"] = agreement(fp32, int8, probe)
+    if agree["same_category"] < AGREEMENT:
+        accuracy = (f"; right on {agree['int8_accuracy']:.1%} of them, fp32 on "
+                    f"{agree['fp32_accuracy']:.1%}" if "int8_accuracy" in agree else "")
+        raise ExportError(f"{out}: int8 picks fp32's category on only {agree['same_category']:.1%} "
+                          f"of {agree['n']} held-out scans (< {AGREEMENT:.0%}){accuracy}; changed: "
+                          f"{describe_changes(agree)}; not written (check=false writes it "
+                          "unchecked)")
+    return agree
 
 
 def _with_metadata(proto, meta: dict[str, str]) -> None:
@@ -186,31 +212,47 @@ def main(argv: list[str] | None = None) -> int:
     import sys
 
     from .models.inference import load_model
+    from .quantize import describe_changes
 
     args = parse_key_values(sys.argv[1:] if argv is None else argv, ("ckpt", "out"),
                             {"opset": "18", "check": "true", "trust_checkpoint": "false",
-                             "quantize": "none", "calib": None, "calib_n": "256"}, USAGE)
+                             "quantize": "none", "calib": None, "calib_n": "256", "probe": None},
+                            USAGE)
     if not str(args["out"]).endswith(".onnx"):
         raise ConfigError(f"out={args['out']}: an .onnx file")
     if args["quantize"] not in ("none", "int8"):
         raise ConfigError(f"quantize={args['quantize']}: none or int8")
     trust = truthy(args["trust_checkpoint"], "trust_checkpoint")
     net, hp = load_model(args["ckpt"], trust)
-    int8 = None
+    int8 = probe = None
+    if args["probe"] and args["quantize"] != "int8":
+        raise ConfigError("probe=: compares int8 with fp32 on labelled scans; give quantize=int8")
     if args["quantize"] == "int8":
-        from .quantize import calibration_scans
+        from .quantize import calibration_scans, probe_scans
 
         int8 = calibration_scans(args["ckpt"], hp, args["calib"], int(args["calib_n"]), trust)
+        probe = probe_scans(args["probe"], hp) if args["probe"] else None
     report = export(net, hp, Path(args["out"]), int(args["opset"]), truthy(args["check"], "check"),
-                    int8=int8)
+                    int8=int8, probe=probe)
     checked = (f"checked in ONNX Runtime on {len(report['checked_on'])} scans: probabilities "
                f"within {report['max_abs_diff']:.1e} of PyTorch's" if report["max_abs_diff"] is not None
                else "not checked (check=false)")
     print(f"{args['out']}: {hp['model_name']} on {hp.get('modality')}, {checked}")
-    if int8 is not None:
+    if "int8" in report:
         a = report["int8"]
         print(f"  int8, calibrated on {a['calibration']}: fp32's category on {a['same_category']:.1%} "
-              f"of {a['n']}, probabilities within {a['max_prob_diff']:.3f} (mean {a['mean_prob_diff']:.4f})")
+              f"of {a['n']}, probabilities within {a['max_prob_diff']:.3f} (mean {a['mean_prob_diff']:.4f})"
+              + (f"; right on {a['int8_accuracy']:.1%} (fp32 {a['fp32_accuracy']:.1%})"
+                 if "int8_accuracy" in a else ""))
+        if a["changed"]:
+            print(f"  changed: {describe_changes(a)}")
+        if "probe" in a:
+            p = a["probe"]
+            print(f"  probe ({p['n']} labelled scans): fp32 right on {round(p['fp32_accuracy'] * p['n'])}, "
+                  f"int8 on {round(p['int8_accuracy'] * p['n'])}; fp32's category on "
+                  f"{p['same_category']:.0%}" + (f"; lost: {', '.join(p['lost'])}" if p["lost"] else ""))
+    elif int8 is not None:
+        print("  int8, not checked against fp32 (check=false)")
     return 0
 
 

@@ -246,6 +246,7 @@ class MPODataModule(L.LightningDataModule):
         y = torch.from_numpy(cache.category)
         self.counts = {k: len(v) for k, v in split.items()}
         self.sets = {k: np.asarray(cache.set[v]) for k, v in split.items()}  # cross-fitting groups by set
+        self.sources = {k: [cache.source[i] for i in v] for k, v in split.items()}  # what each scan is
         log.info("fold %d (%s): train %d, val %d, test %d scans", h.fold, self.modality,
                  *self.counts.values())
         # a whole fold fits on the device (34,200 scans in float16: 1.7 GB); setup moves it
