@@ -24,7 +24,6 @@ from pathlib import Path
 import lightning as L
 import numpy as np
 import torch
-import torch.nn.functional as F
 
 from mpo_lightning.callbacks.gate import gate_auroc
 from mpo_lightning.core.cli import parse_range
@@ -39,10 +38,9 @@ from mpo_lightning.models.module import PlaceClassifier
 from mpo_lightning.models.zoo.fusion import AdaptiveFusion
 from mpo_lightning.runs.config import compose_train, datamodule
 
-# gate variants beyond the data: name -> (entropy weight, temperature, member dropout)
-REGULARISERS = {"plain": (0.0, 1.0, 0.0), "entropy0.1": (0.1, 1.0, 0.0),
-                "entropy0.5": (0.5, 1.0, 0.0), "temp4": (0.0, 4.0, 0.0),
-                "drop0.25": (0.0, 1.0, 0.25)}
+# gate variants beyond the data: name -> (model.gate_prior, temperature, member dropout)
+REGULARISERS = {"plain": (0.0, 1.0, 0.0), "temp4": (0.0, 4.0, 0.0), "drop0.25": (0.0, 1.0, 0.25),
+                **{f"entropy{w:g}": (w, 1.0, 0.0) for w in (0.05, 0.1, 0.2, 0.3, 0.5, 1.0, 2.0)}}
 
 
 class Variant(AdaptiveFusion):
@@ -54,10 +52,6 @@ class Variant(AdaptiveFusion):
     def set_variant(self, temperature: float, member_dropout: float):
         self.temperature, self.member_dropout = temperature, member_dropout
 
-    def mix(self, w, pd, pr):
-        self.live_weights = w  # with its graph, for the entropy term
-        return super().mix(w, pd, pr)
-
     def _gate(self, fd, fr):
         fd, fr = torch.flatten(fd.detach(), 1).float(), torch.flatten(fr.detach(), 1).float()
         if self.training and self.member_dropout:
@@ -68,29 +62,14 @@ class Variant(AdaptiveFusion):
         return (self.gate(torch.cat([fd, fr], 1)) / self.temperature).softmax(-1)
 
 
-class EntropyClassifier(PlaceClassifier):
-    """The fusion's loss plus ``entropy`` x (- the gate weights' entropy): a pull to even
-    weights."""
-
-    def __init__(self, net, entropy: float = 0.0, **kw):
-        super().__init__(net, **kw)
-        self.entropy = entropy
-
-    def training_step(self, batch, batch_idx):
-        out = self._step(batch, "train")
-        if self.entropy:
-            w = self.net.live_weights
-            out["loss"] = out["loss"] + self.entropy * (w * torch.log(w + 1e-12)).sum(1).mean()
-        return out
-
-
 def fit_gate(net: Variant, gate_dm, cfg, entropy: float, seed: int) -> None:
     torch.manual_seed(seed)
     for m in net.gate:
         if hasattr(m, "reset_parameters"):
             m.reset_parameters()
-    module = EntropyClassifier(net, entropy, **cfg.optim, model_name="adaptive_fusion",
-                               modality="both", in_channels=2)
+    net.gate_prior = entropy  # the model's own pull to even weights (model.gate_prior)
+    module = PlaceClassifier(net, **cfg.optim, model_name="adaptive_fusion", modality="both",
+                             in_channels=2)
     trainer = L.Trainer(max_epochs=int(cfg.trainer.max_epochs), logger=False,
                         enable_checkpointing=False, enable_model_summary=False,
                         enable_progress_bar=False, num_sanity_val_steps=0, limit_val_batches=0,
@@ -112,14 +91,15 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--root", required=True, type=Path)
     ap.add_argument("--sim-seed", type=int, default=1)
-    ap.add_argument("--folds", default="0..4")
-    ap.add_argument("--data", default="train:2:1,train:2:4,oof:2:1,oof:2:4",
+    ap.add_argument("--folds", default="0..4", help="e.g. 0..4 or 1,3,4")
+    ap.add_argument("--data", default="train:2:1,oof:2:1",
                     help="gate data variants: MODE[:FOLDS:VIEWS], comma-separated")
     ap.add_argument("--regularisers", default=",".join(REGULARISERS))
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("overrides", nargs="*", help="train config overrides after the profile's")
     args = ap.parse_args()
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     logging.getLogger("lightning.pytorch").setLevel(logging.WARNING)
     results = json.loads(args.out.read_text()) if args.out.is_file() else {}
     for fold in parse_range(args.folds):
@@ -192,7 +172,7 @@ def summarise(results: dict) -> None:
         au = [r["auroc"] for row in rows for r in row["runs"] if r["auroc"] is not None]
         w = np.mean([r["w_reflectance"] for row in rows for r in row["runs"]])
         print(f"{key:28s} {acc:7.2f} {np.mean(au) if au else float('nan'):6.3f} {w:5.2f}  {len(rows)}")
-    print("members: depth %.2f, reflectance %.2f, softmax average %.2f" % tuple(ref.values()))
+    print("members: depth {:.2f}, reflectance {:.2f}, softmax average {:.2f}".format(*ref.values()))
 
 
 if __name__ == "__main__":

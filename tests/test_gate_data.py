@@ -80,8 +80,11 @@ class _Seen(L.Callback):
 def test_gate_data_val_never_puts_a_training_scan_into_the_gates_loss(cache_dir, tmp_path):
     members = _members(tmp_path, "set")
     dm = _fold(cache_dir, tmp_path)
-    fusion = _fusion(members, gate_data="val")
+    fusion = _fusion(members, gate_data="val").train()
     gate_dm = gate_datamodule(fusion, dm, members, tmp_path, {"accelerator": "cpu"})
+    # left in training mode (Lightning's fit keeps a module's mode: the gate's dropout and
+    # prior would be off), its members in eval mode
+    assert fusion.training and fusion.gate.training and not fusion.depth_model.training
     seen = _Seen()
     trainer = L.Trainer(max_epochs=2, callbacks=[seen], **QUIET)
     trainer.fit(PlaceClassifier(fusion, lr=1e-2, model_name="adaptive_fusion"), datamodule=gate_dm)
@@ -200,3 +203,18 @@ def test_gate_auroc_ranks_w_reflectance_on_the_scans_only_one_member_gets_right(
     w_r = torch.tensor([0.1, 0.6, 0.5, 0.9, 0.0, 1.0])
     assert gate_auroc(w_r, p_d, p_r, y) == pytest.approx(0.75)  # 3 of the 4 pairs ordered
     assert gate_auroc(w_r, p_d, p_d, y) is None  # no scan with only one right
+
+
+def test_the_gate_prior_is_the_kl_divergence_of_its_weights_from_even_ones():
+    fusion = AdaptiveFusion(create("vgg", width=0.125), create("vgg_hcc_rwmp", width=0.125),
+                            gate_prior=2.0).train()
+    p = torch.full((3, 6), 1 / 6)
+    w = torch.tensor([[0.5, 0.5], [1.0, 0.0], [0.25, 0.75]])
+    fusion.mix(w, p, p)
+    kl = torch.tensor([0.0, np.log(2), 0.25 * np.log(0.5) + 0.75 * np.log(1.5)])
+    torch.testing.assert_close(fusion.penalty(), 2.0 * kl.float().mean(), atol=1e-6, rtol=1e-5)
+    fusion.eval()
+    fusion.mix(w, p, p)
+    assert fusion.penalty() == 0.0  # a penalty of training only
+    with pytest.raises(ConfigError, match="model.gate_prior=-1"):
+        AdaptiveFusion(create("vgg", width=0.125), create("vgg_hcc_rwmp", width=0.125), gate_prior=-1)

@@ -327,7 +327,8 @@ def test_estimate_counts_validation_every_epoch_and_the_test_with_its_figure_dat
 def test_estimate_counts_the_gates_member_passes_and_its_cross_fitted_members():
     """The adaptive fusion's gate: its members run once over every view of the gate's scans,
     then the gate steps through those rows; ``oof`` first trains ``gate_folds`` copies of each
-    member on (k - 1) / k of the training scans for the epochs, and scores every view."""
+    member on (k - 1) / k of the training scans, as many steps as the member, and scores every
+    view."""
     from mpo_lightning.runs.config import compose_train
     from mpo_lightning.runs.estimate import estimate
 
@@ -342,8 +343,8 @@ def test_estimate_counts_the_gates_member_passes_and_its_cross_fitted_members():
     # 1080 training scans (val_split=none), batches of 64, 8 epochs
     assert train_s("model.gate_data=train") == 1080 * 2 + 8 * 17
     assert train_s("model.gate_data=train", "model.gate_views=4") == 4 * 1080 * 2 + 8 * 68
-    # two copies a member, each 8 epochs of ceil(540 / 64) = 9 steps, then scoring
-    assert train_s("model.gate_data=oof") == 2 * 1080 * 2 + 2 * 9 * 8 * (3 + 5) + 8 * 17
+    # two copies a member, each 16 epochs (its member's steps) of ceil(540 / 64) = 9, scoring
+    assert train_s("model.gate_data=oof") == 2 * 1080 * 2 + 2 * 9 * 16 * (3 + 5) + 8 * 17
     # val: the 120 scans of set k + 1, and no validation pass (they are the gate's data)
     assert train_s("model.gate_data=val", "data.val_split=set") == 120 * 2 + 8 * 2
 

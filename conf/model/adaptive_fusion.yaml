@@ -6,11 +6,14 @@ defaults:
 model:
   name: adaptive_fusion
   # What the gate learns from (docs/models.md): train (the members' own training scans, the
-  # paper's recipe), val (the validation set: members trained with data.val_split=set) or oof
-  # (out-of-fold probabilities: copies of each member cross-fitted over gate_folds groups of
-  # the training sets)
-  gate_data: train
+  # paper's), val (the validation set: members trained with data.val_split=set) or oof
+  # (out-of-fold probabilities of copies of each member cross-fitted over gate_folds groups
+  # of the training sets); a profile may set its own (gate_by_model, a lookup)
+  gate_data: ${oc.select:gate_by_model.adaptive_fusion.data,train}
   gate_folds: 2
   gate_views: 1            # views of each gate scan: itself, then random flips and shifts
+  # x the KL divergence of the gate's weights from (1/2, 1/2): a pull to even weights that the
+  # data must outweigh (0: the paper's gate)
+  gate_prior: ${oc.select:gate_by_model.adaptive_fusion.prior,0.0}
 data:
   modality: both

@@ -40,7 +40,8 @@ def calibration_scans(ckpt: str | Path, hp: dict, calib: str | None, n: int, tru
     files = expand_inputs(calib)
     files = [files[i] for i in np.linspace(0, len(files) - 1, min(n, len(files))).astype(int)]
     x = np.stack([read_input(f, hp).float().numpy() for f in files])
-    return x, HeldOut(x, None, [str(f) for f in files]), f"{len(x)} scans of {calib}, checked on the same scans"
+    what = f"{len(x)} scans of {calib}, checked on the same scans"
+    return x, HeldOut(x, None, [str(f) for f in files]), what
 
 
 def probe_scans(labels: str | Path, hp: dict) -> HeldOut:

@@ -1,6 +1,8 @@
 """``python -m mpo_lightning.report <dir> [--table table3|unimodal] [--out DIR]``: tables of
 mean ± std test accuracy over folds from the ``metrics.json`` of any set of runs, beside the
-paper's numbers (Markdown, printed; CSV; LaTeX). Missing folds show as missing."""
+paper's numbers (Markdown, printed; CSV; LaTeX). Missing folds show as missing. ``--gate``:
+instead, the adaptive fusion's gate fold by fold (what its members get right on the gate's
+data and on the test scans, and whether the gate trusted the right one), printed."""
 
 from __future__ import annotations
 
@@ -19,9 +21,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, help="where the tables go (default: dir)")
     ap.add_argument("--title", default="")
     ap.add_argument("--folds", type=int, default=10)
+    ap.add_argument("--gate", action="store_true", help="the adaptive fusion's gate, per fold")
     args = ap.parse_args(argv)
     if not args.dir.is_dir():
         raise ConfigError(f"{args.dir}: no such directory")
+    if args.gate:
+        from .paper.gate import gate_table
+
+        text = gate_table(args.dir)
+        if not text:
+            raise ConfigError(f"{args.dir}: no adaptive_fusion run with gate diagnostics")
+        print(text)
+        return 0
     write_tables(args.dir, args.table, args.out, args.title, args.folds)
     return 0
 

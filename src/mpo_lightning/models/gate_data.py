@@ -2,12 +2,16 @@
 
 The gate weighs the two members' probabilities by their pool5s, and it can only learn whom to
 trust from scans on which one member is wrong. On the members' own training scans both are
-nearly always right, so the paper's recipe (``train``) teaches it little. ``val`` trains it on
-the validation set, which the members never trained on (it needs members trained with
-``data.val_split=set``); ``oof`` on out-of-fold probabilities: the training sets are split into
-``gate_folds`` groups of whole scanning sets, and a fresh copy of each member, trained with the
-member's own recipe on the other groups, scores each group (stacking: Wolpert 1992, Breiman
-1996). The gate's input stays the paper's: the trained members' pool5 of each scan.
+nearly always right, so the paper's recipe (``train``) teaches it little; the fusion's
+``gate_prior`` then keeps its weights near even unless the data says otherwise. ``val``
+trains it on the validation set, which the members never trained on (it needs members trained
+with ``data.val_split=set``). ``oof`` trains it on out-of-fold probabilities: the training
+sets are split into ``gate_folds`` groups of whole scanning sets, and a fresh copy of each
+member, trained with the member's own recipe (and as many optimiser steps) on the other
+groups, scores each group (stacking: Wolpert 1992, Breiman 1996). A copy sees fewer sets than
+its member, so where one modality needs more of them than the other, the copies misjudge
+which member to trust (docs/models.md). The gate's input stays the paper's: the trained
+members' pool5 of each scan.
 
 The members run once over every gate scan (``gate_views`` views of it: the scan, then random
 flips and shifts as training batches have), and the gate trains on their outputs, so an epoch
@@ -18,6 +22,7 @@ from __future__ import annotations
 
 import hashlib
 import logging
+import math
 import time
 from pathlib import Path
 from typing import NamedTuple
@@ -90,15 +95,21 @@ def views(x: torch.Tensor, n_views: int, seed: int) -> list[torch.Tensor]:
 
 @torch.no_grad()
 def member_outputs(fusion, x: torch.Tensor, batch_size: int, bf16: bool = False) -> GateInputs:
-    """The trained members' pool5 (float16) and probabilities on scans ``x`` (N, 2, H, W)."""
+    """The trained members' pool5 (float16) and probabilities on scans ``x`` (N, 2, H, W).
+    The fusion is left in the mode it was in: Lightning's fit keeps a module's mode, and a
+    gate left in eval mode would train without its dropout and prior."""
     parts = []
+    was_training = fusion.training
     fusion.eval()
-    for i in range(0, len(x), batch_size):
-        xb = x[i:i + batch_size].float()
-        with torch.autocast(xb.device.type, torch.bfloat16, enabled=bf16):
-            fd, fr = fusion.member_features(xb)
-            pd, pr = fusion.probs(fd, fr)
-        parts.append((fd.half(), fr.half(), pd.float(), pr.float()))
+    try:
+        for i in range(0, len(x), batch_size):
+            xb = x[i:i + batch_size].float()
+            with torch.autocast(xb.device.type, torch.bfloat16, enabled=bf16):
+                fd, fr = fusion.member_features(xb)
+                pd, pr = fusion.probs(fd, fr)
+            parts.append((fd.half(), fr.half(), pd.float(), pr.float()))
+    finally:
+        fusion.train(was_training)
     return GateInputs(*(torch.cat(p) for p in zip(*parts)))
 
 
@@ -163,6 +174,7 @@ def cross_fit(recipes: dict, base, x: torch.Tensor, y: torch.Tensor, sets: np.nd
     from .module import PlaceClassifier
 
     groups = set_groups(sets, k)
+    steps = {m: r["epochs"] * k / (k - 1) for m, r in recipes.items()}  # epochs of a copy
     out = {m: torch.zeros(len(x_views) * len(x), len(CATEGORIES)) for m in MODALITIES}
     bf16 = str(trainer_kwargs.get("precision", "")).startswith("bf16")
     for channel, modality in enumerate(MODALITIES):
@@ -176,7 +188,10 @@ def cross_fit(recipes: dict, base, x: torch.Tensor, y: torch.Tensor, sets: np.nd
                              **r["model_kwargs"])
                 module = PlaceClassifier(net, **r["optim"], model_name=r["model_name"],
                                          modality=modality, in_channels=1)
-                trainer = L.Trainer(max_epochs=r["epochs"], logger=False, enable_checkpointing=False,
+                # as many optimiser steps as its member took: a copy sees (k - 1) / k of the
+                # scans an epoch, and the quick profile's members are short of steps already
+                trainer = L.Trainer(max_epochs=math.ceil(steps[modality]), logger=False,
+                                    enable_checkpointing=False,
                                     enable_model_summary=False, enable_progress_bar=False,
                                     num_sanity_val_steps=0, limit_val_batches=0,
                                     callbacks=list(callbacks), **trainer_kwargs)

@@ -60,6 +60,8 @@ class PlaceClassifier(L.LightningModule):
         if target is None:
             out = self(x)
             loss = F.cross_entropy(out, y)  # on log-probabilities too: their log-softmax is themselves
+            if stage == "train" and hasattr(self.net, "penalty"):  # the gate's pull to even weights
+                loss = loss + self.net.penalty()
         else:  # data.target: one forward of source and target scans, CORAL on fc1's features
             from .coral import coral_loss
 

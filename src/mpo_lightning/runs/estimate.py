@@ -123,15 +123,16 @@ def _gate_step(net, inputs, y) -> None:
 
 def gate_seconds(cfg, timing: dict, n: dict[str, int]) -> tuple[float, int]:
     """What the adaptive fusion's gate costs before it trains (the members over every view of
-    its scans; for ``oof``, each cross-fitted member's training, as long as ``trainer.max_epochs``,
-    and its scoring) and how many rows it then steps through an epoch."""
+    its scans; for ``oof``, each cross-fitted copy's training, as many steps as ``trainer.max_epochs``
+    give its member, and its scoring) and how many rows it then steps through an epoch."""
     m = cfg.model
     views, batch = int(m.get("gate_views", 1)), int(cfg.data.batch_size)
     scans = n["val"] if m.get("gate_data") == "val" else n["train"]
     seconds = views * scans * timing["eval_scan_s"]
     if m.get("gate_data") == "oof":
-        k = int(m.get("gate_folds", 2))
-        steps = k * math.ceil(scans * (k - 1) / k / batch) * int(cfg.trainer.max_epochs)
+        k = int(m.get("gate_folds", 2))  # each copy as many steps as its member (at most)
+        epochs = math.ceil(int(cfg.trainer.max_epochs) * k / (k - 1))
+        steps = k * math.ceil(scans * (k - 1) / k / batch) * epochs
         seconds += steps * sum(timing["member_step_s"].values())
         seconds += views * scans * timing["eval_scan_s"]  # each view scored by the copies
     return seconds, views * scans

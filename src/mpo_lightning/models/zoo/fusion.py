@@ -122,12 +122,16 @@ class AdaptiveFusion(_FrozenPair):
 
     def __init__(self, depth: nn.Module, reflectance: nn.Module, hidden: int = 128,
                  dropout: float = 0.5, gate_data: str = "train", gate_folds: int = 2,
-                 gate_views: int = 1):
+                 gate_views: int = 1, gate_prior: float = 0.0):
         super().__init__(depth, reflectance)
         from ..gate_data import check_gate_options
 
         self.gate_data, self.gate_folds, self.gate_views = check_gate_options(gate_data, gate_folds,
                                                                               gate_views)
+        if float(gate_prior) < 0:
+            raise ConfigError(f"model.gate_prior={gate_prior}: a weight >= 0")
+        self.gate_prior = float(gate_prior)
+        self._live_weights: torch.Tensor | None = None
         with torch.no_grad():
             probe = torch.zeros(1, 1, 32, 384)
             n_in = sum(m.forward_features(probe).numel() for m in (depth, reflectance))
@@ -153,7 +157,17 @@ class AdaptiveFusion(_FrozenPair):
         if not torch.compiler.is_exporting():  # the exported graph returns P only
             self.last_weights = w.detach()
             self.last_probs = (pd.detach(), pr.detach())
+            self._live_weights = w if self.training else None
         return torch.log(w[:, 0:1] * pd + w[:, 1:2] * pr + 1e-12)
+
+    def penalty(self) -> torch.Tensor | float:
+        """``gate_prior`` x the mean KL divergence of the last training batch's weights from
+        (1/2, 1/2): a pull towards softmax average's even weights, which only scans where
+        one member is the better must outweigh (0 when off or not training)."""
+        w = self._live_weights
+        if not self.gate_prior or w is None:
+            return 0.0
+        return self.gate_prior * (w * torch.log(2 * w + 1e-12)).sum(1).mean()
 
     def combine(self, fd: torch.Tensor, fr: torch.Tensor) -> torch.Tensor:
         w = self._gate(fd, fr)
