@@ -68,6 +68,7 @@ def fit_gate(net: Variant, gate_dm, cfg, entropy: float, seed: int) -> None:
         if hasattr(m, "reset_parameters"):
             m.reset_parameters()
     net.gate_prior = entropy  # the model's own pull to even weights (model.gate_prior)
+    net.train()
     module = PlaceClassifier(net, **cfg.optim, model_name="adaptive_fusion", modality="both",
                              in_channels=2)
     trainer = L.Trainer(max_epochs=int(cfg.trainer.max_epochs), logger=False,

@@ -72,9 +72,11 @@ class _Seen(L.Callback):
 
     def __init__(self):
         self.depth: list[torch.Tensor] = []
+        self.gate_training: set[bool] = set()
 
     def on_train_batch_start(self, trainer, pl_module, batch, batch_idx):
         self.depth.append(batch[0].depth.float())
+        self.gate_training.add(pl_module.net.gate.training)
 
 
 def test_gate_data_val_never_puts_a_training_scan_into_the_gates_loss(cache_dir, tmp_path):
@@ -87,7 +89,9 @@ def test_gate_data_val_never_puts_a_training_scan_into_the_gates_loss(cache_dir,
     assert fusion.training and fusion.gate.training and not fusion.depth_model.training
     seen = _Seen()
     trainer = L.Trainer(max_epochs=2, callbacks=[seen], **QUIET)
-    trainer.fit(PlaceClassifier(fusion, lr=1e-2, model_name="adaptive_fusion"), datamodule=gate_dm)
+    module = PlaceClassifier(fusion, lr=1e-2, model_name="adaptive_fusion").eval()
+    trainer.fit(module, datamodule=gate_dm)  # evaluated before: it trains in training mode
+    assert seen.gate_training == {True}
     rows = torch.cat(seen.depth).flatten(1)
     batch = int(dm.hparams.eval_batch_size)
     per_split = {s: member_outputs(fusion, dm.tensors(s)[0], batch).depth.float().flatten(1)

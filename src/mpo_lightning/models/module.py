@@ -48,6 +48,11 @@ class PlaceClassifier(L.LightningModule):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(x)
 
+    def on_train_start(self) -> None:
+        # Lightning's fit keeps the mode a module was in: one evaluated just before (a fusion
+        # whose gate data was computed, a study's repeated fits) would train without dropout
+        self.train()
+
     def train(self, mode: bool = True):
         super().train(mode)
         for norm in getattr(self, "_frozen_norms", ()):  # frozen features keep their statistics
