@@ -15,6 +15,7 @@ markdown_extensions:
       permalink: true
 nav:
   - Home: index.md
+  - The Python API: api.md
   - Real data: real-data.md
   - The embedded simulator: simulator.md
   - Sim-to-real: sim-to-real.md

@@ -1,5 +1,6 @@
 """ONNX export: the zoo's models in ONNX Runtime give PyTorch's probabilities."""
 
+import importlib
 import json
 import re
 
@@ -49,7 +50,7 @@ def test_export_matches_pytorch_in_onnxruntime(name, tmp_path):
 
 
 def test_a_mismatching_export_is_refused_and_not_written(tmp_path, monkeypatch):
-    from mpo_lightning import export as export_module
+    export_module = importlib.import_module("mpo_lightning.export")
 
     monkeypatch.setattr(export_module, "TOLERANCE", -1.0)  # no model can meet it
     net, modality = _model("vgg")

@@ -53,7 +53,7 @@ def test_one_line_per_epoch_in_a_log_and_none_on_a_terminal(caplog):
 
 
 def test_the_reader_gets_a_core_only_where_it_is_the_slower_side():
-    from mpo_lightning.predict import _ThreadShare
+    from mpo_lightning.api.rows import _ThreadShare
 
     before = torch.get_num_threads()
     torch.set_num_threads(2)

@@ -1,14 +1,9 @@
 # @package _global_
-# The quick profile: the uni-modal table on a 2-core CPU in about two hours. Not the paper's
-# protocol (the `quick` preset of 20 scans per set, filters x 0.5, at most 8 epochs: 120 SGD
-# steps); the tables' titles say so. Narrower or shorter (filters x 0.125 for 5 epochs until
-# simulator v3; x 0.25 for 10: vgg on depth 90.8 %) left the CNNs at or below the SVM baselines.
-# 120 steps at the paper's fixed rate do not train: at a fixed 1e-3, vgg_hcc_rwmp on
-# reflectance tested at 81.7 % over folds 0-4 and ResNet-20 at 41.7 % on fold 0; annealed
-# from 1e-2 (cosine), 88.7 % (vgg on depth unchanged: 85.2 % on folds 0, 1, 5, 6 either way);
-# ResNet-20 needs He et al.'s higher rate: 39.2 % from 1e-2, 80.0 % from 5e-2; and, on
-# reflectance, more steps: 80.0 % over folds 0, 3, 4 in 8 epochs, 87.5 % in 16 (from 0.1 or at
-# full width, 8 epochs: 78.6 % and 80.3 %).
+# The quick profile: the uni-modal table on a 2-core CPU in hours, not the paper's protocol
+# (the `quick` preset of 20 scans per set, filters x 0.5, at most 8 epochs: 120 SGD steps); the
+# tables' titles say so. Why these settings: narrower or shorter left the CNNs at or below the
+# SVM baselines, and 120 steps need an annealed rate (cosine from 1e-2; ResNet-20 5e-2) to
+# train (the measurements: CHANGELOG.md).
 experiment_name: quick
 model_width: 0.5
 data:

@@ -435,14 +435,16 @@ def _drive(tmp: str, copies: int, shared: str | None = None) -> Path:
     return drive
 
 
-def _stream(model: Path, drive: Path, tmp: str, extra: tuple[str, ...] = ()) -> tuple[int, float]:
-    """``predict`` over ``drive`` through ``model`` in this process, end to end (its start,
-    imports and model included): rotations, and rotations per second of wall time."""
-    from .predict import predict
+def _stream(model: Path, drive: Path, tmp: str, precision: str = "auto") -> tuple[int, float]:
+    """``predict`` over ``drive`` through ``model`` in this process, end to end (the model's
+    loading included, and the CSV): rotations, and rotations per second of wall time."""
+    from .api import load_model
+    from .api.rows import write_rows
 
     start = time.perf_counter()
-    n = len(predict([f"ckpt={model}", f"input={drive}", f"out={Path(tmp) / 'p.csv'}", *extra]))
-    return n, n / (time.perf_counter() - start)
+    rows = load_model(model, precision).predict_many(drive)
+    write_rows(rows, Path(tmp) / "p.csv")
+    return len(rows), len(rows) / (time.perf_counter() - start)
 
 
 def bench_stream(copies: int = 200, shared: str | None = None) -> dict:
@@ -472,8 +474,8 @@ def bench_stream(copies: int = 200, shared: str | None = None) -> dict:
         # default there), and as export quantize=int8 writes them (ONNX Runtime)
         int8 = Path(tmp) / "vgg_int8.onnx"
         _int8_export(net, int8)
-        walls = {name: _stream(model, drive, tmp, extra)[1]
-                 for name, model, extra in (("fp32", ckpt, ("precision=32",)), ("int8", int8, ()))}
+        walls = {name: _stream(model, drive, tmp, precision)[1]
+                 for name, model, precision in (("fp32", ckpt, "32"), ("int8", int8, "auto"))}
     # the same forward passes alone, at predict's batch size, in this run: how fast the
     # machine was just now (these shared machines vary by tens of percent from hour to hour)
     from .models.inference import forward, inference_dtype, prepare_for_inference
@@ -674,7 +676,7 @@ def bench_deploy(ckpt: str | None = None, reference: str | None = None, cache: s
     from .export import ExportError, export
     from .models.inference import forward, inference_dtype, load_model, prepare_for_inference, probabilities
     from .quantize import agreement, cache_scans, fold_data
-    from .sim2real import PREDICT as PROBE_OPTIONS
+    from .sim2real import PRECISION as PROBE_PRECISION
 
     if not ckpt:
         print("deploy: skipped (give --ckpt <best.ckpt> of a trained model)")
@@ -723,15 +725,15 @@ def bench_deploy(ckpt: str | None = None, reference: str | None = None, cache: s
         drive = _drive(tmp, copies)
         out["deploy_onnx_fp32_stream_scans_per_s"] = _stream(fp32, drive, tmp)[1]
         if int8 is None:
-            right = _probe_right({"fp32": (ckpt, PROBE_OPTIONS)}, tmp)
+            right = _probe_right({"fp32": (ckpt, PROBE_PRECISION)}, tmp)
         else:
             agree = agreement(fp32, int8, held)
-            right = _probe_right({"fp32": (ckpt, PROBE_OPTIONS), "int8": (int8, ())}, tmp)
+            right = _probe_right({"fp32": (ckpt, PROBE_PRECISION), "int8": (int8, "auto")}, tmp)
             out["deploy_onnx_int8_stream_scans_per_s"] = _stream(int8, drive, tmp)[1]
         if reference:
             out["deploy_reference_fp32_test_accuracy"] = accuracy(torch_run(ref_net, ref_hp), test)
-            out["deploy_reference_fp32_stream_scans_per_s"] = _stream(reference, drive, tmp, PROBE_OPTIONS)[1]
-            right.update(_probe_right({"reference": (reference, PROBE_OPTIONS)}, tmp))
+            out["deploy_reference_fp32_stream_scans_per_s"] = _stream(reference, drive, tmp, PROBE_PRECISION)[1]
+            right.update(_probe_right({"reference": (reference, PROBE_PRECISION)}, tmp))
     if int8 is None:
         if right:
             out["deploy_probe_scans"] = float(len(right["scans"]))
@@ -763,21 +765,18 @@ def bench_deploy(ckpt: str | None = None, reference: str | None = None, cache: s
 
 def _probe_right(models: dict, tmp: str) -> dict:
     """The real probe scans (``../shared/real_places.csv``, or ``$MPO_SHARED_DIR``'s) through
-    each of ``models`` (name: (checkpoint or ONNX file, predict options)): the files each gets
-    right, and under ``scans`` every probe file; empty where the probe is not on this machine."""
-    import contextlib
-    import io
-
-    from .predict import predict
+    each of ``models`` (name: (checkpoint or ONNX file, predict's precision)): the files each
+    gets right, and under ``scans`` every probe file; empty where the probe is not on this
+    machine."""
+    from .api import load_model
 
     labels = _shared_dir() / "real_places.csv"
     if not labels.is_file():
         print(f"deploy: no probe ({labels} is not there; set MPO_SHARED_DIR)")
         return {}
     right = {}
-    for name, (model, extra) in models.items():
-        with contextlib.redirect_stdout(io.StringIO()):
-            rows = predict([f"ckpt={model}", f"labels={labels}", f"out={Path(tmp) / 'probe.csv'}", *extra])
+    for name, (model, precision) in models.items():
+        rows = load_model(model, precision).predict_many(labels=labels)
         right[name] = {r["file"] for r in rows if r["correct"] == 1}
     right["scans"] = {r["file"] for r in rows}
     return right

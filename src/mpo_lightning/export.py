@@ -208,32 +208,46 @@ def compare(model: nn.Module, path: Path, x: torch.Tensor) -> float:
     return float(np.abs(got - want).max())
 
 
+def export_checkpoint(ckpt: str | Path, out: str | Path, quantize: str = "none", check: bool = True,
+                      probe: str | Path | None = None, calib: str | None = None, calib_n: int = 256,
+                      opset: int = 18, trust: bool = False) -> dict:
+    """A checkpoint exported to ``out`` (.onnx), checked as :func:`export` checks it;
+    ``quantize="int8"`` writes int8 calibrated on ``calib_n`` of the fold's training scans (or
+    ``calib``'s) and compared with fp32 on its held-out scans and on ``probe``'s labelled
+    scans. Returns :func:`export`'s report, with the model's hyper-parameters (``hp``)."""
+    from .models.inference import load_model
+
+    if not str(out).endswith(".onnx"):
+        raise ConfigError(f"out={out}: an .onnx file")
+    if quantize not in ("none", "int8"):
+        raise ConfigError(f"quantize={quantize}: none or int8")
+    if probe and quantize != "int8":
+        raise ConfigError("probe=: compares int8 with fp32 on labelled scans; give quantize=int8")
+    net, hp = load_model(ckpt, trust)
+    int8 = probe_set = None
+    if quantize == "int8":
+        from .quantize import calibration_scans, probe_scans
+
+        int8 = calibration_scans(str(ckpt), hp, calib, int(calib_n), trust)
+        probe_set = probe_scans(probe, hp) if probe else None
+    report = export(net, hp, Path(out), int(opset), check, int8=int8, probe=probe_set)
+    return {**report, "hp": hp, "int8_written": int8 is not None}
+
+
 def main(argv: list[str] | None = None) -> int:
     import sys
 
-    from .models.inference import load_model
     from .quantize import describe_changes
 
     args = parse_key_values(sys.argv[1:] if argv is None else argv, ("ckpt", "out"),
                             {"opset": "18", "check": "true", "trust_checkpoint": "false",
                              "quantize": "none", "calib": None, "calib_n": "256", "probe": None},
                             USAGE)
-    if not str(args["out"]).endswith(".onnx"):
-        raise ConfigError(f"out={args['out']}: an .onnx file")
-    if args["quantize"] not in ("none", "int8"):
-        raise ConfigError(f"quantize={args['quantize']}: none or int8")
-    trust = truthy(args["trust_checkpoint"], "trust_checkpoint")
-    net, hp = load_model(args["ckpt"], trust)
-    int8 = probe = None
-    if args["probe"] and args["quantize"] != "int8":
-        raise ConfigError("probe=: compares int8 with fp32 on labelled scans; give quantize=int8")
-    if args["quantize"] == "int8":
-        from .quantize import calibration_scans, probe_scans
-
-        int8 = calibration_scans(args["ckpt"], hp, args["calib"], int(args["calib_n"]), trust)
-        probe = probe_scans(args["probe"], hp) if args["probe"] else None
-    report = export(net, hp, Path(args["out"]), int(args["opset"]), truthy(args["check"], "check"),
-                    int8=int8, probe=probe)
+    report = export_checkpoint(args["ckpt"], args["out"], args["quantize"],
+                               truthy(args["check"], "check"), args["probe"], args["calib"],
+                               int(args["calib_n"]), int(args["opset"]),
+                               truthy(args["trust_checkpoint"], "trust_checkpoint"))
+    hp = report["hp"]
     checked = (f"checked in ONNX Runtime on {len(report['checked_on'])} scans: probabilities "
                f"within {report['max_abs_diff']:.1e} of PyTorch's" if report["max_abs_diff"] is not None
                else "not checked (check=false)")
@@ -251,7 +265,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  probe ({p['n']} labelled scans): fp32 right on {round(p['fp32_accuracy'] * p['n'])}, "
                   f"int8 on {round(p['int8_accuracy'] * p['n'])}; fp32's category on "
                   f"{p['same_category']:.0%}" + (f"; lost: {', '.join(p['lost'])}" if p["lost"] else ""))
-    elif int8 is not None:
+    elif report["int8_written"]:
         print("  int8, not checked against fp32 (check=false)")
     return 0
 

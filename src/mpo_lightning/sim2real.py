@@ -10,8 +10,6 @@ trained from nothing on the embedded world, then scored on labelled real scans (
 from __future__ import annotations
 
 import argparse
-import contextlib
-import io
 import os
 import shutil
 import subprocess
@@ -25,7 +23,7 @@ from .core.io import atomic_write_text
 DEFAULT_EVAL = Path("../shared/real_places.csv")  # beside the checkout, as the README lays it out
 PROFILE = "sim2real"  # conf/experiment/sim2real.yaml
 # how the recommended model is used on real scans (predict's options)
-PREDICT = ["precision=32"]
+PRECISION = "32"  # predict's precision=: the table in fp32 on any CPU
 
 
 def train_overrides(outputs: Path, extra: list[str]) -> list[str]:
@@ -64,13 +62,14 @@ def main(argv: list[str] | None = None) -> int:
     tmp = model.with_name(".model.ckpt.tmp")
     shutil.copyfile(run_dir / "checkpoints" / "best.ckpt", tmp)
     tmp.replace(model)
-    from .predict import predict
+    from .api import load_model
+    from .api.rows import score_lines, write_rows
 
-    printed = io.StringIO()
-    with contextlib.redirect_stdout(printed):
-        rows = predict([f"ckpt={model}", f"labels={args.eval}", f"out={out / 'eval.csv'}", *PREDICT])
+    classifier = load_model(model, precision=PRECISION)
+    rows = classifier.predict_many(labels=args.eval)
+    write_rows(rows, out / "eval.csv")
     explained = explain_labelled(model, rows, args.eval, out / "explain")
-    table = to_markdown(rows, args.eval, run_dir, printed.getvalue(), explained)
+    table = to_markdown(rows, args.eval, run_dir, score_lines(rows, classifier.classes), explained)
     atomic_write_text(out / "table.md", table)
     print(table)
     return 0
@@ -100,7 +99,7 @@ def explain_labelled(model: Path, rows: list[dict], eval_csv: Path, folder: Path
     return written
 
 
-def to_markdown(rows: list[dict], eval_csv: Path, run_dir: Path, printed: str,
+def to_markdown(rows: list[dict], eval_csv: Path, run_dir: Path, summary: list[str],
                 explained: list[Path] = ()) -> str:
     """Each labelled scan's prediction with its Grad-CAM picture, then predict's summary
     (accuracy, mean p(true), confusion) and the synthetic test accuracy of the same model."""
@@ -109,7 +108,7 @@ def to_markdown(rows: list[dict], eval_csv: Path, run_dir: Path, printed: str,
     m = json.loads((run_dir / "metrics.json").read_text())
     lines = [f"### Sim-to-real: the `{PROFILE}` profile's model on `{eval_csv.name}`", "",
              f"Synthetic test accuracy (fold {m['fold']}): {m['total']:.2f} %. Predict options: "
-             f"`{' '.join(PREDICT)}`.", "",
+             f"`precision={PRECISION}`.", "",
              "| scan | true | predicted | p(true) | Grad-CAM |", "|---|---|---|---|---|"]
     # each picture relative to table.md, which lies beside its folder
     pictures = {p.name.removesuffix(".png"): f"{p.parent.name}/{p.name}" for p in explained}
@@ -119,7 +118,6 @@ def to_markdown(rows: list[dict], eval_csv: Path, run_dir: Path, printed: str,
             picture = f"[{pictures[name]}]({pictures[name]})" if name in pictures else ""
             lines.append(f"| `{name}` | {r['label']} | {r['category']} | "
                          f"{float(r['p_' + r['label']]):.2f} | {picture} |")
-    summary = [line for line in printed.splitlines() if not line.startswith("wrote ")]
     return "\n".join(lines + ["", "```", *summary, "```", ""])
 
 

@@ -1,5 +1,5 @@
 # @package hydra.launcher
-# A SLURM cluster through submitit (pip install -e ".[slurm]"):
+# A SLURM cluster through submitit (hydra-submitit-launcher, installed with the package):
 #   python -m mpo_lightning.train -m hydra/launcher=slurm fold=0..9 \
 #       hydra.launcher.partition=gpu hydra.launcher.timeout_min=240
 defaults:

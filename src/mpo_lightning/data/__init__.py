@@ -1,5 +1,5 @@
-"""Data: readers, projection, the LiDAR simulator, caches and folds (no torch imports here;
-the LightningDataModule lives in :mod:`mpo_lightning.data.datamodule`)."""
+"""Data: readers, projection, the LiDAR simulator, caches and folds (the LightningDataModule
+lives in :mod:`mpo_lightning.data.datamodule`)."""
 
 from ..core.errors import DatasetError, ScanError
 from .cache import build_synthetic, ingest, list_dataset, load_cache

@@ -36,11 +36,14 @@ def gate_table(root: Path) -> str:
         first = next(iter(folds.values()))["gate"]
         views = f", {first['views']} view{'s' if first['views'] > 1 else ''} a scan"
         cross = f", cross-fitted in {first['folds']} groups of sets" if "folds" in first else ""
+        val = all("val" in m["gate"] for m in folds.values())  # runs with a validation set
         out += [f"**adaptive_fusion{f' ({variant})' if variant else ''}: the gate trained on "
                 f"`gate_data={first['data']}`{cross}{views}**", "",
                 "| fold | its data: depth / reflectance right, % (confidence) | exactly one right | "
-                "test: depth / reflectance right, % (confidence) | exactly one right | "
-                "AUROC of w_r | mean w_r | fusion, % |", "|---|---|---|---|---|---|---|---|"]
+                + ("validation: depth / reflectance | exactly one right | " if val else "")
+                + "test: depth / reflectance right, % (confidence) | exactly one right | "
+                "AUROC of w_r | mean w_r | fusion, % |", "|---|---|---|---|---|---|---|---|"
+                + ("---|---|" if val else "")]
         aurocs, totals = [], []
         for fold in sorted(folds):
             m = folds[fold]
@@ -48,7 +51,10 @@ def gate_table(root: Path) -> str:
             au = t.get("auroc_w_reflectance")
             aurocs += [au] if au is not None else []
             totals.append(m["total"])
-            out.append(f"| {fold} | {_members(g)} | {100 * g['one_right']:.1f} % | {_members(t)} | "
+            v = m["gate"]["val"] if val else None
+            out.append(f"| {fold} | {_members(g)} | {100 * g['one_right']:.1f} % | "
+                       + (f"{_members(v)} | {100 * v['one_right']:.1f} % | " if val else "")
+                       + f"{_members(t)} | "
                        f"{100 * t['one_right']:.1f} % ({round(t['one_right'] * t['n'])} scans) | "
                        f"{'n/a' if au is None else f'{au:.2f}'} | {t['w_reflectance']:.2f} | "
                        f"{m['total']:.2f} |")
