@@ -732,7 +732,8 @@ def bench_deploy(ckpt: str | None = None, reference: str | None = None, cache: s
             out["deploy_onnx_int8_stream_scans_per_s"] = _stream(int8, drive, tmp)[1]
         if reference:
             out["deploy_reference_fp32_test_accuracy"] = accuracy(torch_run(ref_net, ref_hp), test)
-            out["deploy_reference_fp32_stream_scans_per_s"] = _stream(reference, drive, tmp, PROBE_PRECISION)[1]
+            out["deploy_reference_fp32_stream_scans_per_s"] = _stream(reference, drive, tmp,
+                                                                      PROBE_PRECISION)[1]
             right.update(_probe_right({"reference": (reference, PROBE_PRECISION)}, tmp))
     if int8 is None:
         if right:

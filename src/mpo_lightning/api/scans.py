@@ -52,8 +52,9 @@ def read_scan(path: str | Path, sensor: str | Sensor | dict | None = None,
               intensity_scale: float | str = "auto") -> LidarScan:
     """A scan or panorama file, in any format ``predict`` reads (``data.io.SCAN_SUFFIXES``:
     KITTI ``.bin``, nuScenes ``.pcd.bin``, ``.pcd``, ``.ply`` ...; stored panoramas ``.npy`` /
-    ``.npz``), read now: a file it cannot read is refused with one line naming it. ``sensor``: a preset name (``hdl32e``, ``hdl64e``, ``vlp16``, ``vlp32c``,
-    ``os1-32`` ...) or a :class:`Sensor`; None projects it on the model's own sensor.
+    ``.npz``), read now: a file it cannot read is refused with one line naming it.
+    ``sensor``: a preset name (``hdl32e``, ``hdl64e``, ``vlp16``, ``vlp32c``, ``os1-32`` ...)
+    or a :class:`Sensor`; None projects it on the model's own sensor.
     Recordings (pcap, bags) hold many scans: give them to ``Model.predict_many``."""
     path = Path(path)
     if is_recording(path):
