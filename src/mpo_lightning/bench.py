@@ -500,7 +500,7 @@ def _int8_export(net, out: Path) -> None:
 
     from . import CATEGORIES
     from .data.synthetic.simulator import simulate_scan
-    from .export import _with_metadata, export, metadata
+    from .export import export, metadata, set_metadata
     from .quantize import quantize_int8
 
     hp = {"model_name": "vgg", "class_names": list(CATEGORIES), "modality": "depth"}
@@ -509,7 +509,7 @@ def _int8_export(net, out: Path) -> None:
     calib = np.stack([to_panorama(simulate_scan(c, 0, i))[:1] for c in CATEGORIES for i in range(4)])
     quantize_int8(fp32, out, calib.astype(np.float32))
     proto = onnx.load(str(out))
-    _with_metadata(proto, {**metadata(hp), "precision": "int8", "calibration": "bench"})
+    set_metadata(proto, {**metadata(hp), "precision": "int8", "calibration": "bench"})
     onnx.save(proto, str(out))
 
 

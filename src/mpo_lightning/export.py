@@ -141,7 +141,7 @@ def export(net: nn.Module, hp: dict, out: Path, opset: int = 18, check: bool = T
                           dynamic_shapes=({0: torch.export.Dim("batch")},), verbose=False,
                           external_data=False)  # one file to copy onto the robot
         proto = onnx.load(str(tmp))
-        _with_metadata(proto, {**metadata(hp), "precision": "fp32", **checked})
+        set_metadata(proto, {**metadata(hp), "precision": "fp32", **checked})
         onnx.save(proto, str(tmp))
         report = {"checked_on": names, "max_abs_diff": None}
         if check:
@@ -157,7 +157,7 @@ def export(net: nn.Module, hp: dict, out: Path, opset: int = 18, check: bool = T
             if check:
                 report["int8"] = check_int8(out, tmp, qtmp, held_out, what, probe)
             proto = onnx.load(str(qtmp))
-            _with_metadata(proto, {**metadata(hp), "precision": "int8", "calibration": what,
+            set_metadata(proto, {**metadata(hp), "precision": "int8", "calibration": what,
                                    **checked})
             onnx.save(proto, str(qtmp))
             os.replace(qtmp, out)
@@ -188,7 +188,8 @@ def check_int8(out: Path, fp32: Path, int8: Path, held_out, what: str, probe=Non
     return agree
 
 
-def _with_metadata(proto, meta: dict[str, str]) -> None:
+def set_metadata(proto, meta: dict[str, str]) -> None:
+    """An ONNX model's metadata (what ``load_model`` and ``predict`` read back), replaced."""
     del proto.metadata_props[:]
     for key, value in meta.items():
         entry = proto.metadata_props.add()
