@@ -12,13 +12,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .api.rows import predict_rows, score_lines, write_rows
+from .api.rows import predict_rows, resolve_inputs, score_lines, write_rows
 from .core.cli import parse_key_values, run_tool, truthy
 from .core.errors import ConfigError
 from .data.inputs import expand_inputs, read_input, recording_inputs
-from .data.labels import read_scan_labels
 from .data.recordings import is_recording
-from .data.sensors import make_sensor
 from .models.inference import load_predictor
 from .viz.timeline import smooth, timeline_figure
 
@@ -51,14 +49,7 @@ def predict(argv: list[str]) -> list[dict]:
                             USAGE)
     if not args["input"] and not args["labels"]:
         raise ConfigError(f"input= is required (or labels=<csv>, whose files are the input)\n{USAGE}")
-    labelled = {item.path: item for item in read_scan_labels(args["labels"])} if args["labels"] else {}
-    default_sensor = make_sensor(args["sensor"]) if args["sensor"] else None  # a bad name: now
-    files = expand_inputs(args["input"]) if args["input"] else [i.shown for i in labelled.values()]
-
-    def sensor_of(path: Path):
-        item = labelled.get(Path(path).resolve())
-        return make_sensor(item.sensor) if item and item.sensor else default_sensor
-
+    files, labelled, sensor_of = resolve_inputs(args["input"] or None, args["labels"], args["sensor"] or None)
     smooth(np.zeros((0, 1)), args["smooth"])  # a bad smooth= fails before the model loads
     adapt = _adaptation(args, files, sensor_of)
     predictor, hp = load_predictor(args["ckpt"], args["precision"],

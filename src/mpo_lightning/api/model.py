@@ -9,11 +9,9 @@ from pathlib import Path
 import torch
 
 from ..core.errors import ConfigError
-from ..data.inputs import expand_inputs, read_input
-from ..data.labels import read_scan_labels
-from ..data.sensors import make_sensor
+from ..data.inputs import read_input
 from ..models.inference import load_predictor
-from .rows import predict_rows
+from .rows import predict_rows, resolve_inputs
 from .scans import LidarScan
 
 
@@ -65,18 +63,9 @@ class Model:
         ``file,category[,sensor]`` CSV (its files are the inputs when ``inputs`` is None):
         adds ``label`` and ``correct``; ``sensor``: the preset of every input the CSV does not
         name (default: the model's own); ``smooth``: none, ema or hmm along a recording."""
-        labelled = {item.path: item for item in read_scan_labels(labels)} if labels else {}
-        if inputs is None and not labelled:
+        if inputs is None and not labels:
             raise ConfigError("predict_many: give inputs (a file, folder, glob or a list) or labels=")
-        specs = [] if inputs is None else [inputs] if isinstance(inputs, (str, Path)) else list(inputs)
-        files = [f for spec in specs for f in expand_inputs(str(spec))] if specs else \
-            [item.shown for item in labelled.values()]
-        default = make_sensor(sensor) if sensor is not None else None
-
-        def sensor_of(path):
-            item = labelled.get(Path(path).resolve())
-            return make_sensor(item.sensor) if item and item.sensor else default
-
+        files, labelled, sensor_of = resolve_inputs(inputs, labels, sensor)
         rows, _ = predict_rows(self._predictor, self.hp, files, sensor_of, batch_size, every_n,
                                topic, smooth, stickiness, alpha, labelled)
         return rows

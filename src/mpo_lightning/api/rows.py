@@ -14,8 +14,10 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from ..data.inputs import read_input, recording_inputs
+from ..data.inputs import expand_inputs, read_input, recording_inputs
+from ..data.labels import read_scan_labels
 from ..data.recordings import is_recording
+from ..data.sensors import make_sensor
 from ..viz.timeline import smooth as smooth_probabilities
 
 
@@ -25,6 +27,25 @@ class Drive:
     recording: Path
     rows: list[dict]
     smoothed: np.ndarray = field(repr=False)
+
+
+def resolve_inputs(inputs, labels: str | Path | None = None, sensor=None
+                   ) -> tuple[list[Path], dict, Callable]:
+    """What ``predict`` classifies: the files of ``inputs`` (a file, folder or glob, or a list of
+    them; None: the labels CSV's files), the labelled scans (resolved path ->
+    :class:`~mpo_lightning.data.labels.Labelled`) and ``sensor_of(path)``: the sensor the CSV
+    names for a file, else ``sensor`` (a preset; None: the model's own)."""
+    labelled = {item.path: item for item in read_scan_labels(labels)} if labels else {}
+    default = make_sensor(sensor) if sensor is not None else None  # a bad name: now
+    specs = [] if inputs is None else [inputs] if isinstance(inputs, (str, Path)) else list(inputs)
+    files = ([f for spec in specs for f in expand_inputs(str(spec))] if specs
+             else [item.shown for item in labelled.values()])
+
+    def sensor_of(path):
+        item = labelled.get(Path(path).resolve())
+        return make_sensor(item.sensor) if item and item.sensor else default
+
+    return files, labelled, sensor_of
 
 
 def predict_rows(predictor: Callable[[torch.Tensor], torch.Tensor], hp: dict, files: list[Path],
