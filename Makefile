@@ -58,10 +58,10 @@ readme-figures:  ## docs/figures/quick/: the README's and docs' figures and thei
 RESULTS ?=
 keep-results:  ## copy each run's metrics.json and the tables from OUTPUTS into the ledger RESULTS=results/<precision> (git keeps those)
 	@test -n "$(RESULTS)" || { echo "error: keep-results needs RESULTS=results/<precision> (e.g. results/32-true)" >&2; exit 2; }
-	$(PY) -m mpo_lightning.runs.ledger $(OUTPUTS) $(RESULTS)
+	$(PY) -m mpo_lightning.ledger $(OUTPUTS) $(RESULTS)
 
 rekey-runs:  ## make the config keys of OUTPUTS' runs written before 2026-12-17 placeless, in place (a moved folder's finished runs count as done again)
-	$(PY) -m mpo_lightning.runs.ledger --rekey $(OUTPUTS)
+	$(PY) -m mpo_lightning.ledger --rekey $(OUTPUTS)
 
 docs:  ## the documentation site (docs/, mkdocs.yml) into site/, every link checked
 	$(PY) -m mkdocs build --strict
@@ -78,14 +78,14 @@ real-pictures:  ## docs/real/*.png: inspect's pictures of the real scans in $(SH
 	@for pair in nuscenes_n015_lidar_top.pcd.bin:urban hdl32e_road.pcap:residential \
 	  kitti_seq00_000000.bin:residential hdl32e_indoor.pcd:parking_in sparse_mpo_depth_sample.npy:urban; do \
 	  f=$${pair%%:*}; c=$${pair##*:}; \
-	  $(PY) -m mpo_lightning.data.inspect $(SHARED)/real/$$f --out docs/real/$${f%%.*}.png --compare $$c || exit 1; \
+	  $(PY) -m mpo_lightning.inspect $(SHARED)/real/$$f --out docs/real/$${f%%.*}.png --compare $$c || exit 1; \
 	done
-	$(PY) -m mpo_lightning.data.inspect $(SHARED)/real/kitti_seq00_000000.bin --sensor hdl64e \
+	$(PY) -m mpo_lightning.inspect $(SHARED)/real/kitti_seq00_000000.bin --sensor hdl64e \
 	  --out docs/real/kitti_seq00_000000_hdl64e.png --compare residential
 
 CKPT ?= outputs/unimodal_quick/vgg/depth/fold=0/checkpoints/best.ckpt
 drive-timeline:  ## docs/figures/drive_timeline.png: a simulated drive (outdoor parking, residential, urban) through predict smooth=hmm (CKPT=model)
-	$(PY) -m mpo_lightning.data.synthetic.drive --out data/drive --places parking_out,residential,urban --scans 20 --set 0
+	$(PY) -m mpo_lightning.drive --out data/drive --places parking_out,residential,urban --scans 20 --set 0
 	$(PY) -m mpo_lightning.predict ckpt=$(CKPT) input=data/drive out=docs/figures/drive.csv smooth=hmm
 	mv docs/figures/drive_drive_timeline.png docs/figures/drive_timeline.png
 

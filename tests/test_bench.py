@@ -69,7 +69,7 @@ def test_a_failing_bench_is_a_failed_figure_and_the_others_are_still_written(tmp
 
 
 def test_a_refused_int8_export_leaves_the_deploy_bench_measuring_the_rest(cache_dir, monkeypatch):
-    from mpo_lightning import quantize
+    from mpo_lightning.deploy import quantize
     from tests.test_export import FIXTURE
 
     monkeypatch.setattr(quantize, "AGREEMENT", 1.01)  # no int8 model agrees that well

@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from mpo_lightning import CATEGORIES
-from mpo_lightning.export import ExportError, Probabilities, export
+from mpo_lightning.deploy.onnx import ExportError, Probabilities, export
 from mpo_lightning.models import create
 
 
@@ -50,7 +50,7 @@ def test_export_matches_pytorch_in_onnxruntime(name, tmp_path):
 
 
 def test_a_mismatching_export_is_refused_and_not_written(tmp_path, monkeypatch):
-    export_module = importlib.import_module("mpo_lightning.export")
+    export_module = importlib.import_module("mpo_lightning.deploy.onnx")
 
     monkeypatch.setattr(export_module, "TOLERANCE", -1.0)  # no model can meet it
     net, modality = _model("vgg")
@@ -78,9 +78,18 @@ def test_int8_export_agrees_with_fp32_on_held_out_scans_and_predict_reads_it(cac
     assert main([f"ckpt={FIXTURE}", f"out={int8}", "quantize=int8", f"calib={cache}", "calib_n=37"]) == 0
     said = capsys.readouterr().out
     # 37: no multiple of a batch size (the percentile calibrator needs batches of one size)
-    assert "int8, calibrated on 37 training scans" in said and "checked on its 24 test scans" in said
+    recipe = "percentile 99.999, 8-bit weights, fp32 conv1 + classifier"  # the default recipe
+    assert f"int8 ({recipe}), calibrated on 37 training scans" in said
+    assert "checked on its 24 test scans" in said
     meta = {p.key: p.value for p in onnx.load(str(int8)).metadata_props}
     assert meta["precision"] == "int8" and json.loads(meta["class_names"]) == list(CATEGORIES)
+    assert meta["quantization"] == recipe
+    # fp32_layers= overrides the recipe's: every layer int8, and the metadata says so
+    every = tmp_path / "every.onnx"
+    assert main([f"ckpt={FIXTURE}", f"out={every}", "quantize=int8", f"calib={cache}", "calib_n=37",
+                 "fp32_layers=none"]) == 0
+    meta = {p.key: p.value for p in onnx.load(str(every)).metadata_props}
+    assert meta["quantization"] == "percentile 99.999, 8-bit weights, every layer int8"
     assert {n.op_type for n in onnx.load(str(int8)).graph.node} >= {"QuantizeLinear", "DequantizeLinear"}
     # an independent check on the same held-out scans: fold 0's test split of the tiny cache
     dm = MPODataModule(preset="tiny", cache_dir=str(cache_dir), fold=0, val_split="random")
@@ -103,8 +112,8 @@ def test_int8_export_agrees_with_fp32_on_held_out_scans_and_predict_reads_it(cac
 def _changing_int8(cache_dir):
     """A model whose answers vary from scan to scan (untrained: the fixture's answers do not),
     its hyper-parameters, and the fixture's fold: int8 calibrated on blank scans changes them."""
+    from mpo_lightning.deploy.quantize import cache_scans, fold_data
     from mpo_lightning.models.inference import load_model
-    from mpo_lightning.quantize import cache_scans, fold_data
 
     _, hp = load_model(FIXTURE)
     calib, held, _ = cache_scans(fold_data(FIXTURE, cache_dir / "synthetic-tiny-seed0"), 16)
@@ -117,7 +126,7 @@ def test_a_refused_int8_export_names_each_scan_whose_category_changed(cache_dir,
     accuracy against the labels and the changed scans with fp32's and int8's answers; nothing
     is written. ``check=false`` writes the same model with a warning and says so in its
     metadata, and the refusal's scans are the ones whose category differs between the two."""
-    from mpo_lightning.quantize import probabilities
+    from mpo_lightning.deploy.quantize import probabilities
 
     net, hp, blank, held = _changing_int8(cache_dir)
     out = tmp_path / "m8.onnx"
@@ -147,8 +156,8 @@ def test_a_refused_int8_export_names_each_scan_whose_category_changed(cache_dir,
 
 def test_an_int8_export_that_disagrees_is_refused_and_nothing_is_written(cache_dir, tmp_path,
                                                                          monkeypatch):
-    from mpo_lightning import quantize
     from mpo_lightning.core.errors import ConfigError
+    from mpo_lightning.deploy import quantize
     from mpo_lightning.export import main
 
     monkeypatch.setattr(quantize, "AGREEMENT", 1.01)  # more than any model can agree
@@ -161,3 +170,7 @@ def test_an_int8_export_that_disagrees_is_refused_and_nothing_is_written(cache_d
         main([f"ckpt={FIXTURE}", f"out={tmp_path / 'm8.onnx'}", "quantize=int8"])
     with pytest.raises(ConfigError, match="quantize=int4: none or int8"):
         main([f"ckpt={FIXTURE}", f"out={tmp_path / 'm8.onnx'}", "quantize=int4"])
+    for option in ("fp32_layers=conv1", f"probe={tmp_path / 'labels.csv'}"):
+        key = option.split("=")[0]
+        with pytest.raises(ConfigError, match=f"{key}=: for an int8 model; give quantize=int8"):
+            main([f"ckpt={FIXTURE}", f"out={tmp_path / 'm.onnx'}", option])

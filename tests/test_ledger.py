@@ -107,8 +107,8 @@ def test_a_kept_run_counts_as_done_in_the_ledger_also_with_a_legacy_key(tmp_path
 def test_rekey_in_place_makes_a_moved_folders_finished_runs_count_as_done(tmp_path, capsys):
     import shutil
 
+    from mpo_lightning.ledger import main
     from mpo_lightning.runs.config import compose_train
-    from mpo_lightning.runs.ledger import main
     from mpo_lightning.runs.resume import config_key, config_keys, finished_metrics
 
     old, moved = tmp_path / "old", tmp_path / "moved"

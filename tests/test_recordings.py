@@ -9,8 +9,8 @@ import pytest
 from mpo_lightning.data import SENSORS, ScanError, load_scan, read_sequence, to_panorama
 from mpo_lightning.data.inputs import scan_panorama
 from mpo_lightning.data.inspect import isolated_holes
-from mpo_lightning.data.inspect import main as inspect_main
 from mpo_lightning.data.recordings import write_bag
+from mpo_lightning.inspect import main as inspect_main
 from tests.conftest import SHARED, real_file
 
 REAL = SHARED / "real"

@@ -500,8 +500,8 @@ def _int8_export(net, out: Path) -> None:
 
     from . import CATEGORIES
     from .data.synthetic.simulator import simulate_scan
-    from .export import export, metadata, set_metadata
-    from .quantize import quantize_int8
+    from .deploy.onnx import export, metadata, set_metadata
+    from .deploy.quantize import quantize_int8
 
     hp = {"model_name": "vgg", "class_names": list(CATEGORIES), "modality": "depth"}
     fp32 = out.with_name("fp32_" + out.name)
@@ -522,10 +522,10 @@ def bench_onnx() -> dict:
     import onnxruntime as ort
 
     from . import CATEGORIES
-    from .export import export
+    from .deploy.onnx import export
+    from .deploy.quantize import quantize_int8
     from .models import create
     from .models.inference import forward, inference_dtype, prepare_for_inference
-    from .quantize import quantize_int8
 
     torch_net = create("vgg").eval()
     with tempfile.TemporaryDirectory() as tmp:
@@ -673,9 +673,9 @@ def bench_deploy(ckpt: str | None = None, reference: str | None = None, cache: s
     import torch
 
     from .core.errors import ConfigError
-    from .export import ExportError, export
+    from .deploy.onnx import ExportError, export
+    from .deploy.quantize import agreement, cache_scans, fold_data
     from .models.inference import forward, inference_dtype, load_model, prepare_for_inference, probabilities
-    from .quantize import agreement, cache_scans, fold_data
     from .sim2real import PRECISION as PROBE_PRECISION
 
     if not ckpt:

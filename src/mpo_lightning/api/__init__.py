@@ -37,18 +37,20 @@ def explain(model: Model, scan: LidarScan | str | Path, layer: str = "pool5",
 
 def export(model: Model | str | Path, out: str | Path, quantize: str | None = None,
            check: bool = True, probe: str | Path | None = None, calib: str | Path | None = None,
-           calib_n: int = 256) -> dict:
+           calib_n: int = 256, fp32_layers: tuple[str, ...] | None = None) -> dict:
     """The model's checkpoint exported to ONNX at ``out``, checked against PyTorch in ONNX
     Runtime; ``quantize="int8"``: calibrated on ``calib_n`` of the fold's training scans (its
     cache, or ``calib``'s) and written only where it keeps fp32's category on 99 % of the
     fold's held-out scans, else an error naming the scans that changed; ``probe``: a labels
-    CSV whose scans both are compared on too. ``check=False`` compares nothing and says so.
+    CSV whose scans both are compared on too; ``fp32_layers``: layers left in fp32 (``conv1``,
+    ..., ``classifier``; default: the recipe's). ``check=False`` compares nothing and says so.
     Returns what was measured (``python -m mpo_lightning.export``'s figures)."""
-    from ..export import export_checkpoint
+    from ..deploy.onnx import export_checkpoint
 
     path = model.path if isinstance(model, Model) else Path(model)
     trust = model.trust if isinstance(model, Model) else False
     report = export_checkpoint(path, out, quantize or "none", check, probe,
-                               None if calib is None else str(calib), calib_n, trust=trust)
+                               None if calib is None else str(calib), calib_n, trust=trust,
+                               fp32_layers=fp32_layers)
     report.pop("hp")
     return report

@@ -1,17 +1,13 @@
-"""``python -m mpo_lightning.data.synthetic.drive --out DIR``: a simulated drive through several
-places, written as a KITTI sequence folder (``DIR/velodyne/000000.bin`` ..., ``DIR/times.txt``)
-that ``predict`` reads as one recording: ``--scans`` consecutive scans of each of ``--places``
-(one area each, ``--set``), ``--hz`` apart, intensity on KITTI's 0-1."""
+"""A simulated drive through several places as a KITTI sequence folder, which ``predict`` reads
+as one recording (the command: ``python -m mpo_lightning.drive``)."""
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import numpy as np
 from tqdm.auto import tqdm
 
-from ...core.cli import run_tool
 from ...core.io import atomic_write_text
 from .simulator import simulate_scan
 
@@ -33,26 +29,3 @@ def write_drive(out: Path, places: list[str], scans: int = 20, set_index: int = 
             k += 1
     atomic_write_text(Path(out) / "times.txt", "".join(f"{t / hz:.6e}\n" for t in range(k)))
     return Path(out)
-
-
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m mpo_lightning.data.synthetic.drive",
-                                 description=__doc__)
-    ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--places", default="parking_out,residential,urban",
-                    help="comma-separated categories, in driving order")
-    ap.add_argument("--scans", type=int, default=20, help="scans per place")
-    ap.add_argument("--set", type=int, default=0, help="the area of each category (0: fold 0's test set)")
-    ap.add_argument("--hz", type=float, default=2.0)
-    args = ap.parse_args(argv)
-    out = write_drive(args.out, args.places.split(","), args.scans, args.set, args.hz)
-    print(f"{out}: {args.scans} scans of each of {args.places}")
-    return 0
-
-
-def cli() -> None:
-    run_tool(main)
-
-
-if __name__ == "__main__":
-    cli()

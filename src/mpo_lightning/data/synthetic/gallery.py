@@ -1,16 +1,11 @@
-"""``python -m mpo_lightning.data.gallery [--out docs/gallery] [--tensorboard DIR] [--set K]``:
-per category, a simulated scan's depth and reflectance panoramas (as in the paper's example
-figure) and a 3D view of its point cloud, to PNG and to TensorBoard."""
+"""Per category, a simulated scan's depth and reflectance panoramas and a 3D view of its point
+cloud (the command: ``python -m mpo_lightning.gallery``)."""
 
 from __future__ import annotations
 
-import argparse
-from pathlib import Path
-
 import numpy as np
 
-from ... import CATEGORIES
-from ...viz.figures import plt, save
+from ...viz.figures import plt
 from ..projection import to_panorama
 from .simulator import simulate_scan
 
@@ -40,27 +35,3 @@ def category_figure(category: str, set_index: int = 0, scan_index: int = 3, seed
     ax.view_init(elev=28, azim=-65)
     ax.set_axis_off()
     return fig
-
-
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m mpo_lightning.data.gallery", description=__doc__)
-    ap.add_argument("--out", type=Path, default=Path("docs/gallery"))
-    ap.add_argument("--tensorboard", type=Path, help="also write the figures as TensorBoard images")
-    ap.add_argument("--set", type=int, default=0)
-    ap.add_argument("--scan", type=int, default=3)
-    args = ap.parse_args(argv)
-    writer = None
-    if args.tensorboard:
-        from torch.utils.tensorboard import SummaryWriter
-
-        writer = SummaryWriter(str(args.tensorboard))
-    for c in CATEGORIES:
-        fig = category_figure(c, args.set, args.scan)
-        path = save(fig, args.out / f"{c}.png")
-        if writer:
-            writer.add_figure(f"gallery/{c}", fig)
-        plt.close(fig)
-        print(f"wrote {path}")
-    if writer:
-        writer.close()
-    return 0

@@ -1,10 +1,8 @@
-"""``python -m mpo_lightning.data.generate``: write a synthetic MPO, either as scan files in the
-dataset layout (``--format pcd``: ``<out>/<category>/set<NN>/scan<NNNNN>.pcd`` with intensity)
-or straight into a cache (``--format cache``), in parallel with a progress bar."""
+"""A synthetic MPO as scan files in the dataset layout (``<out>/<category>/set<NN>/scan<NNNNN>.pcd``
+with intensity), in parallel with a progress bar (the command: ``python -m mpo_lightning.generate``)."""
 
 from __future__ import annotations
 
-import argparse
 import os
 from pathlib import Path
 
@@ -12,7 +10,6 @@ import numpy as np
 
 from ... import CATEGORIES
 from ..building import run_jobs
-from ..cache import build_synthetic
 from .simulator import scans_per_set
 
 
@@ -47,19 +44,3 @@ def write_scan_files(out: Path, preset: str = "tiny", seed: int = 0, workers: in
     run_jobs(_write_set, jobs, workers or min(os.cpu_count() or 1, 8), f"writing {out}",
              int(counts.sum()))
     return Path(out)
-
-
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m mpo_lightning.data.generate", description=__doc__)
-    ap.add_argument("--out", required=True, type=Path, help="output folder")
-    ap.add_argument("--preset", default="small", help="tiny | small | full (default: small)")
-    ap.add_argument("--format", default="cache", choices=["cache", "pcd"])
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--workers", type=int, default=0, help="processes (0: one per core)")
-    args = ap.parse_args(argv)
-    if args.format == "pcd":
-        path = write_scan_files(args.out, args.preset, args.seed, args.workers)
-    else:
-        path = build_synthetic(args.out, args.preset, args.seed, workers=args.workers)
-    print(f"wrote {path}")
-    return 0

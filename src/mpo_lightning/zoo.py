@@ -1,6 +1,6 @@
-"""``python -m mpo_lightning.models``: parameter counts of every trainable architecture."""
+"""``python -m mpo_lightning.zoo``: parameter counts of every trainable architecture."""
 
-from . import count_parameters, create, list_models, model_spec
+from .models import count_parameters, create, list_models, model_spec
 
 
 def main() -> None:
