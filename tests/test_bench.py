@@ -1,6 +1,8 @@
 import json
 
 from mpo_lightning import bench
+from mpo_lightning.benches.deploy import bench_deploy
+from mpo_lightning.benches.training import int8_gemm_per_s
 
 
 def test_projection_bench_agrees_with_the_per_point_loop_and_writes_json(tmp_path, capsys):
@@ -20,7 +22,7 @@ def test_projection_bench_agrees_with_the_per_point_loop_and_writes_json(tmp_pat
 def test_int8_peak_is_onnxruntimes_integer_gemm_at_a_plausible_rate():
     # 2 n^3 multiply-adds in ~ms: a rate far below 1 GFLOP/s is the reference-loop fallback
     # (torch._int_mm without VNNI) that the peak must not measure
-    rate = bench._int8_gemm_per_s(256)
+    rate = int8_gemm_per_s(256)
     assert 1e9 < rate < 1e14
 
 
@@ -35,7 +37,7 @@ def test_deploy_bench_measures_the_int8_model_beside_the_model_it_replaces(cache
     from tests.test_export import FIXTURE
 
     cache = str(cache_dir / "synthetic-tiny-seed0")
-    out = bench.bench_deploy(str(FIXTURE), str(FIXTURE), cache=cache, copies=2, calib_n=32, rounds=1)
+    out = bench_deploy(str(FIXTURE), str(FIXTURE), cache=cache, copies=2, calib_n=32, rounds=1)
     assert out["deploy_reference_fp32_test_accuracy"] == out["deploy_torch_fp32_test_accuracy"]
     assert out["deploy_int8_loss_vs_reference_points"] == pytest.approx(
         out["deploy_torch_fp32_test_accuracy"] - out["deploy_onnx_int8_test_accuracy"])
@@ -52,7 +54,7 @@ def test_deploy_bench_measures_the_int8_model_beside_the_model_it_replaces(cache
     ckpt["datamodule_hyper_parameters"]["fold"] = 1
     torch.save(ckpt, other)
     with pytest.raises(ConfigError, match="--reference .*tested on other scans"):
-        bench.bench_deploy(str(FIXTURE), str(other), cache=cache)  # refused before measuring
+        bench_deploy(str(FIXTURE), str(other), cache=cache)  # refused before measuring
 
 
 def test_a_failing_bench_is_a_failed_figure_and_the_others_are_still_written(tmp_path, capsys):
@@ -73,7 +75,7 @@ def test_a_refused_int8_export_leaves_the_deploy_bench_measuring_the_rest(cache_
     from tests.test_export import FIXTURE
 
     monkeypatch.setattr(quantize, "AGREEMENT", 1.01)  # no int8 model agrees that well
-    out = bench.bench_deploy(str(FIXTURE), cache=str(cache_dir / "synthetic-tiny-seed0"),
+    out = bench_deploy(str(FIXTURE), cache=str(cache_dir / "synthetic-tiny-seed0"),
                              copies=2, calib_n=32, rounds=1)
     assert "int8 picks fp32's category on only" in out["deploy_int8_refused"]
     assert out["deploy_onnx_fp32_test_accuracy"] >= 0 and out["deploy_onnx_fp32_stream_scans_per_s"] > 0
