@@ -253,14 +253,14 @@ def _small_tree(root: Path, n_sets: int = 2, n_scans: int = 4) -> Path:
 # Each job of the killed ingest sleeps, so that the test can kill it between two chunks.
 _SLOW_INGEST = """
 import sys, time
-from mpo_lightning.data import cache
-real = cache._ingest_job
+from mpo_lightning.data import ingestion
+real = ingestion._ingest_job
 def slow(*job):
     result = real(*job)
     time.sleep(0.5)
     return result
-cache._ingest_job = slow
-cache.ingest(sys.argv[1], sys.argv[2], workers=1, chunk_scans=4)
+ingestion._ingest_job = slow
+ingestion.ingest(sys.argv[1], sys.argv[2], workers=1, chunk_scans=4)
 """
 
 

@@ -23,11 +23,10 @@ def test_every_top_level_module_is_a_command_and_no_other_is():
     assert [str(p.relative_to(PACKAGE)) for p in below if _is_command(p) or p.name == "__main__.py"] == []
 
 
-def test_no_source_file_reaches_500_lines_but_the_one_left_to_split():
-    # data/cache.py waits for its split (issue 56); nothing else may grow there
-    long = {str(p.relative_to(PACKAGE)) for p in PACKAGE.rglob("*.py")
-            if len(p.read_text().splitlines()) >= 500}
-    assert long <= {"data/cache.py"}
+def test_no_source_file_reaches_500_lines():
+    long = {str(p.relative_to(PACKAGE)): n for p in PACKAGE.rglob("*.py")
+            if (n := len(p.read_text().splitlines())) >= 500}
+    assert long == {}
 
 
 def _layout_block() -> str:

@@ -175,8 +175,8 @@ def test_a_bad_augmentation_is_refused_naming_its_key(spec, match):
 
 
 def test_simulator_randomisation_is_off_when_off_and_changes_what_it_names():
-    from mpo_lightning.data.cache import synthetic_fingerprint
     from mpo_lightning.data.projection import HDL32E, to_panorama
+    from mpo_lightning.data.synthetic.build import synthetic_fingerprint
     from mpo_lightning.data.synthetic.simulator import check_randomize, scan_setting, simulate_scan
 
     off = check_randomize({"mount_height": None, "roof_rings": None, "sensors": None})
@@ -211,8 +211,8 @@ def test_simulator_randomisation_is_off_when_off_and_changes_what_it_names():
 
 def test_open_streets_set_a_share_of_urban_areas_back_behind_trees_and_leave_the_rest_alone():
     from mpo_lightning import CATEGORIES
-    from mpo_lightning.data.cache import synthetic_fingerprint
     from mpo_lightning.data.projection import HDL32E
+    from mpo_lightning.data.synthetic.build import synthetic_fingerprint
     from mpo_lightning.data.synthetic.scenes import M, urban
     from mpo_lightning.data.synthetic.simulator import check_randomize, is_open_street, simulate_scan
 

@@ -8,7 +8,7 @@ import argparse
 from pathlib import Path
 
 from .core.cli import run_tool
-from .data.cache import build_synthetic
+from .data.synthetic.build import build_synthetic
 from .data.synthetic.generate import write_scan_files
 
 

@@ -2,12 +2,15 @@
 lives in :mod:`mpo_lightning.data.datamodule`)."""
 
 from ..core.errors import DatasetError, ScanError
-from .cache import build_synthetic, ingest, list_dataset, load_cache
+from .cache import load_cache
 from .folds import fold_split
+from .ingestion import ingest
 from .io import Scan, load_scan, read_panorama, read_scan
+from .layout import list_dataset
 from .projection import to_grid, to_panorama
 from .recordings import read_sequence
 from .sensors import HDL32E, SENSORS, Sensor, make_sensor
+from .synthetic.build import build_synthetic
 from .synthetic.simulator import scans_per_set, simulate_scan
 
 __all__ = [

@@ -23,21 +23,14 @@ from torch.utils.data import (
 from .. import CATEGORIES, MODALITIES
 from ..core.errors import ConfigError, ScanError
 from .augment import check_augment, domain_randomize, random_flip_shift
-from .cache import (
-    build_synthetic,
-    cache_without_source,
-    ingest,
-    ingest_spans,
-    list_dataset,
-    load_cache,
-    scans_fingerprint,
-    spans_fingerprint,
-    synthetic_fingerprint,
-)
+from .cache import load_cache
 from .folds import fold_split
+from .ingestion import cache_without_source, ingest, ingest_spans, scans_fingerprint, spans_fingerprint
 from .inputs import CHANNELS, check_reflectance, rank_reflectance
 from .io import check_intensity_scale
+from .layout import list_dataset
 from .sensors import make_sensor
+from .synthetic.build import build_synthetic, synthetic_fingerprint
 from .synthetic.simulator import check_randomize
 
 log = logging.getLogger(__name__)
