@@ -103,3 +103,16 @@ class SigtermAt:
 def untimed(runs) -> dict:
     """``reproduce.estimate`` for tests of the plan, not of its timing."""
     return {"train": 0.0, "test": 0.0}
+
+
+def assert_picture(path: Path, wide: bool = False) -> np.ndarray:
+    """``path`` is a PNG that shows something: decodable, at least 100 pixels a side, not one
+    colour; ``wide``: wider than it is tall (a timeline). Returns its pixels."""
+    from matplotlib.image import imread
+
+    pixels = imread(str(path))
+    assert pixels.ndim == 3 and min(pixels.shape[:2]) >= 100, (path, pixels.shape)
+    assert pixels[..., :3].std() > 0.02, f"{path}: blank"
+    if wide:
+        assert pixels.shape[1] > pixels.shape[0], (path, pixels.shape)
+    return pixels

@@ -124,3 +124,21 @@ def test_a_read_scan_projects_as_the_framework_reads_it():
     assert isolated(pano) < 0.5 * isolated(to_panorama(scan.points))
     with pytest.raises(ValueError, match="the scan's own rings and firings are used"):
         to_panorama(scan, rows=scan.rows)
+
+
+def test_the_projector_imports_nothing_above_it_and_sends_a_read_scan_up():
+    """``data.projection`` is the bottom of the data layer (a robot runs it with NumPy alone):
+    it imports only the sensors; a read scan is projected by the layer above it."""
+    import ast
+    from pathlib import Path
+
+    from mpo_lightning.data import load_scan, projection
+    from tests.conftest import real_file
+
+    tree = ast.parse(Path(projection.__file__).read_text())
+    relative = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.level}
+    assert relative == {"sensors"}
+    scan = load_scan(real_file("nuscenes_n015_lidar_top.pcd.bin"))
+    with pytest.raises(TypeError, match="mpo_lightning.data.to_panorama"):
+        projection.to_panorama(scan)
+    np.testing.assert_array_equal(to_panorama(scan.points), projection.to_panorama(scan.points))

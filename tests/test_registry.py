@@ -9,6 +9,7 @@ import torch
 from torch import nn
 
 from mpo_lightning.models import create, list_models, model_spec, register_model, unregister_model
+from tests.helpers import assert_picture
 
 REPO = Path(__file__).resolve().parents[1]
 OLD_CKPT = Path(__file__).parent / "fixtures" / "vgg_w0.0625_e9bf703.ckpt"  # written by e9bf703
@@ -97,4 +98,4 @@ def test_a_registered_model_trains_through_the_entry_point(throwaway, cache_dir,
     written = json.loads((run / "metrics.json").read_text())
     assert metrics["model"] == written["model"] == "throwaway" and written["n_test"] == 24
     assert written["start_epoch"] == 0 and sum(map(sum, written["confusion"])) == 24
-    assert (run / "figures" / "test_gradcam_average.png").is_file()  # its gradcam_layers
+    assert_picture(run / "figures" / "test_gradcam_average.png")  # drawn from its gradcam_layers

@@ -71,7 +71,7 @@ def test_the_docs_worked_example_runs_as_written_and_tests_whole_spans(drive, tm
     pcap's rotations; ``sim2real/model.ckpt``: a tiny simulator model): predict along the drive,
     a draft of the spans, then, with the spans corrected by hand, the 2-fold sweep from the
     simulator model (only the tiny sizes added to its command line)."""
-    from tests.helpers import NO_TEST_FIGURES, run_train
+    from tests.helpers import NO_TEST_FIGURES, assert_picture, run_train
 
     commands = _worked_example()
     assert [c[2] for c in commands] == ["mpo_lightning.predict", "mpo_lightning.draft_spans",
@@ -84,7 +84,7 @@ def test_the_docs_worked_example_runs_as_written_and_tests_whole_spans(drive, tm
                            timeout=300)
         assert r.returncode == 0, f"{' '.join(cmd)}: {r.stderr[-2000:]}"
     assert len((tmp_path / "drive.csv").read_text().splitlines()) == 1 + 10  # a row per rotation
-    assert (tmp_path / "drive_drive_bag_timeline.png").stat().st_size > 0  # the figure it names
+    assert_picture(tmp_path / "drive_drive_bag_timeline.png", wide=True)  # the figure it names
     draft = (tmp_path / "spans.csv").read_text().splitlines()
     assert draft[0] == "recording,start_stamp,end_stamp,category" and len(draft) >= 2
     # checked by eye and corrected: the drive's true places, by hand

@@ -5,9 +5,10 @@ from ..core.errors import DatasetError, ScanError
 from .cache import load_cache
 from .folds import fold_split
 from .ingestion import ingest
+from .inputs import panorama as to_panorama  # arrays of points, or a read Scan
 from .io import Scan, load_scan, read_panorama, read_scan
 from .layout import list_dataset
-from .projection import to_grid, to_panorama
+from .projection import to_grid
 from .recordings import read_sequence
 from .sensors import HDL32E, SENSORS, Sensor, make_sensor
 from .synthetic.build import build_synthetic

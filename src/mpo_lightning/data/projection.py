@@ -46,11 +46,8 @@ def to_panorama(points, sensor: Sensor = HDL32E, rows: np.ndarray | None = None,
     """Project (N, >=4) points to float32 (2, height, width): depth / max range and
     intensity / max intensity, 0 where there is no return.
 
-    ``points`` may be a read :class:`~mpo_lightning.data.io.Scan` (``to_panorama(load_scan(
-    path))``): it is then projected as training data and ``predict`` project one, rows from its
-    ring ids and columns from its firings where it has them. Prefer that to its bare
-    ``scan.points``: on the 20 Hz nuScenes scan, binning rows by elevation leaves 4.1 % of
-    the pixels empty between two returns of their row, against 1.4 % from rings and firings.
+    A read :class:`~mpo_lightning.data.io.Scan` projects with :func:`mpo_lightning.data.to_panorama`
+    (:func:`~mpo_lightning.data.inputs.panorama`), which uses its rings and firings.
 
     Rows come from the beam elevation (bins centred on the beams) unless ``rows`` gives each
     point's laser row (0 = top beam). The nearest return wins each pixel; equal ranges go to
@@ -61,12 +58,8 @@ def to_panorama(points, sensor: Sensor = HDL32E, rows: np.ndarray | None = None,
     azimuths match the points': on the sensor's own grid no two firings share a pixel.
     """
     if not isinstance(points, np.ndarray) and hasattr(points, "points"):  # a read Scan
-        if rows is not None or columns is not None:
-            raise ValueError("to_panorama(scan): the scan's own rings and firings are used; "
-                             "give rows= and columns= with an array of points only")
-        from .inputs import scan_panorama
-
-        return scan_panorama(points, sensor, "scan")
+        raise TypeError("projection.to_panorama projects arrays of points; a read scan projects "
+                        "with mpo_lightning.data.to_panorama, which uses its rings and firings")
     grid, best = _scatter(points, sensor, rows, columns)
     _, image = _scratch.grid(sensor)
     # Decode only the columns that the bilinear resize reads. An empty pixel's halves are
