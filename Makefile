@@ -16,7 +16,7 @@ REPRO      = $(PY) -m mpo_lightning.reproduce --outputs $(OUTPUTS) --data $(DATA
              $(if $(FOLDS),--folds $(FOLDS))
 
 .DEFAULT_GOAL := help
-.PHONY: help install test train tensorboard lint clean docs docs-serve bench reproduce-table3 reproduce-unimodal reproduce-figures readme-figures keep-results rekey-runs real-pictures drive-timeline sim2real
+.PHONY: help install test test-fast train tensorboard lint clean docs docs-serve bench reproduce-table3 reproduce-unimodal reproduce-figures readme-figures keep-results rekey-runs real-pictures drive-timeline sim2real
 
 help:  ## list the targets
 	@grep -E '^[a-zA-Z0-9_-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-16s %s\n", $$1, $$2}'
@@ -35,6 +35,9 @@ install:  ## .venv + torch (CPU wheel) + this package with dev extras + Open3D's
 
 test:  ## the whole test suite (CI runs exactly this), on TEST_WORKERS=2 workers
 	$(PY) -m pytest -q -x --durations=10 -n $(TEST_WORKERS) --dist loadgroup tests
+
+test-fast:  ## the unit tier while working (tests/unit, no end-to-end run): under 2 min on 2 cores
+	$(PY) -m pytest -q -x -n $(TEST_WORKERS) --dist loadgroup -m "not e2e" tests/unit
 
 train:  ## one fold with the defaults (ARGS="model=vgg_hcc fold=3" to override)
 	$(PY) -m mpo_lightning.train $(ARGS)

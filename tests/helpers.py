@@ -7,6 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
+REPO = Path(__file__).resolve().parents[1]
+FIXTURES = REPO / "tests" / "fixtures"
+FIXTURE = FIXTURES / "vgg_w0.0625_e9bf703.ckpt"  # a tiny vgg checkpoint written by e9bf703
+
 # conf/experiment/tiny.yaml (tiny preset, filters x 0.125, one epoch), in the folder the tests
 # read ("default")
 TINY = ["experiment=tiny", "experiment_name=default"]

@@ -1,7 +1,6 @@
 """Every option of every config group composes, and what can be built without training is
 built: a config that breaks is found here in seconds, not at the end of a sweep."""
 
-from pathlib import Path
 
 import pytest
 from hydra import compose, initialize_config_dir
@@ -10,8 +9,9 @@ from omegaconf import OmegaConf
 
 from mpo_lightning.models import create, model_spec
 from mpo_lightning.runs import config as _resolvers  # noqa: F401  (the config's resolvers)
+from tests.helpers import REPO
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
+CONF = REPO / "conf"
 
 
 def options(group: str) -> list[str]:

@@ -113,7 +113,7 @@ def test_spin_image_is_a_normalised_histogram():
 def test_svm_baselines_on_an_ingested_cache(tmp_path):
     from mpo_lightning.data import ingest
     from mpo_lightning.paper import baselines
-    from tests.test_dataset_layout import make_tree
+    from tests.unit.data.test_dataset_layout import make_tree
 
     root = make_tree(tmp_path / "scans", n_sets=3, n_scans=2)
     cache = ingest(root, tmp_path / "cache", workers=1)
@@ -196,6 +196,7 @@ def test_reproduce_plans_runs_and_tabulates_one_fold(table3_tiny, monkeypatch, c
     assert not (target / ".run.lock").exists()
 
 
+@pytest.mark.e2e  # a real entry point end to end, or trains
 @pytest.mark.xdist_group("table3")
 def test_a_member_without_its_checkpoint_is_trained_not_adopted(table3_tiny, tmp_path, monkeypatch,
                                                                  capsys):

@@ -5,7 +5,9 @@ import ast
 import re
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from tests.helpers import REPO
+
+ROOT = REPO
 PACKAGE = ROOT / "src" / "mpo_lightning"
 
 

@@ -8,6 +8,8 @@ import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
 
+import pytest
+
 from tests.conftest import REPO
 
 PAGES = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
@@ -17,6 +19,7 @@ def _shown(pattern: str) -> set[str]:
     return {m for page in PAGES for m in re.findall(pattern, page.read_text())}
 
 
+@pytest.mark.e2e  # a real entry point end to end, or trains
 def test_the_site_builds_strictly(tmp_path):
     site = tmp_path / "site"
     r = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-q", "-d", str(site)],
@@ -25,6 +28,7 @@ def test_the_site_builds_strictly(tmp_path):
     assert (tmp_path / "site" / "sim-to-real" / "index.html").is_file()
 
 
+@pytest.mark.e2e  # a real entry point end to end, or trains
 def test_every_module_the_docs_run_answers_help():
     modules = _shown(r"python -m (mpo_lightning(?:\.[a-z0-9_]+)*)")
     assert {"mpo_lightning.train", "mpo_lightning.predict", "mpo_lightning.sim2real"} <= modules
@@ -52,7 +56,7 @@ def test_no_tracked_text_file_names_a_development_machines_folder():
                            check=True).stdout.split()
     found = []
     for name in files:
-        if name == "tests/test_docs.py":
+        if name == "tests/unit/test_docs.py":  # this test names them
             continue
         try:
             text = (REPO / name).read_text()

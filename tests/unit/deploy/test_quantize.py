@@ -11,8 +11,9 @@ from mpo_lightning.core.errors import ConfigError
 from mpo_lightning.deploy.onnx import export
 from mpo_lightning.deploy.quantize import Recipe, fp32_nodes, layer_errors, quantize_int8
 from mpo_lightning.models.inference import load_model
+from tests.helpers import FIXTURES
 
-FIXTURE = Path(__file__).parent / "fixtures" / "vgg_w0.0625_e9bf703.ckpt"
+FIXTURE = FIXTURES / "vgg_w0.0625_e9bf703.ckpt"
 
 
 @pytest.fixture(scope="module")

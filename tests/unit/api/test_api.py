@@ -3,7 +3,6 @@ and the API and the commands giving the same answers."""
 
 import csv
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,11 +12,13 @@ import mpo_lightning as mpo
 from mpo_lightning.core.errors import ConfigError, ScanError
 from mpo_lightning.predict import predict
 from tests.conftest import real_file
+from tests.helpers import FIXTURES, REPO
 
-FIXTURE = Path(__file__).parent / "fixtures" / "vgg_w0.0625_e9bf703.ckpt"
+FIXTURE = FIXTURES / "vgg_w0.0625_e9bf703.ckpt"
 SCANS = ("nuscenes_n015_lidar_top.pcd.bin", "kitti_seq00_000000.bin", "hdl32e_indoor.pcd")
 
 
+@pytest.mark.e2e  # a real entry point end to end, or trains
 def test_the_readme_snippet_runs_as_written(cache_dir, tmp_path, monkeypatch):
     """The README's Python block, executed as it stands, in a folder where its file names are
     the fixture model and the shared real scans (a nuScenes HDL-32E frame, a Velodyne pcap).
@@ -29,7 +30,7 @@ def test_the_readme_snippet_runs_as_written(cache_dir, tmp_path, monkeypatch):
     for name, target in (("frame.pcd.bin", real_file("nuscenes_n015_lidar_top.pcd.bin")),
                          ("drive.pcap", real_file("hdl32e_road.pcap"))):
         (tmp_path / name).symlink_to(target)
-    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    readme = (REPO / "README.md").read_text()
     snippet = readme.split("```python\n", 1)[1].split("```", 1)[0]
     assert "mpo.load_model" in snippet and "mpo.export" in snippet
     monkeypatch.chdir(tmp_path)
@@ -89,6 +90,7 @@ def test_a_scan_read_on_another_sensor_is_projected_on_it():
     assert own.shape == as_64.shape and not np.allclose(own.numpy(), as_64.numpy())
 
 
+@pytest.mark.e2e  # a real entry point end to end, or trains
 def test_what_the_api_cannot_read_it_refuses_naming_the_file(tmp_path):
     bad = tmp_path / "frame.pcd"
     bad.write_text("not a point cloud\n")

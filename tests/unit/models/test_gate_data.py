@@ -135,6 +135,7 @@ def _no_augmentation():
     return SimpleNamespace(augment_batch=lambda x, channels: x)
 
 
+@pytest.mark.e2e  # a real entry point end to end, or trains
 def test_gate_data_oof_no_member_scores_a_scan_it_trained_on(tmp_path):
     # random labels on noise: a member scores its own training scans right (memorised), any
     # other scan at chance, so out-of-fold accuracy tells whether a scan leaked

@@ -37,6 +37,7 @@ def blob_model():
     return net.eval(), g
 
 
+@pytest.mark.e2e  # a real entry point end to end, or trains
 def test_peak_lies_inside_a_planted_blob(blob_model):
     net, g = blob_model
     xt, yt, cols = blob_data(40, g)

@@ -1,5 +1,7 @@
 import json
 
+import pytest
+
 from mpo_lightning import bench
 from mpo_lightning.benches.deploy import bench_deploy
 from mpo_lightning.benches.training import int8_gemm_per_s
@@ -26,6 +28,7 @@ def test_int8_peak_is_onnxruntimes_integer_gemm_at_a_plausible_rate():
     assert 1e9 < rate < 1e14
 
 
+@pytest.mark.e2e  # a real entry point end to end, or trains
 def test_deploy_bench_measures_the_int8_model_beside_the_model_it_replaces(cache_dir, tmp_path):
     """``--only deploy --ckpt M --reference R``: M's int8 export streamed over the bench's drive,
     and what it loses against R on the same test scans and probe. With R = M, R's fp32 figures
@@ -34,7 +37,7 @@ def test_deploy_bench_measures_the_int8_model_beside_the_model_it_replaces(cache
     import torch
 
     from mpo_lightning.core.errors import ConfigError
-    from tests.test_export import FIXTURE
+    from tests.unit.deploy.test_export import FIXTURE
 
     cache = str(cache_dir / "synthetic-tiny-seed0")
     out = bench_deploy(str(FIXTURE), str(FIXTURE), cache=cache, copies=2, calib_n=32, rounds=1)
@@ -70,9 +73,10 @@ def test_a_failing_bench_is_a_failed_figure_and_the_others_are_still_written(tmp
     assert "deploy_failed" in capsys.readouterr().out
 
 
+@pytest.mark.e2e  # a real entry point end to end, or trains
 def test_a_refused_int8_export_leaves_the_deploy_bench_measuring_the_rest(cache_dir, monkeypatch):
     from mpo_lightning.deploy import quantize
-    from tests.test_export import FIXTURE
+    from tests.unit.deploy.test_export import FIXTURE
 
     monkeypatch.setattr(quantize, "AGREEMENT", 1.01)  # no int8 model agrees that well
     out = bench_deploy(str(FIXTURE), cache=str(cache_dir / "synthetic-tiny-seed0"),

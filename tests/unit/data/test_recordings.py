@@ -12,6 +12,7 @@ from mpo_lightning.data.inspect import isolated_holes
 from mpo_lightning.data.recordings import write_bag
 from mpo_lightning.inspect import main as inspect_main
 from tests.conftest import SHARED, real_file
+from tests.helpers import FIXTURES
 
 REAL = SHARED / "real"
 
@@ -343,12 +344,11 @@ def test_a_dataset_of_bags_ingests_and_trains_a_two_fold_sweep(tmp_path, rotatio
 
 def test_predict_reads_recordings_one_row_per_rotation(tmp_path, rotations):
     import csv
-    from pathlib import Path
 
     from mpo_lightning import CATEGORIES
     from mpo_lightning.predict import predict
 
-    ckpt = Path(__file__).parent / "fixtures" / "vgg_w0.0625_e9bf703.ckpt"
+    ckpt = FIXTURES / "vgg_w0.0625_e9bf703.ckpt"
     drives = tmp_path / "drives"
     drives.mkdir()
     write_bag(drives / "a.bag", rotations[:3])
@@ -375,11 +375,10 @@ def test_predict_reads_recordings_one_row_per_rotation(tmp_path, rotations):
 def test_predict_over_a_broken_recording_raises_its_own_error_naming_the_file(tmp_path):
     """The rotations are read in a worker process; what stops it there comes back as itself
     (one line naming the file), not re-typed by the DataLoader, and no CSV is written."""
-    from pathlib import Path
 
     from mpo_lightning.predict import predict
 
-    ckpt = Path(__file__).parent / "fixtures" / "vgg_w0.0625_e9bf703.ckpt"
+    ckpt = FIXTURES / "vgg_w0.0625_e9bf703.ckpt"
     data = real_file("hdl32e_road.pcap").read_bytes()
     broken = tmp_path / "other_sensor.pcap"
     # the third data packet claims another product id: refused after two good packets

@@ -12,9 +12,9 @@ import torch
 
 from mpo_lightning.core.errors import CheckpointError
 from mpo_lightning.models.checkpoints import load_checkpoint_model, read_checkpoint
-from tests.helpers import NO_TEST_FIGURES, tiny_config
+from tests.helpers import FIXTURES, NO_TEST_FIGURES, REPO, tiny_config
 
-FIXTURE = Path(__file__).parent / "fixtures" / "vgg_w0.0625_e9bf703.ckpt"
+FIXTURE = FIXTURES / "vgg_w0.0625_e9bf703.ckpt"
 
 
 class _Payload:
@@ -119,7 +119,7 @@ def test_a_sigterm_in_fit_or_test_stops_at_once_and_the_same_command_resumes(cac
     # test's last batch, where Lightning never checks
     from tests.helpers import run_train
 
-    repo = Path(__file__).resolve().parents[1]
+    repo = REPO
     run, steps = tmp_path / "default" / "vgg" / "depth" / "fold=0", tmp_path / "steps.json"
     for hook in ("on_train_batch_start", "on_test_batch_start"):
         proc = run_train("+callbacks.stop._target_=tests.helpers.SigtermAt",

@@ -13,6 +13,7 @@ import torch
 from mpo_lightning import CATEGORIES
 from mpo_lightning.deploy.onnx import ExportError, Probabilities, export
 from mpo_lightning.models import create
+from tests.helpers import FIXTURES
 
 
 def _model(name):
@@ -60,9 +61,10 @@ def test_a_mismatching_export_is_refused_and_not_written(tmp_path, monkeypatch):
     assert not list(tmp_path.iterdir())
 
 
-FIXTURE = __import__("pathlib").Path(__file__).parent / "fixtures" / "vgg_w0.0625_e9bf703.ckpt"
+FIXTURE = FIXTURES / "vgg_w0.0625_e9bf703.ckpt"
 
 
+@pytest.mark.e2e  # a real entry point end to end, or trains
 def test_int8_export_agrees_with_fp32_on_held_out_scans_and_predict_reads_it(cache_dir, tmp_path,
                                                                               capsys):
     """``quantize=int8 calib=<cache>``: calibrated on the fold's training scans, checked on its
@@ -121,6 +123,7 @@ def _changing_int8(cache_dir):
     return create("vgg", width=0.125).eval(), hp, calib * 0, held
 
 
+@pytest.mark.e2e  # a real entry point end to end, or trains
 def test_a_refused_int8_export_names_each_scan_whose_category_changed(cache_dir, tmp_path, caplog):
     """int8 calibrated on blank scans changes real answers: the refusal gives the share, the
     accuracy against the labels and the changed scans with fp32's and int8's answers; nothing

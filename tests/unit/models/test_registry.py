@@ -2,17 +2,15 @@
 checkpoint written before the package was reorganised."""
 
 import json
-from pathlib import Path
 
 import pytest
 import torch
 from torch import nn
 
 from mpo_lightning.models import create, list_models, model_spec, register_model, unregister_model
-from tests.helpers import assert_picture
+from tests.helpers import FIXTURES, REPO, assert_picture
 
-REPO = Path(__file__).resolve().parents[1]
-OLD_CKPT = Path(__file__).parent / "fixtures" / "vgg_w0.0625_e9bf703.ckpt"  # written by e9bf703
+OLD_CKPT = FIXTURES / "vgg_w0.0625_e9bf703.ckpt"  # written by e9bf703
 
 
 def test_every_model_config_names_a_registered_model_and_back():

@@ -12,8 +12,9 @@ import pytest
 from mpo_lightning import CATEGORIES
 from mpo_lightning.core.errors import ConfigError
 from mpo_lightning.runs.ledger import keep
+from tests.helpers import REPO
 
-LEDGER = Path(__file__).resolve().parents[1] / "results"
+LEDGER = REPO / "results"
 
 
 def _run(root: Path, model: str, fold: int, precision: str | None = "32-true") -> Path:
