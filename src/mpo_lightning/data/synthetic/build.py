@@ -41,7 +41,7 @@ def synthetic_fingerprint(preset: str, seed: int = 0, sensor: Sensor = HDL32E,
             "sensor": asdict(sensor)}
     if randomize := check_randomize(randomize):  # off: the fingerprint of before it existed
         what["randomize"] = randomize
-        if set(randomize) & set(INTENSITY_KEYS):  # since 2026-12-19 they leave the depth alone
+        if set(randomize) & set(INTENSITY_KEYS):  # intensity model 2: they leave the depth alone
             what["intensity"] = 2
     return content_fingerprint(what)
 

@@ -240,9 +240,8 @@ def _log_uniform(rng, lo: float, hi: float) -> float:
 
 def parking_in(rng) -> Area:
     p = MeshParts()
-    # v6: from a basement garage of a few bays to a deck (log-uniform: as many small as large;
-    # v5 drew 70-160 x 30-70 m decks only, and a real indoor scan with walls 5 m away read as
-    # urban)
+    # from a basement garage of a few bays to a deck, log-uniform (as many small as large):
+    # a real indoor car park's walls may stand 5 m away, which decks alone never showed
     length = _log_uniform(rng, 25.0, 160.0)
     half_w = _log_uniform(rng, 6.0, 35.0)
     height = rng.uniform(2.2, 3.2)

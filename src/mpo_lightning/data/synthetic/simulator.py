@@ -24,10 +24,10 @@ SENSOR_HEIGHT = 1.9  # metres above the road: roof mount on a car
 RANGE_SIGMA = 0.015  # metres
 LASER_BIAS_SIGMA = 0.01  # metres, fixed per laser
 BASE_DROP = 0.01
-# Holes and tilt (v4): a mount that is not level (per set), pitch and roll from the road (per
-# scan), per-laser elevation offsets of this unit (as in an HDL-32E's calibration file), and
-# returns lost the more the weaker and the farther they are. v5 fitted the hole rates to the
-# real scans of ../shared/real (docs/simulator.md, "Realism"): isolated one-pixel holes 0.48-0.87 % per
+# Holes and tilt: a mount that is not level (per set), pitch and roll from the road (per scan),
+# per-laser elevation offsets of this unit (as in an HDL-32E's calibration file), and returns
+# lost the more the weaker and the farther they are; the hole rates are fitted to the real scans
+# of ../shared/real (docs/simulator.md, "Realism"): isolated one-pixel holes 0.48-0.87 % per
 # category (real: 0.46-0.80 %), urban's missing share 0.126 (real streets: 0.115-0.131).
 MOUNT_TILT_SIGMA = 0.3  # degrees, per set
 ROAD_TILT_SIGMA = 0.4  # degrees, per scan
