@@ -136,7 +136,8 @@ def study(ckpt: str, recipes: list[str], dev_seed: int, probe: str | None, layer
             calib, held, what = cache_scans(dm, n)
             int8 = Path(tmp) / f"{name}.onnx"
             t = time.perf_counter()
-            quantize_int8(fp32, int8, calib, recipe=recipe)
+            reference = Path(tmp) / f"{name}.fp32.onnx"  # the graph int8 was made from
+            quantize_int8(fp32, int8, calib, recipe=recipe, prepared=reference)
             row = {"recipe": recipe.describe(), "calib_n": n, "quantize_s": time.perf_counter() - t,
                    "dev": summary(agreement(fp32, int8, dev)),
                    "fold": summary(agreement(fp32, int8, held)),
@@ -144,7 +145,7 @@ def study(ckpt: str, recipes: list[str], dev_seed: int, probe: str | None, layer
             if probe_set is not None:
                 row["probe"] = summary(agreement(fp32, int8, probe_set))
             if name in layers:
-                row["layers"] = layer_errors(fp32, int8, dev.x[::len(dev.x) // 64][:64])
+                row["layers"] = layer_errors(reference, int8, dev.x[::len(dev.x) // 64][:64])
             result["recipes"][name] = row
             d, f = row["dev"], row["fold"]
             print(f"{Path(ckpt).parent.parent.name}/{name:26s} dev {d['same_category']:.4f} "

@@ -9,7 +9,6 @@ simulated scan of every category: the probabilities must agree within 1e-4, or n
 written. int8 (:mod:`.quantize`) is checked against the fp32 export on held-out scans.
 """
 
-
 from __future__ import annotations
 
 import json

@@ -213,6 +213,23 @@ def equalize_channels(model_path: Path, out: Path, calib: np.ndarray, alpha: flo
     return len(pairs)
 
 
+def _scans(x: np.ndarray, batch: int = 1):
+    """``x`` as ONNX Runtime's calibration data reader, ``batch`` scans at a time."""
+    from onnxruntime.quantization import CalibrationDataReader
+
+    class Scans(CalibrationDataReader):
+        def __init__(self):
+            self.start = 0
+
+        def get_next(self):
+            if self.start >= len(x):
+                return None
+            self.start += batch
+            return {"panorama": x[self.start - batch:self.start]}
+
+    return Scans()
+
+
 def quantize_int8(fp32: Path, out: Path, calib: np.ndarray, batch: int = 1,
                   recipe: Recipe = DEFAULT_RECIPE, prepared: Path | None = None) -> None:
     """``fp32`` (an exported model) as int8 at ``out``: QDQ, per-channel int8 weights,
@@ -220,29 +237,13 @@ def quantize_int8(fp32: Path, out: Path, calib: np.ndarray, batch: int = 1,
     calibrator stacks every batch's activations, so batches must all be one size), as
     ``recipe`` says; ``prepared``: where to keep the fp32 graph it was made from (the same
     function, its tensors named as int8's: :func:`layer_errors`' reference)."""
-    from onnxruntime.quantization import (
-        CalibrationDataReader,
-        CalibrationMethod,
-        QuantFormat,
-        QuantType,
-        quantize_static,
-    )
+    from onnxruntime.quantization import CalibrationMethod, QuantFormat, QuantType, quantize_static
     from onnxruntime.quantization.shape_inference import quant_pre_process
 
     methods = {"percentile": CalibrationMethod.Percentile, "minmax": CalibrationMethod.MinMax,
                "entropy": CalibrationMethod.Entropy}
     if recipe.method not in methods:
         raise ConfigError(f"int8 calibration {recipe.method!r}: one of {', '.join(methods)}")
-
-    class Batches(CalibrationDataReader):
-        def __init__(self):
-            self.start = 0
-
-        def get_next(self):
-            if self.start >= len(calib):
-                return None
-            self.start += batch
-            return {"panorama": calib[self.start - batch:self.start]}
 
     pre = out.with_name(out.name + ".pre")
     # shape inference and graph fusions first, as ONNX Runtime advises for static quantization
@@ -252,7 +253,7 @@ def quantize_int8(fp32: Path, out: Path, calib: np.ndarray, batch: int = 1,
             equalize_channels(pre, pre, calib, recipe.equalize)
         if prepared is not None:
             shutil.copyfile(pre, prepared)
-        quantize_static(str(pre), str(out), Batches(), quant_format=QuantFormat.QDQ,
+        quantize_static(str(pre), str(out), _scans(calib, batch), quant_format=QuantFormat.QDQ,
                         per_channel=True, reduce_range=recipe.reduce_range,
                         activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
                         calibrate_method=methods[recipe.method],
@@ -265,11 +266,12 @@ def quantize_int8(fp32: Path, out: Path, calib: np.ndarray, batch: int = 1,
 def layer_errors(fp32: Path, int8: Path, x: np.ndarray) -> list[dict]:
     """Where int8 loses fp32's answers: for each quantized activation, in graph order, the
     signal-to-quantization-noise ratio (dB) of int8's value against fp32's on ``x``, the
-    error carried from the input so far (a fall from one layer to the next: that layer)."""
+    error carried from the input so far (a fall from one layer to the next: that layer).
+    ``fp32``: the graph int8 was made from (``quantize_int8(prepared=)``; the exported model
+    itself where the recipe does not equalize, which rescales the tensors between layers)."""
     import tempfile
 
     import onnx
-    from onnxruntime.quantization import CalibrationDataReader
     from onnxruntime.quantization.qdq_loss_debug import (
         collect_activations,
         compute_activation_error,
@@ -278,21 +280,13 @@ def layer_errors(fp32: Path, int8: Path, x: np.ndarray) -> list[dict]:
     )
     from onnxruntime.quantization.shape_inference import quant_pre_process
 
-    class Scans(CalibrationDataReader):
-        def __init__(self):
-            self.i = 0
-
-        def get_next(self):
-            self.i += 1
-            return {"panorama": x[self.i - 1:self.i]} if self.i <= len(x) else None
-
     with tempfile.TemporaryDirectory() as tmp:
         pre, pre_out, q_out = (Path(tmp) / n for n in ("pre.onnx", "pre_out.onnx", "q_out.onnx"))
         quant_pre_process(str(fp32), str(pre))  # the graph int8 was made from: the same names
         modify_model_output_intermediate_tensors(str(pre), str(pre_out))
         modify_model_output_intermediate_tensors(str(int8), str(q_out))
         errors = compute_activation_error(create_activation_matching(
-            collect_activations(str(q_out), Scans()), collect_activations(str(pre_out), Scans())))
+            collect_activations(str(q_out), _scans(x)), collect_activations(str(pre_out), _scans(x))))
         order = [o for n in onnx.load(str(pre)).graph.node for o in n.output]
     return [{"tensor": t, "sqnr_db": float(errors[t]["xmodel_err"])}
             for t in order if "xmodel_err" in errors.get(t, {})]

@@ -105,3 +105,17 @@ def test_equalized_channels_compute_the_same_function_with_evener_ranges(fp32, t
     np.testing.assert_allclose(p1, p0, atol=1e-5)  # the same probabilities
     spread = [np.ptp(np.log(a.max(axis=(0, 2, 3)) + 1e-9)) for a in (a0, a1)]
     assert spread[1] < spread[0]  # the channels' ranges closer to one another
+
+
+def test_an_equalized_model_is_measured_against_the_graph_it_was_made_from(fp32, tmp_path):
+    x = _calib(16)
+    int8, reference = tmp_path / "eq8.onnx", tmp_path / "eq32.onnx"
+    quantize_int8(fp32, int8, x, recipe=Recipe(equalize=0.5), prepared=reference)
+    right = {e["tensor"]: e["sqnr_db"] for e in layer_errors(reference, int8, x[:4])}
+    wrong = {e["tensor"]: e["sqnr_db"] for e in layer_errors(fp32, int8, x[:4])}
+    relu = next(n for n in _producers(reference)[0] if n.op_type == "Relu").output[0]
+    # conv1's output is rescaled per channel: against the unequalized graph it looks like noise
+    assert right[relu] > 20 and right[relu] > wrong[relu] + 10
+    # the logits are the same function either way
+    logits = [e["tensor"] for e in layer_errors(reference, int8, x[:4])][-1]
+    assert abs(right[logits] - wrong[logits]) < 1.0
