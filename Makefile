@@ -11,9 +11,9 @@ QUICK      ?=
 FOLDS      ?=
 # pytest-xdist workers of `make test` (each torch takes one thread); 0: one process
 TEST_WORKERS ?= 2
-REPRO      = $(PY) -m mpo_lightning.reproduce --outputs $(OUTPUTS) --data $(DATA) \
-             $(if $(DATA_ROOT),--data-root $(DATA_ROOT)) $(if $(QUICK),--quick) \
-             $(if $(FOLDS),--folds $(FOLDS))
+REPRO      = $(PY) -m mpo_lightning.reproduce outputs=$(OUTPUTS) data=$(DATA) \
+             $(if $(DATA_ROOT),data_root=$(DATA_ROOT)) $(if $(QUICK),quick=true) \
+             $(if $(FOLDS),folds=$(FOLDS))
 
 .DEFAULT_GOAL := help
 .PHONY: help install test test-fast train tensorboard lint clean docs docs-serve bench reproduce-table3 reproduce-unimodal reproduce-figures readme-figures keep-results rekey-runs real-pictures drive-timeline sim2real
@@ -55,7 +55,7 @@ reproduce-figures:  ## the paper's result figures (OUTPUTS/figures/), from the u
 	$(REPRO) figures
 
 readme-figures:  ## docs/figures/quick/: the README's and docs' figures and their numbers, drawn from the ledger results/32-true (no checkpoint)
-	$(PY) -m mpo_lightning.reproduce figures --quick --outputs results/32-true
+	$(PY) -m mpo_lightning.reproduce figures quick=true outputs=results/32-true
 	cp results/32-true/figures/*.png results/32-true/figures/*.json docs/figures/quick/
 
 RESULTS ?=
@@ -64,7 +64,7 @@ keep-results:  ## copy each run's metrics.json and the tables from OUTPUTS into 
 	$(PY) -m mpo_lightning.ledger $(OUTPUTS) $(RESULTS)
 
 rekey-runs:  ## make the config keys of OUTPUTS' runs written before 2026-12-17 placeless, in place (a moved folder's finished runs count as done again)
-	$(PY) -m mpo_lightning.ledger --rekey $(OUTPUTS)
+	$(PY) -m mpo_lightning.ledger $(OUTPUTS) rekey=true
 
 docs:  ## the documentation site (docs/, mkdocs.yml) into site/, every link checked
 	$(PY) -m mkdocs build --strict
@@ -75,25 +75,25 @@ docs-serve:  ## the documentation site served at http://127.0.0.1:8000, rebuilt 
 SHARED ?= ../shared
 EVAL   ?= $(SHARED)/real_places.csv
 sim2real:  ## the recommended simulator-only model, trained from nothing into OUTPUTS=dir, scored on EVAL=<labels csv> (default ../shared/real_places.csv)
-	$(PY) -m mpo_lightning.sim2real --outputs $(OUTPUTS) --eval $(EVAL)
+	$(PY) -m mpo_lightning.sim2real outputs=$(OUTPUTS) eval=$(EVAL)
 
 real-pictures:  ## docs/real/*.png: inspect's pictures of the real scans in $(SHARED)/real, beside simulated ones
 	@for pair in nuscenes_n015_lidar_top.pcd.bin:urban hdl32e_road.pcap:residential \
 	  kitti_seq00_000000.bin:residential hdl32e_indoor.pcd:parking_in sparse_mpo_depth_sample.npy:urban; do \
 	  f=$${pair%%:*}; c=$${pair##*:}; \
-	  $(PY) -m mpo_lightning.inspect $(SHARED)/real/$$f --out docs/real/$${f%%.*}.png --compare $$c || exit 1; \
+	  $(PY) -m mpo_lightning.inspect $(SHARED)/real/$$f out=docs/real/$${f%%.*}.png compare=$$c || exit 1; \
 	done
-	$(PY) -m mpo_lightning.inspect $(SHARED)/real/kitti_seq00_000000.bin --sensor hdl64e \
-	  --out docs/real/kitti_seq00_000000_hdl64e.png --compare residential
+	$(PY) -m mpo_lightning.inspect $(SHARED)/real/kitti_seq00_000000.bin sensor=hdl64e \
+	  out=docs/real/kitti_seq00_000000_hdl64e.png compare=residential
 
 CKPT ?= outputs/unimodal_quick/vgg/depth/fold=0/checkpoints/best.ckpt
 drive-timeline:  ## docs/figures/drive_timeline.png: a simulated drive (outdoor parking, residential, urban) through predict smooth=hmm (CKPT=model)
-	$(PY) -m mpo_lightning.drive --out data/drive --places parking_out,residential,urban --scans 20 --set 0
+	$(PY) -m mpo_lightning.drive out=data/drive places=parking_out,residential,urban scans=20 set=0
 	$(PY) -m mpo_lightning.predict ckpt=$(CKPT) input=data/drive out=docs/figures/drive.csv smooth=hmm
 	mv docs/figures/drive_drive_timeline.png docs/figures/drive_timeline.png
 
 bench:  ## measured figures against their goals (BENCH_JSON=file to keep them)
-	$(PY) -m mpo_lightning.bench $(if $(BENCH_JSON),--json $(BENCH_JSON))
+	$(PY) -m mpo_lightning.bench $(if $(BENCH_JSON),json=$(BENCH_JSON))
 
 lint:  ## ruff
 	$(VENV)/bin/ruff check src tests

@@ -8,7 +8,7 @@ out=${1:-gpu_check}
 mkdir -p "$out"
 py=${PY:-python3}
 nvidia-smi --query-gpu=name,memory.total --format=csv | tee "$out/gpu.txt"
-$py -m mpo_lightning.bench --json "$out/bench.json" | tee "$out/bench.txt" || true
+$py -m mpo_lightning.bench json="$out/bench.json" | tee "$out/bench.txt" || true
 $py - <<'PY' | tee "$out/step.txt"
 import time, torch, torch.nn.functional as F
 from mpo_lightning.models import create

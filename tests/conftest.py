@@ -53,7 +53,7 @@ def table3_tiny(cache_dir, tmp_path_factory) -> dict:
     from tests.helpers import NO_TEST_FIGURES
 
     root = tmp_path_factory.mktemp("table3")
-    args = ["table3", "--quick", "--folds", "0", "--outputs", str(root), "--",
+    args = ["table3", "quick=true", "folds=0", f"outputs={root}", "--",
             "data.preset=tiny", "trainer.max_epochs=1", "model_width=0.125",
             f"paths.cache_dir={cache_dir}", *NO_TEST_FIGURES]
     printed = io.StringIO()

@@ -1,4 +1,4 @@
-"""``python -m mpo_lightning.baselines [--outputs DIR] [--experiment-name NAME] [--folds 0..9]
+"""``python -m mpo_lightning.baselines [outputs=DIR] [experiment_name=NAME] [folds=0..9]
 [OVERRIDES ...]``: the hand-engineered baselines of the paper's uni-modal table (LBP, GIST,
 Spin-Image, each into a grid-searched RBF-SVM), ``metrics.json`` per (approach, modality,
 fold), in the layout the report reads. The data is the train config's with the same Hydra
@@ -7,22 +7,24 @@ the SVMs read the very cache the CNNs train on."""
 
 from __future__ import annotations
 
-import argparse
+import sys
 from pathlib import Path
 
-from .core.cli import parse_range, run_tool
+from .core.cli import Option, parse_options, parse_range, run_tool, split_overrides
 from .paper.baselines import run
 from .runs.config import compose_train, datamodule
 
+OPTIONS = [
+    Option("outputs", Path("outputs"), "where the runs go", Path),
+    Option("experiment_name", "unimodal", "the runs' folder under outputs"),
+    Option("folds", "0..9", "folds: a..b, a,b or one"),
+]
+
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m mpo_lightning.baselines", description=__doc__)
-    ap.add_argument("--outputs", type=Path, default=Path("outputs"))
-    ap.add_argument("--experiment-name", default="unimodal")
-    ap.add_argument("--folds", default="0..9")
-    ap.add_argument("overrides", nargs="*", help="of the train config: data.preset=quick, ...")
-    args = ap.parse_args(argv)
-    dm = datamodule(compose_train(args.overrides))
+    own, overrides = split_overrides(sys.argv[1:] if argv is None else argv)
+    args = parse_options(own, OPTIONS, "baselines", __doc__)
+    dm = datamodule(compose_train(overrides))
     dm.prepare_data()
     run(args.outputs, args.experiment_name, parse_range(args.folds), dm.cache_path)
     return 0

@@ -1,18 +1,17 @@
-"""``python -m mpo_lightning.bench [--json FILE] [--only NAME ...] [--ckpt M] [--reference R]``:
+"""``python -m mpo_lightning.bench [json=FILE] [only=NAME ...] [ckpt=M] [reference=R]``:
 measured figures, each with its goal, references timed side by side in the same process. The
 benches and their goals are :mod:`mpo_lightning.benches`; a bench that fails is recorded as
 ``<name>_failed`` with its reason, the others still run, and the exit is non-zero."""
 
 from __future__ import annotations
 
-import argparse
 import logging
 import sys
 
 import numpy as np
 
 from .benches import all_benches, goals
-from .core.cli import run_tool
+from .core.cli import Option, parse_options, run_tool
 from .core.errors import MPOError
 
 log = logging.getLogger(__name__)
@@ -49,15 +48,17 @@ def _print(figures: dict) -> bool:
     sys.stdout.flush()
     return ok
 
+OPTIONS = [
+    Option("json", None, "write the figures here"),
+    Option("only", [], "run only these benches", list, tuple(BENCHES)),
+    Option("ckpt", None, "a trained checkpoint, for the precision and deploy figures"),
+    Option("reference", None, "deploy: the checkpoint ckpt= would replace (same fold; the full-width "
+           "fp32 model), measured beside it"),
+]
+
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m mpo_lightning.bench", description=__doc__)
-    ap.add_argument("--json", help="write the figures here")
-    ap.add_argument("--only", nargs="*", choices=list(BENCHES), help="run only these")
-    ap.add_argument("--ckpt", help="a trained checkpoint, for the precision and deploy figures")
-    ap.add_argument("--reference", help="deploy: the checkpoint --ckpt would replace (same fold; "
-                    "the full-width fp32 model), measured beside it")
-    args = ap.parse_args(argv)
+    args = parse_options(sys.argv[1:] if argv is None else argv, OPTIONS, "bench", __doc__)
     results: dict = _machine()
     ok = _print(results)
     names = args.only or list(BENCHES)

@@ -1,25 +1,27 @@
-"""``python -m mpo_lightning.gallery [--out docs/gallery] [--tensorboard DIR] [--set K]``:
+"""``python -m mpo_lightning.gallery [out=docs/gallery] [tensorboard=DIR] [set=K]``:
 per category, a simulated scan's depth and reflectance panoramas (as in the paper's example
 figure) and a 3D view of its point cloud, to PNG and to TensorBoard."""
 
 from __future__ import annotations
 
-import argparse
+import sys
 from pathlib import Path
 
 from . import CATEGORIES
-from .core.cli import run_tool
+from .core.cli import Option, parse_options, run_tool
 from .data.synthetic.gallery import category_figure
 from .viz.figures import plt, save
 
+OPTIONS = [
+    Option("out", Path("docs/gallery"), "the pictures' folder", Path),
+    Option("tensorboard", None, "also write the figures as TensorBoard images here", Path),
+    Option("set", 0, "the scanning set of every category", int),
+    Option("scan", 3, "the scan of that set", int),
+]
+
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m mpo_lightning.gallery", description=__doc__)
-    ap.add_argument("--out", type=Path, default=Path("docs/gallery"))
-    ap.add_argument("--tensorboard", type=Path, help="also write the figures as TensorBoard images")
-    ap.add_argument("--set", type=int, default=0)
-    ap.add_argument("--scan", type=int, default=3)
-    args = ap.parse_args(argv)
+    args = parse_options(sys.argv[1:] if argv is None else argv, OPTIONS, "gallery", __doc__)
     writer = None
     if args.tensorboard:
         from torch.utils.tensorboard import SummaryWriter

@@ -1,16 +1,16 @@
-"""``python -m mpo_lightning.plots rotation RUN_DIR_OR_CSV... --out FIG.png``: overlay the
+"""``python -m mpo_lightning.plots rotation RUN_DIR_OR_CSV... out=FIG.png``: overlay the
 rotation-robustness curves of several runs in one figure (the paper's rotation figure)."""
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
 
-from .core.cli import run_tool
+from .core.cli import Option, parse_options, run_tool
 from .viz.figures import rotation_curves, save
 
 
@@ -40,13 +40,15 @@ def load_curves(paths: list[str]) -> dict:
     return {f"{k} [{len(v)} run{'s' if len(v) > 1 else ''}]": (v[0][0], np.mean([a for _, a in v], 0))
             for k, v in groups.items()}
 
+OPTIONS = [
+    Option("kind", help="the figure", choices=("rotation",), positional=True),
+    Option("paths", help="run dirs (searched recursively) or rotation.csv files", positional=True, nargs="+"),
+    Option("out", kind=Path, help="the figure's file"),
+]
+
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m mpo_lightning.plots", description=__doc__)
-    ap.add_argument("kind", choices=["rotation"])
-    ap.add_argument("paths", nargs="+", help="run dirs (searched recursively) or rotation.csv files")
-    ap.add_argument("--out", required=True)
-    args = ap.parse_args(argv)
+    args = parse_options(sys.argv[1:] if argv is None else argv, OPTIONS, "plots", __doc__)
     curves = load_curves(args.paths)
     save(rotation_curves(curves, "test accuracy vs. horizontal rotation"), Path(args.out))
     print(f"wrote {args.out} ({len(curves)} curves)")

@@ -1,16 +1,15 @@
-"""``python -m mpo_lightning.reproduce table3|unimodal|figures [--quick] [--outputs DIR]
-[--data NAME] [--data-root DIR] [--folds 0..9] [--plan] [-- OVERRIDES]``: every run a paper table
+"""``python -m mpo_lightning.reproduce table3|unimodal|figures [quick=true] [outputs=DIR]
+[data=NAME] [data_root=DIR] [folds=0..9] [plan=true] [-- OVERRIDES]``: every run a paper table
 needs, in dependency order, then the table; ``figures``: the uni-modal table's runs (what is
 missing of them), then the paper's result figures in ``<outputs>/figures/``. The runs and rows
 come from ``conf/table/<table>.yaml``, the training profile from ``conf/experiment/`` (``paper``,
-or ``quick`` with ``--quick``). Before it starts it prints its plan: runs, folds, what is
-already done, and an estimate of the wall time from a short timing on this machine (``--plan``:
+or ``quick`` with ``quick=true``). Before it starts it prints its plan: runs, folds, what is
+already done, and an estimate of the wall time from a short timing on this machine (``plan=true``:
 only that). Finished runs are skipped and killed ones resume (see ``train``); a failed sweep
 does not stop the others, and its folds show in the table as missing."""
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import re
@@ -18,7 +17,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from .core.cli import parse_range, run_tool
+from .core.cli import Option, parse_options, parse_range, run_tool, split_overrides
 from .core.errors import ConfigError
 from .paper.tables import load_table, table_names, write_tables
 from .runs.estimate import estimate
@@ -331,22 +330,22 @@ def _validation(runs: list[dict]) -> str:
         return f", validation a random {float(data.val_fraction):.0%} of the training scans"
     return ""
 
+OPTIONS = [
+    Option("table", help="the table to reproduce", choices=(*table_names(), "figures"), positional=True),
+    Option("quick", False, "the quick profile (conf/experiment/quick.yaml)", bool),
+    Option("outputs", Path("outputs"), "the folder of runs (or a ledger's)", Path),
+    Option("data", "synthetic", "the data config (conf/data/)"),
+    Option("data_root", None, "the dataset's folder, for data= other than synthetic"),
+    Option("folds", "0..9", "folds: a..b, a,b or one"),
+    Option("plan", False, "print the plan and the estimate, run nothing", bool),
+]
+
 
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    extra = argv[argv.index("--") + 1:] if "--" in argv else []
-    argv = argv[: argv.index("--")] if "--" in argv else argv
-    ap = argparse.ArgumentParser(prog="python -m mpo_lightning.reproduce", description=__doc__)
-    ap.add_argument("table", choices=[*table_names(), "figures"])
-    ap.add_argument("--quick", action="store_true", help="the quick profile (conf/experiment/quick.yaml)")
-    ap.add_argument("--outputs", type=Path, default=Path("outputs"))
-    ap.add_argument("--data", default="synthetic")
-    ap.add_argument("--data-root")
-    ap.add_argument("--folds", default="0..9")
-    ap.add_argument("--plan", action="store_true", help="print the plan and the estimate, run nothing")
-    args = ap.parse_args(argv)
+    own, extra = split_overrides(sys.argv[1:] if argv is None else argv)
+    args = parse_options(own, OPTIONS, "reproduce", __doc__)
     if args.data != "synthetic" and not args.data_root:
-        raise ConfigError(f"--data {args.data} needs --data-root DIR")
+        raise ConfigError(f"data={args.data} needs data_root=DIR")
     return run(args.table, args.outputs, args.quick, args.data, args.data_root, args.folds, extra,
                args.plan)
 

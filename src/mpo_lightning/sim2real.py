@@ -1,4 +1,4 @@
-"""``python -m mpo_lightning.sim2real --outputs DIR [--eval CSV] [-- OVERRIDES]``: the
+"""``python -m mpo_lightning.sim2real outputs=DIR [eval=CSV] [-- OVERRIDES]``: the
 recommended simulator-only model of docs/sim-to-real.md (``conf/experiment/sim2real.yaml``),
 trained from nothing on the embedded world, then scored on labelled real scans (default
 ``../shared/real_places.csv``) with the recommended ``predict`` options. Writes ``DIR/sim2real/model.ckpt``,
@@ -9,14 +9,13 @@ trained from nothing on the embedded world, then scored on labelled real scans (
 
 from __future__ import annotations
 
-import argparse
 import os
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
-from .core.cli import run_tool
+from .core.cli import Option, parse_options, run_tool, split_overrides
 from .core.errors import ConfigError
 from .core.io import atomic_write_text
 
@@ -30,18 +29,17 @@ def train_overrides(outputs: Path, extra: list[str]) -> list[str]:
     return [f"experiment={PROFILE}", f"experiment_name={PROFILE}", f"paths.output_root={outputs}",
             *extra]
 
+OPTIONS = [
+    Option("outputs", kind=Path, help="where the run and its results go"),
+    Option("eval", DEFAULT_EVAL, "labelled real scans: file,category[,sensor] (paths relative to it)", Path),
+]
+
 
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    extra = argv[argv.index("--") + 1:] if "--" in argv else []
-    argv = argv[: argv.index("--")] if "--" in argv else argv
-    ap = argparse.ArgumentParser(prog="python -m mpo_lightning.sim2real", description=__doc__)
-    ap.add_argument("--outputs", type=Path, required=True, help="where the run and its results go")
-    ap.add_argument("--eval", type=Path, default=DEFAULT_EVAL,
-                    help="labelled real scans: file,category[,sensor] (paths relative to it)")
-    args = ap.parse_args(argv)
+    own, extra = split_overrides(sys.argv[1:] if argv is None else argv)
+    args = parse_options(own, OPTIONS, "sim2real", __doc__)
     if not args.eval.is_file():
-        raise ConfigError(f"--eval {args.eval}: no such labels CSV")
+        raise ConfigError(f"eval={args.eval}: no such labels CSV")
     from .data.labels import read_scan_labels
 
     read_scan_labels(args.eval)  # a bad row: refused before an hour of training

@@ -397,7 +397,7 @@ def test_sim2real_trains_from_nothing_scores_the_labelled_scans_and_writes_its_f
     labels.write_text("file,category,sensor\n" + "".join(
         f"{labelled / f},{c},{'hdl32e' if i == 0 else ''}\n"
         for i, (f, c) in enumerate(line.split(",") for line in lines[1:])))
-    args = ["--outputs", str(out), "--eval", str(labels), "--", "data.preset=tiny",
+    args = [f"outputs={out}", f"eval={labels}", "--", "data.preset=tiny",
             "model_width=0.125", "trainer.max_epochs=1", f"paths.cache_dir={randomised_cache}",
             "data.randomize.sensors=null", "data.randomize.mount_height=null", *RANDOMISED,
             *NO_TEST_FIGURES]

@@ -25,6 +25,15 @@ def test_every_top_level_module_is_a_command_and_no_other_is():
     assert [str(p.relative_to(PACKAGE)) for p in below if _is_command(p) or p.name == "__main__.py"] == []
 
 
+def test_every_command_parses_its_arguments_one_way():
+    """key=value through core.cli (train: Hydra), never a parser of its own."""
+    top = [p for p in PACKAGE.glob("*.py") if p.name != "__init__.py"]
+    own = [p.name for p in top if re.search(r"^import argparse|^from argparse", p.read_text(), re.M)]
+    assert own == []
+    parsed = {p.stem for p in top if re.search(r"parse_options\(|parse_key_values\(", p.read_text())}
+    assert {p.stem for p in top} - parsed == {"train"}  # Hydra's
+
+
 def test_no_source_file_reaches_500_lines():
     long = {str(p.relative_to(PACKAGE)): n for p in PACKAGE.rglob("*.py")
             if (n := len(p.read_text().splitlines())) >= 500}

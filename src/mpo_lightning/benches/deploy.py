@@ -77,7 +77,7 @@ def bench_stream(copies: int = 200, shared: str | None = None) -> dict:
     """``predict`` over a recording, end to end: one drive made of the Velodyne pcap of
     ``../shared/real/`` played ``copies`` times (200 copies: 1,000 rotations, 100 s of HDL-32E
     at 10 Hz) -> decode -> project -> batched forward of full-width ``vgg`` (an untrained
-    checkpoint: ``--only deploy --ckpt`` streams a trained one) -> CSV and the timeline
+    checkpoint: ``only=deploy ckpt=`` streams a trained one) -> CSV and the timeline
     figure, rotations per second of wall time on this machine, the start (imports, model,
     figure: ~1.3 s here) included; then the same stream in fp32 (what a CPU without fast bf16
     runs) and through the int8 ONNX model that ``export quantize=int8`` writes."""
@@ -189,18 +189,18 @@ def bench_onnx() -> dict:
     "deploy_int8_probe_lost": ("<=", 0.0),  # real probe scans fp32 gets right and int8 not
     "deploy_onnx_int8_stream_scans_per_s": (">=", 30.0),  # 3x a 10 Hz sensor, end to end
     "deploy_int8_stream_over_onnx_fp32": (">", 1.0),  # int8 only where it is the faster
-    # against the model it replaces (--reference: the full-width fp32 one)
+    # against the model it replaces (reference=: the full-width fp32 one)
     "deploy_int8_loss_vs_reference_points": ("<=", 1.0),
     "deploy_int8_probe_lost_vs_reference": ("<=", 0.0),
 }, options=("ckpt", "reference"))
 def bench_deploy(ckpt: str | None = None, reference: str | None = None, cache: str | None = None,
                  copies: int = 200, calib_n: int = 256, rounds: int = 5) -> dict:
-    """A trained checkpoint (``--ckpt``) as each runtime would deploy it: PyTorch fp32 and
+    """A trained checkpoint (``ckpt=``) as each runtime would deploy it: PyTorch fp32 and
     predict's own weights (bf16 where fast), ONNX Runtime fp32 and int8 (``export
     quantize=int8``, calibrated on the checkpoint's training cache): latency at batch 1,
     scans/s at batch 16, accuracy on its fold's test split, int8's agreement with fp32, the
     real probe scans, and the int8 model streaming the bench's drive (``copies`` of the pcap)
-    end to end. ``reference`` (``--reference``, a checkpoint of the same fold, the model to
+    end to end. ``reference`` (``reference=``, a checkpoint of the same fold, the model to
     replace: the full-width one): its fp32 accuracy, probe and stream beside them, and what
     int8 loses against it. Needs the checkpoints' training cache on this machine (``cache``:
     another folder holding it); ``calib_n`` training scans calibrate the int8 model; each
@@ -217,7 +217,7 @@ def bench_deploy(ckpt: str | None = None, reference: str | None = None, cache: s
     from ..sim2real import PRECISION as PROBE_PRECISION
 
     if not ckpt:
-        print("deploy: skipped (give --ckpt <best.ckpt> of a trained model)")
+        print("deploy: skipped (give ckpt=<best.ckpt> of a trained model)")
         return {}
     net, hp = load_model(ckpt)
     dm = fold_data(ckpt, cache)
@@ -225,7 +225,7 @@ def bench_deploy(ckpt: str | None = None, reference: str | None = None, cache: s
         ref_net, ref_hp = load_model(reference)
         if not np.array_equal(fold_data(reference, cache).tensors("test")[0].numpy(),
                               dm.tensors("test")[0].numpy()):
-            raise ConfigError(f"--reference {reference}: tested on other scans than --ckpt {ckpt} "
+            raise ConfigError(f"reference={reference}: tested on other scans than ckpt={ckpt} "
                               "(another fold, preset or cache): give a checkpoint of the same fold")
     calib, held, _ = cache_scans(dm, calib_n)
     test, y = held.x, held.y

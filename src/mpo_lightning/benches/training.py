@@ -221,7 +221,7 @@ def bench_channels_last(steps: int = 6, batch: int = 64) -> dict:
 
 @register("precision", options=("ckpt",))
 def bench_precision(ckpt: str | None = None, per_category: int = 15) -> dict:
-    """``predict``'s bf16 weights against fp32 on a trained checkpoint (``--ckpt``): the same
+    """``predict``'s bf16 weights against fp32 on a trained checkpoint (``ckpt=``): the same
     category, and how far the probabilities move, on ``per_category`` simulated scans of each
     category from set 0 (fold 0's test set)."""
     import torch
@@ -230,7 +230,7 @@ def bench_precision(ckpt: str | None = None, per_category: int = 15) -> dict:
     from ..models.inference import forward, load_model, prepare_for_inference, probabilities
 
     if not ckpt:
-        print("precision: skipped (give --ckpt <best.ckpt> of a trained model)")
+        print("precision: skipped (give ckpt=<best.ckpt> of a trained model)")
         return {}
     net, hp = load_model(ckpt)
     channels = [0, 1] if hp["modality"] == "both" else [1] if hp["modality"] == "reflectance" else [0]

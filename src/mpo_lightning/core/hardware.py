@@ -59,7 +59,7 @@ def default_deterministic() -> str | bool:
 def use_channels_last(net, setting) -> bool:
     """``perf.channels_last``: true, false or auto. Auto: channels_last unless a conv has
     fewer than 16 filters. Measured on an AMX CPU in bf16 (``python -m mpo_lightning.bench
-    --only channels_last``), it trains vgg faster at widths 0.25-1 and ResNet-20 too, but vgg
+    only=channels_last``), it trains vgg faster at widths 0.25-1 and ResNet-20 too, but vgg
     at width 0.125 (8 filters) slower; cuDNN's tensor-core convolutions also prefer it."""
     import torch
 

@@ -1,7 +1,7 @@
 """The adaptive fusion's gate, fold by fold, from its runs' ``metrics.json`` (``gate``): each
 member's accuracy and confidence on the data the gate trained on and on the test scans, how
 often exactly one member is right there, and whether the gate trusted the right one (the
-AUROC of w_reflectance on those scans). ``python -m mpo_lightning.report DIR --gate``."""
+AUROC of w_reflectance on those scans). ``python -m mpo_lightning.report DIR gate=true``."""
 
 from __future__ import annotations
 

@@ -9,7 +9,7 @@ from mpo_lightning.benches.training import int8_gemm_per_s
 
 def test_projection_bench_agrees_with_the_per_point_loop_and_writes_json(tmp_path, capsys):
     out = tmp_path / "b.json"
-    bench.main(["--only", "projection", "--json", str(out)])  # exit code: goals, machine-dependent
+    bench.main(["only=projection", f"json={out}"])  # exit code: goals, machine-dependent
     printed = capsys.readouterr().out  # the machine, then each bench under its own header
     header = printed.index("# [1/1] projection")
     assert printed.index("cpu ") < header < printed.index("projection_ms_per_scan")
@@ -30,7 +30,7 @@ def test_int8_peak_is_onnxruntimes_integer_gemm_at_a_plausible_rate():
 
 @pytest.mark.e2e  # a real entry point end to end, or trains
 def test_deploy_bench_measures_the_int8_model_beside_the_model_it_replaces(cache_dir, tmp_path):
-    """``--only deploy --ckpt M --reference R``: M's int8 export streamed over the bench's drive,
+    """``only=deploy ckpt=M reference=R``: M's int8 export streamed over the bench's drive,
     and what it loses against R on the same test scans and probe. With R = M, R's fp32 figures
     are M's own, so any other scans or options would show; R of another fold is refused."""
     import pytest
@@ -56,16 +56,15 @@ def test_deploy_bench_measures_the_int8_model_beside_the_model_it_replaces(cache
     ckpt = torch.load(FIXTURE, map_location="cpu", weights_only=False)
     ckpt["datamodule_hyper_parameters"]["fold"] = 1
     torch.save(ckpt, other)
-    with pytest.raises(ConfigError, match="--reference .*tested on other scans"):
+    with pytest.raises(ConfigError, match="reference=.*tested on other scans"):
         bench_deploy(str(FIXTURE), str(other), cache=cache)  # refused before measuring
 
 
 def test_a_failing_bench_is_a_failed_figure_and_the_others_are_still_written(tmp_path, capsys):
-    """``--only deploy projection`` with a checkpoint that is not there: deploy's failure is
+    """``only=deploy,projection`` with a checkpoint that is not there: deploy's failure is
     recorded with its reason, projection is measured, the JSON holds both, and the exit is 1."""
     out = tmp_path / "b.json"
-    code = bench.main(["--only", "deploy", "projection", "--ckpt", str(tmp_path / "none.ckpt"),
-                       "--json", str(out)])
+    code = bench.main(["only=deploy,projection", f"ckpt={tmp_path / 'none.ckpt'}", f"json={out}"])
     r = json.loads(out.read_text())["results"]
     assert code == 1
     assert "none.ckpt: no such file" in r["deploy_failed"]

@@ -232,8 +232,8 @@ def test_a_member_without_its_checkpoint_is_trained_not_adopted(table3_tiny, tmp
     assert by_model["vgg_hcc_rwmp"]["twin"] == tmp_path / "unimodal_quick" / "vgg_hcc_rwmp/reflectance/fold=0"
     assert "no_checkpoint" not in by_model["vgg_hcc_rwmp"]
     monkeypatch.setattr(reproduce, "estimate", untimed)  # the plan, not its timing
-    plan_args = [*args[:split], "--plan", *args[split:]]
-    plan_args[plan_args.index("--outputs") + 1] = str(tmp_path)
+    plan_args = [a if not a.startswith("outputs=") else f"outputs={tmp_path}" for a in args[:split]]
+    plan_args += ["plan=true", *args[split:]]
     assert reproduce.main(plan_args) == 0
     out = capsys.readouterr().out
     assert "0 already done, 1 finished in another table's folder (reused" in out

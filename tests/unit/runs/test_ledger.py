@@ -136,7 +136,7 @@ def test_rekey_in_place_makes_a_moved_folders_finished_runs_count_as_done(tmp_pa
     assert "1 runs' legacy config keys made placeless (in place)" in capsys.readouterr().out
     assert finished_metrics(run_dir, here)["total"] == 91.5  # done again, nothing else changed
     assert main(["--rekey", str(moved)]) == 0 and "0 runs'" in capsys.readouterr().out
-    with pytest.raises(SystemExit):  # a ledger to copy into, or --rekey alone
+    with pytest.raises(ConfigError, match="OUTPUTS rekey=true alone"):  # a ledger, or rekey alone
         main([str(moved)])
 
 
