@@ -4,6 +4,7 @@ source: synthetic
 root: null
 preset: small            # tiny (4 scans per set) | quick (20) | small (30) | full (the paper's 34,200)
 sim_seed: 0
+world: embedded          # embedded | heldout (data/synthetic/heldout.py: never trained on; train refuses it)
 cache_dir: ${paths.cache_dir}
 modality: depth          # depth | reflectance | both
 reflectance: raw        # raw (intensity / full scale) | rank (each scan's own ranks of its returns, in (0, 1): one scale for every sensor)

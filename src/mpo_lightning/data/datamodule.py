@@ -31,7 +31,7 @@ from .io import check_intensity_scale
 from .layout import list_dataset
 from .sensors import make_sensor
 from .synthetic.build import build_synthetic, synthetic_fingerprint
-from .synthetic.simulator import check_randomize
+from .synthetic.simulator import check_randomize, world_builders
 
 log = logging.getLogger(__name__)
 
@@ -82,7 +82,7 @@ class MPODataModule(L.LightningDataModule):
                  intensity_scale: float | str = "auto", every_n: int = 1, topic: str | None = None,
                  augment: dict | None = None, randomize: dict | None = None,
                  reflectance: str = "raw", labels: str | None = None, target: str | None = None,
-                 target_weight: float = 1.0):
+                 target_weight: float = 1.0, world: str = "embedded"):
         super().__init__()
         if modality not in MODALITIES:
             raise ConfigError(f"data.modality={modality!r}: choose one of {', '.join(MODALITIES)}")
@@ -111,6 +111,9 @@ class MPODataModule(L.LightningDataModule):
         self.randomize = check_randomize(randomize)
         if self.randomize and source != "synthetic":
             raise ConfigError("data.randomize varies the simulator: it needs data.source=synthetic")
+        world_builders(world)
+        if world != "embedded" and source != "synthetic":
+            raise ConfigError(f"data.world={world} is a simulated world: it needs data.source=synthetic")
         if float(target_weight) < 0:
             raise ConfigError(f"data.target_weight={target_weight}: a weight >= 0")
         self.target_weight = float(target_weight)
@@ -126,7 +129,8 @@ class MPODataModule(L.LightningDataModule):
             tag = ""
             if self.randomize:  # its own cache beside the default one
                 tag = "-r" + hashlib.sha1(json.dumps(self.randomize, sort_keys=True).encode()).hexdigest()[:8]
-            return Path(h.cache_dir) / f"synthetic-{h.preset}-seed{h.sim_seed}{tag}"
+            name = "synthetic" if self.world == "embedded" else self.world
+            return Path(h.cache_dir) / f"{name}-{h.preset}-seed{h.sim_seed}{tag}"
         source = Path(h.labels if h.source == "recordings" else h.root).resolve()
         key = hashlib.sha1(str(source).encode()).hexdigest()[:8]
         return Path(h.cache_dir) / f"{source.stem if h.source == 'recordings' else source.name}-{key}"
@@ -135,7 +139,7 @@ class MPODataModule(L.LightningDataModule):
         h = self.hparams
         if h.source == "synthetic":
             self.cache_path = build_synthetic(self._cache_path(), h.preset, h.sim_seed, self.sensor,
-                                              h.workers, self.randomize)
+                                              h.workers, self.randomize, self.world)
         elif h.source == "recordings":
             self.cache_path = ingest_spans(Path(h.labels), self._cache_path(), self.sensor,
                                            h.workers, self.reading)
@@ -165,7 +169,7 @@ class MPODataModule(L.LightningDataModule):
         """The content's fingerprint without building anything (the cache records the same)."""
         h = self.hparams
         if h.source == "synthetic":
-            return synthetic_fingerprint(h.preset, h.sim_seed, self.sensor, self.randomize)
+            return synthetic_fingerprint(h.preset, h.sim_seed, self.sensor, self.randomize, self.world)
         if h.source == "recordings":
             return spans_fingerprint(Path(h.labels), self.sensor, self.reading)
         if self._source_gone():
@@ -173,7 +177,14 @@ class MPODataModule(L.LightningDataModule):
         return scans_fingerprint(Path(h.root), self._listing(), self.sensor, h.on_bad_scan,
                                  self.reading)
 
+    @property
+    def world(self) -> str:
+        return self.hparams.get("world", "embedded")  # checkpoints from before worlds: embedded
+
     def setup(self, stage: str | None = None) -> None:
+        if self.world == "heldout" and stage in ("fit", "validate"):
+            raise ConfigError("data.world=heldout is never trained or validated on: methods are "
+                              "chosen on it (python -m mpo_lightning.heldout ckpt=<model>)")
         if getattr(self, "_split", None) is None:
             self._split = self._load_split()
         if self.hparams.target and self.target_x is None:

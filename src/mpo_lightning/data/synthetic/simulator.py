@@ -189,13 +189,33 @@ def is_open_street(category: str, set_index: int, seed: int, share: float) -> bo
             and np.random.default_rng([seed, CATEGORIES.index(category), set_index, 6]).random() < share)
 
 
+WORLDS = ("embedded", "heldout")  # heldout: .heldout's areas, never trained on
+
+
+def world_builders(world: str) -> dict:
+    """The area builders of a world: the embedded one (:mod:`.scenes`) or the held-out one."""
+    if world not in WORLDS:
+        from ...core.errors import ConfigError
+
+        raise ConfigError(f"data.world={world!r}: choose {' or '.join(WORLDS)}")
+    if world == "heldout":
+        from . import heldout
+
+        return heldout.BUILDERS
+    return BUILDERS
+
+
 @lru_cache(maxsize=8)
-def _scene(category: str, set_index: int, seed: int, open_street: bool = False) -> _Scene:
+def _scene(category: str, set_index: int, seed: int, open_street: bool = False,
+           world: str = "embedded") -> _Scene:
     import open3d as o3d
     import open3d.core as o3c
 
-    rng = np.random.default_rng([seed, CATEGORIES.index(category), set_index, 1])
-    area = BUILDERS[category](rng, open_street=True) if open_street else BUILDERS[category](rng)
+    # the held-out world's areas from generators of their own: no embedded area's numbers
+    extra = [7] if world == "heldout" else []
+    rng = np.random.default_rng([seed, CATEGORIES.index(category), set_index, 1, *extra])
+    builders = world_builders(world)
+    area = builders[category](rng, open_street=True) if open_street else builders[category](rng)
     vertices, triangles, materials = area.parts.merged()
     raycaster = o3d.t.geometry.RaycastingScene()
     raycaster.add_triangles(o3c.Tensor(vertices), o3c.Tensor(triangles))
@@ -262,7 +282,7 @@ def _intensity_mean(reflectivity, cos_incidence, t, gain, near, power, speckle, 
 def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
                   sensor: Sensor = HDL32E, height: float = SENSOR_HEIGHT,
                   roof_rings: int = 1, with_rays: bool = False, intensity: dict | None = None,
-                  open_streets: float = 0.0):
+                  open_streets: float = 0.0, world: str = "embedded"):
     """One simulated scan of ``category``'s area ``set_index``: float32 (N, 4) points
     (x, y, z in the sensor frame, metres; intensity 0-255), from a sensor ``height`` metres
     above the road whose lowest ``roof_rings`` rings the vehicle hides. Deterministic in its
@@ -270,13 +290,14 @@ def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
     top beam), as a real scan's ring and firing fields say them. ``intensity``: the
     randomised intensity model of :func:`scan_setting` (``power``: the fall-off's exponent;
     ``laser_gains``: one gain per ring). ``open_streets``: the share of urban areas built as
-    open streets (:func:`is_open_street`)."""
+    open streets (:func:`is_open_street`; the embedded world's option). ``world``: embedded, or
+    heldout (:mod:`.heldout`: never trained on)."""
     if category not in BUILDERS:
         from ...core.errors import ConfigError
 
         raise ConfigError(f"unknown category {category!r}: choose from {', '.join(CATEGORIES)}")
-    scene = _scene(category, int(set_index), int(seed),
-                   is_open_street(category, int(set_index), int(seed), open_streets))
+    open_street = world == "embedded" and is_open_street(category, int(set_index), int(seed), open_streets)
+    scene = _scene(category, int(set_index), int(seed), open_street, world)
     rng = np.random.default_rng([seed, CATEGORIES.index(category), set_index, 2, scan_index])
     x, y, yaw = _pose(scene, rng, scan_index)
     d, t_roof, bias = _rays(sensor, int(seed), int(roof_rings))

@@ -1,0 +1,79 @@
+"""A model scored on the held-out world (:mod:`mpo_lightning.data.synthetic.heldout`): every
+scan of it, simulated as the model's own data was (its sensor, modality and reflectance), the
+accuracy, its share per category, the mean probability of the true category, the confusion and
+how confident the wrong answers were. Methods are chosen on this, never on the real scans."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from .. import CATEGORIES
+from .model import Model, load_model
+
+CONFIDENT = 0.8  # a wrong answer above this probability is a confident one
+
+
+def heldout_inputs(model: Model, preset: str = "quick", seed: int = 0, cache_dir: str | Path = "data/cache",
+                   workers: int = 0) -> tuple[torch.Tensor, np.ndarray]:
+    """Every scan of the held-out world as ``model``'s inputs (float16) and their categories."""
+    from ..data.datamodule import MPODataModule
+
+    hp = model.hp
+    dm = MPODataModule(source="synthetic", preset=preset, sim_seed=seed, cache_dir=str(cache_dir),
+                       modality=hp.get("modality") or "depth", sensor=hp.get("input_sensor"),
+                       reflectance=hp.get("input_reflectance", "raw"), workers=workers,
+                       on_device=False, val_split="none", world="heldout")
+    dm.prepare_data()
+    dm.setup("test")
+    parts = [dm.tensors(s) for s in ("train", "val", "test") if len(dm.tensors(s)[1])]
+    return torch.cat([x for x, _ in parts]), torch.cat([y for _, y in parts]).numpy()
+
+
+def score_heldout(model: Model | str | Path, preset: str = "quick", seed: int = 0,
+                  cache_dir: str | Path = "data/cache", workers: int = 0, batch_size: int = 256,
+                  precision: str = "32") -> dict:
+    """``model`` (a :class:`Model`, a checkpoint or an ONNX file) on every scan of the held-out
+    world: ``n``, ``accuracy`` (%), ``per_category`` (%), ``mean_p_true``, ``confusion`` (rows:
+    true), ``wrong_confident`` (wrong answers above p 0.8) and ``mean_p_wrong``."""
+    model = model if isinstance(model, Model) else load_model(model, precision)
+    x, y = heldout_inputs(model, preset, seed, cache_dir, workers)
+    probs = []
+    for start in tqdm(range(0, len(x), batch_size), desc="held-out world", unit="batch"):
+        probs.append(model._predictor(x[start:start + batch_size].float()).numpy())
+    p = np.concatenate(probs)
+    return summarize(p, y, model.classes)
+
+
+def summarize(p: np.ndarray, y: np.ndarray, names: list[str]) -> dict:
+    """The figures of :func:`score_heldout` from probabilities (N, K) and true indices (N,)."""
+    pred = p.argmax(1)
+    k = len(names)
+    confusion = np.zeros((k, k), int)
+    np.add.at(confusion, (y, pred), 1)
+    right = pred == y
+    top = p.max(1)
+    return {"n": int(len(y)), "accuracy": round(100.0 * float(right.mean()), 2),
+            "per_category": {c: round(100.0 * float(right[y == i].mean()), 1)
+                             for i, c in enumerate(names) if (y == i).any()},
+            "mean_p_true": round(float(p[np.arange(len(y)), y].mean()), 3),
+            "confusion": confusion.tolist(),
+            "wrong_confident": int((~right & (top > CONFIDENT)).sum()),
+            "mean_p_wrong": round(float(top[~right].mean()), 3) if (~right).any() else None}
+
+
+def score_lines(s: dict, names: list[str] = CATEGORIES) -> list[str]:
+    """The figures as ``python -m mpo_lightning.heldout`` prints them."""
+    width = max(len(c) for c in names)
+    short = [c.replace("parking_", "p_")[:6] for c in names]
+    lines = [f"held-out world: {s['n']} scans; accuracy {s['accuracy']:.2f} %; mean p(true) "
+             f"{s['mean_p_true']:.3f}; wrong above p {CONFIDENT}: {s['wrong_confident']}"
+             + (f" (mean p of the wrong answers {s['mean_p_wrong']:.2f})" if s["mean_p_wrong"] else ""),
+             "per category: " + ", ".join(f"{c} {v:.1f}" for c, v in s["per_category"].items()),
+             "confusion (rows: true, columns: predicted)",
+             f"{'':{width}} " + " ".join(f"{c:>6}" for c in short)]
+    lines += [f"{c:{width}} " + " ".join(f"{v:6d}" for v in row) for c, row in zip(names, s["confusion"])]
+    return lines

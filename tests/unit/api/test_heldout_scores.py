@@ -1,0 +1,28 @@
+"""The held-out world's figures (api/heldout.py) and the command that prints them."""
+
+import json
+
+import numpy as np
+
+from mpo_lightning.api.heldout import summarize
+
+NAMES = ["a", "b", "c"]
+
+
+def test_summary_counts_right_wrong_and_confident_wrong():
+    p = np.array([[0.9, 0.05, 0.05],   # a, right
+                  [0.85, 0.1, 0.05],   # b called a at 0.85: confident and wrong
+                  [0.2, 0.5, 0.3],     # b, right
+                  [0.3, 0.3, 0.4]])    # c, right
+    s = summarize(p, np.array([0, 1, 1, 2]), NAMES)
+    assert s["n"] == 4 and s["accuracy"] == 75.0
+    assert s["per_category"] == {"a": 100.0, "b": 50.0, "c": 100.0}
+    assert s["confusion"] == [[1, 0, 0], [1, 1, 0], [0, 0, 1]]
+    assert s["wrong_confident"] == 1 and s["mean_p_wrong"] == 0.85
+    assert s["mean_p_true"] == round((0.9 + 0.1 + 0.5 + 0.4) / 4, 3)
+    json.dumps(s)  # what json= writes
+
+
+def test_no_wrong_answer_has_no_mean_p_of_the_wrong():
+    s = summarize(np.eye(3), np.arange(3), NAMES)
+    assert s["accuracy"] == 100.0 and s["wrong_confident"] == 0 and s["mean_p_wrong"] is None
