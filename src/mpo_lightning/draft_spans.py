@@ -19,6 +19,7 @@ import numpy as np
 from .core.cli import parse_key_values, run_tool
 from .core.errors import ConfigError, DatasetError
 from .core.io import atomic_write_text
+from .viz.timeline import UNKNOWN
 
 USAGE = "usage: python -m mpo_lightning.draft_spans predictions=<predict's CSV> out=<spans CSV> [min_s=5]"
 
@@ -86,7 +87,8 @@ def write_draft(predictions: Path, out: Path, min_s: float = 5.0) -> list[list[s
     lines = [["recording", "start_stamp", "end_stamp", "category"]]
     for recording, rotations in recording_rows(predictions).items():
         name = os.path.relpath(recording, out.resolve().parent)  # the labels CSV's own convention
-        lines += [[name, f"{a:.6f}", f"{b:.6f}", c] for a, b, c in draft(rotations, min_s)]
+        # where the model abstained (predict's abstain=) no span is drafted: a gap to label by hand
+        lines += [[name, f"{a:.6f}", f"{b:.6f}", c] for a, b, c in draft(rotations, min_s) if c != UNKNOWN]
     atomic_write_text(out, "".join(",".join(row) + "\n" for row in lines))
     return lines[1:]
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .api.rows import predict_rows, resolve_inputs, score_lines, write_rows
+from .api.rows import check_abstain, predict_rows, resolve_inputs, score_lines, write_rows
 from .core.cli import parse_key_values, run_tool, truthy
 from .core.errors import ConfigError
 from .data.inputs import expand_inputs, read_input, recording_inputs
@@ -36,6 +36,10 @@ USAGE = __doc__.strip() + """
   a recording's rows carry their time, and its timeline figure is written beside out
   (<out>_<recording>_timeline.png); smooth=none|ema|hmm filters the probabilities along it
   (hmm: sticky forward filter, stickiness=0.95; ema: alpha=0.3) into category_smoothed
+  every row has confidence (the top probability) and ood (its normalised entropy, 0-1: high
+  where the model should not be trusted); abstain=<threshold> answers unknown where ood is
+  above it (the probabilities stay), counted apart in the labels summary; along a recording
+  an unknown rotation adds no evidence to smooth=, whose belief abstains on the same rule
   trust_checkpoint=true: unpickle a checkpoint that wants more than our own types (runs its code)"""
 
 
@@ -45,7 +49,7 @@ def predict(argv: list[str]) -> list[dict]:
                              "adapt_on": None, "adapt_layers": "conv", "batch_size": "16",
                              "precision": "auto", "every_n": "1", "topic": None,
                              "trust_checkpoint": "false", "smooth": "none", "stickiness": "0.95",
-                             "alpha": "0.3"},
+                             "alpha": "0.3", "abstain": "none"},
                             USAGE)
     if not args["input"] and not args["labels"]:
         raise ConfigError(f"input= is required (or labels=<csv>, whose files are the input)\n{USAGE}")
@@ -57,7 +61,8 @@ def predict(argv: list[str]) -> list[dict]:
     names = list(hp["class_names"])
     rows, drives = predict_rows(predictor, hp, files, sensor_of, int(args["batch_size"]),
                                 int(args["every_n"]), args["topic"], args["smooth"],
-                                float(args["stickiness"]), float(args["alpha"]), labelled)
+                                float(args["stickiness"]), float(args["alpha"]), labelled,
+                                check_abstain(args["abstain"]))
     figures = [_timeline(drive, names, args) for drive in drives]
     if labelled:
         print("\n".join(score_lines(rows, names)))
@@ -108,7 +113,9 @@ def _timeline(drive, names: list[str], args: dict) -> Path:
     times = times - times[0] if timed else np.arange(len(rows), dtype=float)
     title = f"{drive.recording.name}: {len(rows)} rotations"
     title += f", smoothed ({method})" if method != "none" else ""
-    fig = timeline_figure(times, drive.smoothed, names, drive.smoothed.argmax(1), title,
+    key = "category_smoothed" if method != "none" else "category"
+    chosen = np.array([names.index(r[key]) if r[key] in names else -1 for r in rows])  # -1: unknown
+    fig = timeline_figure(times, drive.smoothed, names, chosen, title,
                           "time [s]" if timed else "rotation")
     out = Path(args["out"])
     path = save(fig, out.with_name(f"{out.stem}_{drive.recording.name.replace('.', '_')}_timeline.png"))

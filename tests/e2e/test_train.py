@@ -92,7 +92,7 @@ def test_explain_and_predict(cache_dir, tmp_path, real_panorama):
     csv_path = tmp_path / "pred.csv"
     predict([f"ckpt={ckpt}", f"input={scans}", f"out={csv_path}", "batch_size=4"])
     rows = csv_path.read_text().splitlines()
-    assert len(rows) == 7 and rows[0].startswith("file,category,p_coast")
+    assert len(rows) == 7 and rows[0].startswith("file,category,confidence,ood,p_coast")
     # the same through the exported ONNX model (fp32 on both sides)
     onnx_path = tmp_path / "model.onnx"
     assert export_main([f"ckpt={ckpt}", f"out={onnx_path}"]) == 0 and onnx_path.is_file()

@@ -11,16 +11,19 @@ import torch
 from ..core.errors import ConfigError
 from ..data.inputs import read_input
 from ..models.inference import load_predictor
+from ..viz.timeline import ood_score
 from .rows import predict_rows, resolve_inputs
 from .scans import LidarScan
 
 
 @dataclass(frozen=True)
 class Prediction:
-    """A scan's category, the probability of each category, and the category's probability."""
+    """A scan's category, the probability of each category, the category's probability and
+    the out-of-distribution score (the normalised entropy: 0 sure, 1 no idea)."""
     category: str
     probabilities: dict[str, float]
     confidence: float
+    ood: float
 
 
 class Model:
@@ -51,23 +54,25 @@ class Model:
         """Model inputs (N, C, H, W), as ``LidarScan.input_for`` makes them."""
         probs = self._predictor(x)
         names = self.classes
-        return [Prediction(names[int(p.argmax())], dict(zip(names, map(float, p))), float(p.max()))
-                for p in probs]
+        ood = ood_score(probs.numpy())
+        return [Prediction(names[int(p.argmax())], dict(zip(names, map(float, p))), float(p.max()),
+                           float(o)) for p, o in zip(probs, ood)]
 
     def predict_many(self, inputs=None, *, labels: str | Path | None = None, sensor=None,
                      smooth: str = "none", batch_size: int = 16, every_n: int = 1,
-                     topic: str | None = None, stickiness: float = 0.95, alpha: float = 0.3
-                     ) -> list[dict]:
+                     topic: str | None = None, stickiness: float = 0.95, alpha: float = 0.3,
+                     abstain: float | None = None) -> list[dict]:
         """The rows ``predict`` writes to its CSV, for ``inputs``: a file, folder or glob, or a
         list of them, scans and recordings (one row per rotation). ``labels``: a
         ``file,category[,sensor]`` CSV (its files are the inputs when ``inputs`` is None):
         adds ``label`` and ``correct``; ``sensor``: the preset of every input the CSV does not
-        name (default: the model's own); ``smooth``: none, ema or hmm along a recording."""
+        name (default: the model's own); ``smooth``: none, ema or hmm along a recording;
+        ``abstain``: an ``ood`` threshold above which the category is ``unknown``."""
         if inputs is None and not labels:
             raise ConfigError("predict_many: give inputs (a file, folder, glob or a list) or labels=")
         files, labelled, sensor_of = resolve_inputs(inputs, labels, sensor)
         rows, _ = predict_rows(self._predictor, self.hp, files, sensor_of, batch_size, every_n,
-                               topic, smooth, stickiness, alpha, labelled)
+                               topic, smooth, stickiness, alpha, labelled, abstain)
         return rows
 
 

@@ -14,10 +14,12 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from ..core.errors import ConfigError
 from ..data.inputs import expand_inputs, read_input, recording_inputs
 from ..data.labels import read_scan_labels
 from ..data.recordings import is_recording
 from ..data.sensors import make_sensor
+from ..viz.timeline import UNKNOWN, ood_score
 from ..viz.timeline import smooth as smooth_probabilities
 
 
@@ -51,23 +53,31 @@ def resolve_inputs(inputs, labels: str | Path | None = None, sensor=None
 def predict_rows(predictor: Callable[[torch.Tensor], torch.Tensor], hp: dict, files: list[Path],
                  sensor_of: Callable = lambda f: None, batch_size: int = 16, every_n: int = 1,
                  topic: str | None = None, smooth: str = "none", stickiness: float = 0.95,
-                 alpha: float = 0.3, labelled: dict | None = None) -> tuple[list[dict], list[Drive]]:
+                 alpha: float = 0.3, labelled: dict | None = None, abstain: float | None = None
+                 ) -> tuple[list[dict], list[Drive]]:
     """The rows of ``files`` (scans first, in order, then each recording's rotations) and the
     drives of the recordings. ``predictor``: inputs -> class probabilities
     (:func:`mpo_lightning.models.inference.load_predictor`); ``sensor_of(path)``: the sensor
     a file is projected with (None: the model's own); ``labelled``: resolved path ->
-    :class:`~mpo_lightning.data.labels.Labelled`, adds ``label`` and ``correct``."""
+    :class:`~mpo_lightning.data.labels.Labelled`, adds ``label`` and ``correct``. Each row has
+    ``confidence`` (the top probability) and ``ood`` (:func:`~mpo_lightning.viz.timeline.ood_score`);
+    ``abstain``: where ``ood`` is above it the category is ``unknown`` (the probabilities stay),
+    and along a recording that rotation adds no evidence to the smoothing."""
     names = list(hp["class_names"])
     smooth_probabilities(np.zeros((0, len(names))), smooth)  # a bad smooth= fails before any work
+    abstain = check_abstain(abstain)
     rows, probs_of = [], []
 
     def classify(names_in: list[str], x: torch.Tensor, times=None) -> None:
         probs = predictor(x)
         probs_of.extend(probs.numpy())
-        for f, t, p in zip(names_in, times or [None] * len(names_in), probs.tolist()):
+        ood = ood_score(probs.numpy())
+        for f, t, p, o in zip(names_in, times or [None] * len(names_in), probs.tolist(), ood):
+            answer = names[max(range(len(p)), key=p.__getitem__)]
             rows.append({"file": f, "time": "" if t is None else round(float(t), 6),
-                         "category": names[max(range(len(p)), key=p.__getitem__)],
-                         "category_smoothed": "",
+                         "category": UNKNOWN if abstain is not None and o > abstain else answer,
+                         "category_smoothed": "", "confidence": round(max(p), 6),
+                         "ood": round(float(o), 6),
                          **{f"p_{n}": round(v, 6) for n, v in zip(names, p)}})
 
     scans = [f for f in files if not is_recording(f)]
@@ -91,11 +101,13 @@ def predict_rows(predictor: Callable[[torch.Tensor], torch.Tensor], hp: dict, fi
                     bar.update(len(names_in))
             finally:
                 share.restore()
+            informative = np.array([r["category"] != UNKNOWN for r in rows[first:]], bool)
             smoothed = smooth_probabilities(np.array(probs_of[first:]).reshape(-1, len(names)),
-                                            smooth, stickiness, alpha)
-            if smooth != "none":
-                for row, p in zip(rows[first:], smoothed):
-                    row["category_smoothed"] = names[int(p.argmax())]
+                                            smooth, stickiness, alpha, informative)
+            if smooth != "none":  # the belief abstains as a scan does, on its own ood
+                for row, p, o in zip(rows[first:], smoothed, ood_score(smoothed)):
+                    row["category_smoothed"] = (UNKNOWN if abstain is not None and o > abstain
+                                                else names[int(p.argmax())])
             drives.append(Drive(Path(recording), rows[first:], smoothed))
     # a recording's rows have a time, and smoothing a smoothed category: columns only then
     drop = {k for k, wanted in (("time", bool(drives)), ("category_smoothed", smooth != "none"))
@@ -106,14 +118,30 @@ def predict_rows(predictor: Callable[[torch.Tensor], torch.Tensor], hp: dict, fi
     return rows, drives
 
 
+def check_abstain(abstain) -> float | None:
+    """``abstain=``: none, or an ``ood`` threshold in [0, 1]."""
+    if abstain in (None, "", "none"):
+        return None
+    try:
+        value = float(abstain)
+    except (TypeError, ValueError):
+        value = -1.0
+    if not 0.0 <= value <= 1.0:
+        raise ConfigError(f"abstain={abstain!r}: none, or an ood threshold in [0, 1] (the "
+                          "scan's normalised entropy; docs/sim-to-real.md gives what each keeps)")
+    return value
+
+
 def _scored(row: dict, labelled: dict) -> dict:
-    """The row with its ``label`` and ``correct`` before the probabilities (empty where the
-    labels do not name the file; a recording's rotations take the recording's label)."""
+    """The row with its ``label`` and ``correct`` after its category (empty where the labels
+    do not name the file, and ``correct`` empty where the model abstained; a recording's
+    rotations take the recording's label)."""
     item = labelled.get(Path(row["file"].split("#")[0]).resolve())
-    scored = {key: v for key, v in row.items() if not key.startswith("p_")}
-    scored["label"] = item.category if item else ""
-    scored["correct"] = "" if item is None else int(row["category"] == item.category)
-    return {**scored, **{key: v for key, v in row.items() if key.startswith("p_")}}
+    head = {k: v for k, v in row.items() if k in ("file", "time", "category", "category_smoothed")}
+    head["label"] = item.category if item else ""
+    abstained = row["category"] == UNKNOWN
+    head["correct"] = "" if item is None or abstained else int(row["category"] == item.category)
+    return {**head, **{k: v for k, v in row.items() if k not in head}}
 
 
 def confusion(rows: list[dict], names: list[str]) -> tuple[np.ndarray, list[float]]:
@@ -122,8 +150,9 @@ def confusion(rows: list[dict], names: list[str]) -> tuple[np.ndarray, list[floa
     k = len(names)
     matrix, p_true = np.zeros((k, k), int), []
     for r in rows:
-        if r.get("label"):
+        if r.get("label") and r["category"] != UNKNOWN:
             matrix[names.index(r["label"]), names.index(r["category"])] += 1
+        if r.get("label"):
             p_true.append(r[f"p_{r['label']}"])
     return matrix, p_true
 
@@ -132,13 +161,16 @@ def score_lines(rows: list[dict], names: list[str]) -> list[str]:
     """The labelled rows' accuracy, mean probability of the true class and confusion matrix
     (rows: true category), as ``predict`` prints them."""
     matrix, p_true = confusion(rows, names)
-    n = int(matrix.sum())
+    n = len(p_true)
     if not n:
         return ["labels: none of the inputs is in the labels CSV"]
     width = max(len(c) for c in names)
     short = [c.replace("parking_", "p_")[:6] for c in names]
-    return [f"labelled scans: {n} of {len(rows)}; accuracy {np.trace(matrix)}/{n} "
-            f"({100 * np.trace(matrix) / n:.1f} %); mean p(true) {np.mean(p_true):.3f}",
+    right, answered = int(np.trace(matrix)), int(matrix.sum())
+    abstained = (f"; right {right}, wrong {answered - right}, abstained {n - answered} (unknown)"
+                 if answered < n else "")
+    return [f"labelled scans: {n} of {len(rows)}; accuracy {right}/{n} "
+            f"({100 * right / n:.1f} %){abstained}; mean p(true) {np.mean(p_true):.3f}",
             "confusion (rows: true, columns: predicted)",
             f"{'':{width}} " + " ".join(f"{c:>6}" for c in short),
             *(f"{c:{width}} " + " ".join(f"{v:6d}" for v in row)
