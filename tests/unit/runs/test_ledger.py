@@ -333,3 +333,37 @@ def test_the_readme_s_headline_table_is_the_ledger_s_table3():
             if line.startswith(("| depth", "| reflectance"))]
     want = [[r[0], r[1], r[-1].split(" (")[0], r[-1].split(" (")[1].split(",")[0]] for r in rows]
     assert ours == want and len(want) == 6
+
+
+def test_the_heldout_world_s_tables_are_the_ledger_s():
+    """docs/sim-to-real.md's and the README's held-out world figures, from
+    results/heldout/sim2real-32-true-epyc: each seed's accuracy, per category and confident
+    wrong answers, and the OOD scores' AUROCs and the abstain table."""
+    import re
+
+    folder = REPO / "results" / "heldout" / "sim2real-32-true-epyc"
+    seeds = [json.loads((folder / f"seed={s}.json").read_text()) for s in range(3)]
+    study = json.loads((folder / "ood_study.json").read_text())
+    doc = (REPO / "docs" / "sim-to-real.md").read_text().split("## On the held-out world", 1)[1]
+    for s, scores in enumerate(seeds):
+        row = re.search(rf"^\| `sim2real`, seed {s} \| (.*)$", doc, re.M)[1].split(" | ")
+        per = [float(v) for v in row[1:7]]
+        assert row[0] == f"**{scores['accuracy']:.2f} %**" and per == list(scores["per_category"].values())
+        wrong = scores["n"] - sum(scores["confusion"][i][i] for i in range(6))
+        assert row[8].startswith(f"{scores['wrong_confident']} of {wrong}")
+        assert study[s]["accuracy"] == scores["accuracy"]
+    aurocs = {k: " / ".join(f"{r['auroc_wrong'][k]:.3f}" for r in study) for k in study[0]["auroc_wrong"]}
+    assert f"AUROC of {aurocs['normalised_entropy']}" in doc.replace("\n", " ")
+    assert f"{aurocs['1-max_p']} for 1 − max p" in doc.replace("\n", " ")
+    assert f"{aurocs['energy']} for the energy" in doc.replace("\n", " ")
+    for t in ("0.5", "0.3", "0.2", "0.1"):
+        row = re.search(rf"^\| {t} \| (.*) \|$", doc, re.M)[1].split(" | ")
+        figures = [[r["abstain"][t][k] for r in study] for k in
+                   ("right_kept", "wrong_abstained", "answered_accuracy", "wrong_answered_above_0.8")]
+        assert row[0] == " / ".join(f"{100 * v:.1f}" for v in figures[0]) + " %"
+        assert row[1] == " / ".join(f"{100 * v:.0f}" for v in figures[1]) + " %"
+        assert row[2] == " / ".join(f"{v:.1f}" for v in figures[2]) + " %"
+        assert row[3] == " / ".join(str(v) for v in figures[3])
+    readme = (REPO / "README.md").read_text().replace("\n", " ")
+    acc = [f"{s['accuracy']:.1f}" for s in seeds]
+    assert f"**{acc[0]}, {acc[1]} and {acc[2]} %**" in readme
