@@ -11,8 +11,9 @@ written.
 ``quantize=int8`` writes the model quantized for CPUs without fast bf16 (ONNX Runtime static
 quantization: int8 weights per channel, uint8 activations calibrated on ``calib=``, by default
 the checkpoint's own training cache). It is checked against its fp32 export on held-out scans
-(the cache's test split): the same category on at least 99 % of them, or nothing is written
-and the refusal names the scans that changed, with fp32's and int8's answers.
+(the cache's test split, and the held-out world's scans): the same category on at least 99 %
+of them, or nothing is written and the refusal names the scans that changed, with fp32's and
+int8's answers.
 """
 
 from __future__ import annotations
@@ -30,6 +31,9 @@ USAGE = __doc__.strip() + """
   checkpoint's training cache) calib_n=256 (calibration scans) probe=<labels csv> (labelled real
   scans on which int8 is compared with fp32 too; reported) fp32_layers=<conv1,...,classifier, or
   none> (layers left in fp32; default: the recipe's, docs/robot.md)
+  int8 is written where it keeps fp32's category on 99 % of the held-out scans: the fold's test
+  scans and, check_world=true (default), the held-out world's (never trained on: at the
+  checkpoint's preset, at most quick's 1,200; simulated into its cache folder on first use)
   check=false: nothing compared, written with a warning and metadata checked=false"""
 
 
@@ -48,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_key_values(sys.argv[1:] if argv is None else argv, ("ckpt", "out"),
                             {"opset": "18", "check": "true", "trust_checkpoint": "false",
                              "quantize": "none", "calib": None, "calib_n": "256", "probe": None,
-                             "fp32_layers": None},
+                             "fp32_layers": None, "check_world": "true"},
                             USAGE)
     # ONNX Runtime's calibration prints its progress to stdout: kept out of this command's own
     with contextlib.redirect_stdout(io.StringIO()):
@@ -56,7 +60,8 @@ def main(argv: list[str] | None = None) -> int:
                                    truthy(args["check"], "check"), args["probe"], args["calib"],
                                    int(args["calib_n"]), int(args["opset"]),
                                    truthy(args["trust_checkpoint"], "trust_checkpoint"),
-                                   fp32_layers(args["fp32_layers"]))
+                                   fp32_layers(args["fp32_layers"]),
+                                   truthy(args["check_world"], "check_world"))
     hp = report["hp"]
     checked = (f"checked in ONNX Runtime on {len(report['checked_on'])} scans: probabilities "
                f"within {report['max_abs_diff']:.1e} of PyTorch's" if report["max_abs_diff"] is not None
@@ -69,6 +74,9 @@ def main(argv: list[str] | None = None) -> int:
               f"of {a['n']}, probabilities within {a['max_prob_diff']:.3f} (mean {a['mean_prob_diff']:.4f})"
               + (f"; right on {a['int8_accuracy']:.1%} (fp32 {a['fp32_accuracy']:.1%})"
                  if "int8_accuracy" in a else ""))
+        if "parts" in a:
+            print("  " + "; ".join(f"{name}: {part['same_category']:.2%} of {part['n']}"
+                                   for name, part in a["parts"].items()))
         if a["changed"]:
             print(f"  changed: {describe_changes(a)}")
         if "probe" in a:

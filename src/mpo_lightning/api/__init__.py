@@ -37,13 +37,15 @@ def explain(model: Model, scan: LidarScan | str | Path, layer: str = "pool5",
 
 def export(model: Model | str | Path, out: str | Path, quantize: str | None = None,
            check: bool = True, probe: str | Path | None = None, calib: str | Path | None = None,
-           calib_n: int = 256, fp32_layers: tuple[str, ...] | None = None) -> dict:
+           calib_n: int = 256, fp32_layers: tuple[str, ...] | None = None,
+           check_world: bool = True) -> dict:
     """The model's checkpoint exported to ONNX at ``out``, checked against PyTorch in ONNX
     Runtime; ``quantize="int8"``: calibrated on ``calib_n`` of the fold's training scans (its
     cache, or ``calib``'s) and written only where it keeps fp32's category on 99 % of the
     fold's held-out scans, else an error naming the scans that changed; ``probe``: a labels
     CSV whose scans both are compared on too; ``fp32_layers``: layers left in fp32 (``conv1``,
-    ..., ``classifier``; default: the recipe's). ``check=False`` compares nothing and says so.
+    ..., ``classifier``; default: the recipe's); ``check_world``: the held-out world's scans
+    join the fold's in the check. ``check=False`` compares nothing and says so.
     Returns what was measured (``python -m mpo_lightning.export``'s figures)."""
     from ..deploy.onnx import export_checkpoint
 
@@ -51,6 +53,6 @@ def export(model: Model | str | Path, out: str | Path, quantize: str | None = No
     trust = model.trust if isinstance(model, Model) else False
     report = export_checkpoint(path, out, quantize or "none", check, probe,
                                None if calib is None else str(calib), calib_n, trust=trust,
-                               fp32_layers=fp32_layers)
+                               fp32_layers=fp32_layers, check_world=check_world)
     report.pop("hp")
     return report

@@ -17,20 +17,24 @@ from .model import Model, load_model
 CONFIDENT = 0.8  # a wrong answer above this probability is a confident one
 
 
-def heldout_inputs(model: Model, preset: str = "quick", seed: int = 0, cache_dir: str | Path = "data/cache",
-                   workers: int = 0) -> tuple[torch.Tensor, np.ndarray]:
-    """Every scan of the held-out world as ``model``'s inputs (float16) and their categories."""
+def heldout_inputs(model: Model | dict, preset: str = "quick", seed: int = 0,
+                   cache_dir: str | Path = "data/cache", workers: int = 0, with_names: bool = False):
+    """Every scan of the held-out world as ``model``'s inputs (float16; ``model``: a
+    :class:`Model` or its hyper-parameters) and their categories (and, ``with_names``, what
+    each scan is)."""
     from ..data.datamodule import MPODataModule
 
-    hp = model.hp
+    hp = model.hp if isinstance(model, Model) else model
     dm = MPODataModule(source="synthetic", preset=preset, sim_seed=seed, cache_dir=str(cache_dir),
                        modality=hp.get("modality") or "depth", sensor=hp.get("input_sensor"),
                        reflectance=hp.get("input_reflectance", "raw"), workers=workers,
                        on_device=False, val_split="none", world="heldout")
     dm.prepare_data()
     dm.setup("test")
-    parts = [dm.tensors(s) for s in ("train", "val", "test") if len(dm.tensors(s)[1])]
-    return torch.cat([x for x, _ in parts]), torch.cat([y for _, y in parts]).numpy()
+    splits = [s for s in ("train", "val", "test") if len(dm.tensors(s)[1])]
+    x = torch.cat([dm.tensors(s)[0] for s in splits])
+    y = torch.cat([dm.tensors(s)[1] for s in splits]).numpy()
+    return (x, y, [n for s in splits for n in dm.sources[s]]) if with_names else (x, y)
 
 
 def score_heldout(model: Model | str | Path, preset: str = "quick", seed: int = 0,

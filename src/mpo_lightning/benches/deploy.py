@@ -212,7 +212,7 @@ def bench_deploy(ckpt: str | None = None, reference: str | None = None, cache: s
 
     from ..core.errors import ConfigError
     from ..deploy.onnx import ExportError, export
-    from ..deploy.quantize import agreement, cache_scans, fold_data
+    from ..deploy.quantize import HeldOut, agreement, cache_scans, fold_data, world_scans
     from ..models.inference import forward, inference_dtype, load_model, prepare_for_inference, probabilities
     from ..sim2real import PRECISION as PROBE_PRECISION
 
@@ -252,7 +252,10 @@ def bench_deploy(ckpt: str | None = None, reference: str | None = None, cache: s
         fp32, int8 = Path(tmp) / "m.onnx", Path(tmp) / "m8.onnx"
         export(net, hp, fp32)
         try:
-            export(net, hp, int8, int8=(calib, held, "bench"))
+            world = world_scans(hp, dm)  # checked as export checks it: the fold and the held-out world
+            checked = HeldOut(np.concatenate([held.x, world.x]), np.concatenate([held.y, world.y]),
+                              held.names + world.names)
+            export(net, hp, int8, int8=(calib, checked, "bench"))
         except ExportError as exc:  # a refused int8 model: a failed figure, the rest measured
             out["deploy_int8_refused"] = str(exc)
             int8 = None

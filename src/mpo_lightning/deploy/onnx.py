@@ -203,12 +203,14 @@ def compare(model: nn.Module, path: Path, x: torch.Tensor) -> float:
 def export_checkpoint(ckpt: str | Path, out: str | Path, quantize: str = "none", check: bool = True,
                       probe: str | Path | None = None, calib: str | None = None, calib_n: int = 256,
                       opset: int = 18, trust: bool = False,
-                      fp32_layers: tuple[str, ...] | None = None) -> dict:
+                      fp32_layers: tuple[str, ...] | None = None, check_world: bool = True) -> dict:
     """A checkpoint exported to ``out`` (.onnx), checked as :func:`export` checks it;
     ``quantize="int8"`` writes int8 calibrated on ``calib_n`` of the fold's training scans (or
     ``calib``'s) and compared with fp32 on its held-out scans and on ``probe``'s labelled
     scans, with ``fp32_layers`` left in fp32 (default: the recipe's,
-    :data:`~mpo_lightning.deploy.quantize.DEFAULT_RECIPE`). Returns :func:`export`'s report,
+    :data:`~mpo_lightning.deploy.quantize.DEFAULT_RECIPE`); ``check_world``: the held-out
+    scans are the fold's test scans and the held-out world's
+    (:func:`~mpo_lightning.deploy.quantize.world_scans`). Returns :func:`export`'s report,
     with the model's hyper-parameters (``hp``)."""
     from ..models.inference import load_model
 
@@ -228,7 +230,7 @@ def export_checkpoint(ckpt: str | Path, out: str | Path, quantize: str = "none",
 
         recipe = DEFAULT_RECIPE if fp32_layers is None else replace(DEFAULT_RECIPE,
                                                                      fp32_layers=tuple(fp32_layers))
-        int8 = calibration_scans(str(ckpt), hp, calib, int(calib_n), trust)
+        int8 = calibration_scans(str(ckpt), hp, calib, int(calib_n), trust, check and check_world)
         probe_set = probe_scans(probe, hp) if probe else None
     report = export(net, hp, Path(out), int(opset), check, int8=int8, probe=probe_set, recipe=recipe)
     return {**report, "hp": hp, "int8_written": int8 is not None}

@@ -27,14 +27,22 @@ class HeldOut(NamedTuple):
     names: list[str]
 
 
-def calibration_scans(ckpt: str | Path, hp: dict, calib: str | None, n: int, trust: bool = False
-                      ) -> tuple[np.ndarray, HeldOut, str]:
+def calibration_scans(ckpt: str | Path, hp: dict, calib: str | None, n: int, trust: bool = False,
+                      world: bool = True) -> tuple[np.ndarray, HeldOut, str]:
     """(calibration panoramas, the held-out scans of the agreement check, what they are).
     ``calib``: a cache folder (its training split calibrates, its test split checks: the
     checkpoint's fold), scan files (a file, folder or glob; they calibrate, and the check runs
-    on them), or None: the checkpoint's own training cache, where it is on this machine."""
+    on them), or None: the checkpoint's own training cache, where it is on this machine.
+    ``world``: the fold's test scans are joined by the held-out world's (:func:`world_scans`)."""
     if calib is None or (Path(calib) / "meta.json").is_file():
-        return cache_scans(fold_data(ckpt, calib, trust), n)
+        dm = fold_data(ckpt, calib, trust)
+        x, held, what = cache_scans(dm, n)
+        if world:
+            extra = world_scans(hp, dm)
+            held = HeldOut(np.concatenate([held.x, extra.x]), np.concatenate([held.y, extra.y]),
+                           held.names + extra.names)
+            what += f" and {len(extra.names)} scans of the held-out world"
+        return x, held, what
     from ..data.inputs import expand_inputs, read_input
 
     files = expand_inputs(calib)
@@ -42,6 +50,19 @@ def calibration_scans(ckpt: str | Path, hp: dict, calib: str | None, n: int, tru
     x = np.stack([read_input(f, hp).float().numpy() for f in files])
     what = f"{len(x)} scans of {calib}, checked on the same scans"
     return x, HeldOut(x, None, [str(f) for f in files]), what
+
+
+def world_scans(hp: dict, dm) -> HeldOut:
+    """The held-out world (never trained on) as the check's scans: at the checkpoint's own
+    preset, at most ``quick`` (1,200 scans), simulated into its cache folder on first use. The
+    fold's test scans alone are 180 for a small preset: a check of 99 % on them allows one
+    changed answer, and a near-tie more or less decides it."""
+    from ..api.heldout import heldout_inputs
+
+    preset = dm.hparams.preset if dm.hparams.preset in ("tiny", "quick") else "quick"
+    # beside the fold's own cache: the folder the checkpoint recorded may be another machine's
+    x, y, names = heldout_inputs(hp, preset, 0, Path(dm.cache_path).parent, with_names=True)
+    return HeldOut(x.float().numpy(), y, names)
 
 
 def probe_scans(labels: str | Path, hp: dict) -> HeldOut:
@@ -322,6 +343,10 @@ def agreement(fp32: Path, int8: Path, held: HeldOut | np.ndarray, batch: int = 6
     if held.y is not None:
         out.update(fp32_accuracy=float((ca == held.y).mean()), int8_accuracy=float((cb == held.y).mean()),
                    lost=[held.names[i] for i in np.flatnonzero((ca == held.y) & (cb != held.y))])
+    world = np.array([n.startswith("heldout:") for n in held.names], bool)
+    if world.any():  # the fold's scans and the held-out world's, each on its own
+        out["parts"] = {name: {"n": int(part.sum()), "same_category": float((ca == cb)[part].mean())}
+                        for name, part in (("fold", ~world), ("held-out world", world)) if part.any()}
     return out
 
 

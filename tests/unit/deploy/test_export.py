@@ -77,7 +77,8 @@ def test_int8_export_agrees_with_fp32_on_held_out_scans_and_predict_reads_it(cac
     cache = cache_dir / "synthetic-tiny-seed0"
     fp32, int8 = tmp_path / "m32.onnx", tmp_path / "m8.onnx"
     assert main([f"ckpt={FIXTURE}", f"out={fp32}"]) == 0
-    assert main([f"ckpt={FIXTURE}", f"out={int8}", "quantize=int8", f"calib={cache}", "calib_n=37"]) == 0
+    assert main([f"ckpt={FIXTURE}", f"out={int8}", "quantize=int8", f"calib={cache}", "calib_n=37",
+                 "check_world=false"]) == 0
     said = capsys.readouterr().out
     # 37: no multiple of a batch size (the percentile calibrator needs batches of one size)
     recipe = "percentile 99.999, 8-bit weights, fp32 conv1 + classifier"  # the default recipe
@@ -89,7 +90,7 @@ def test_int8_export_agrees_with_fp32_on_held_out_scans_and_predict_reads_it(cac
     # fp32_layers= overrides the recipe's: every layer int8, and the metadata says so
     every = tmp_path / "every.onnx"
     assert main([f"ckpt={FIXTURE}", f"out={every}", "quantize=int8", f"calib={cache}", "calib_n=37",
-                 "fp32_layers=none"]) == 0
+                 "fp32_layers=none", "check_world=false"]) == 0
     meta = {p.key: p.value for p in onnx.load(str(every)).metadata_props}
     assert meta["quantization"] == "percentile 99.999, 8-bit weights, every layer int8"
     assert {n.op_type for n in onnx.load(str(int8)).graph.node} >= {"QuantizeLinear", "DequantizeLinear"}
@@ -166,7 +167,7 @@ def test_an_int8_export_that_disagrees_is_refused_and_nothing_is_written(cache_d
     monkeypatch.setattr(quantize, "AGREEMENT", 1.01)  # more than any model can agree
     with pytest.raises(ExportError, match=r"m8.onnx: int8 picks fp32's category on only .* of 24 held-out"):
         main([f"ckpt={FIXTURE}", f"out={tmp_path / 'm8.onnx'}", "quantize=int8",
-              f"calib={cache_dir / 'synthetic-tiny-seed0'}", "calib_n=16"])
+              f"calib={cache_dir / 'synthetic-tiny-seed0'}", "calib_n=16", "check_world=false"])
     assert list(tmp_path.iterdir()) == []  # no model, no temporary file
     # the default calibration is the checkpoint's own training cache: not on this machine
     with pytest.raises(ConfigError, match="calib=: the checkpoint's training cache .* is not on this"):
@@ -177,3 +178,27 @@ def test_an_int8_export_that_disagrees_is_refused_and_nothing_is_written(cache_d
         key = option.split("=")[0]
         with pytest.raises(ConfigError, match=f"{key}=: for an int8 model; give quantize=int8"):
             main([f"ckpt={FIXTURE}", f"out={tmp_path / 'm.onnx'}", option])
+
+
+def test_the_int8_check_joins_the_heldout_world_to_the_fold(cache_dir, tmp_path):
+    """The agreement check's scans: the fold's test scans and every scan of the held-out world
+    (at the checkpoint's preset: tiny here), simulated beside the fold's cache; each part's
+    agreement reported apart."""
+    from mpo_lightning.deploy.quantize import agreement, calibration_scans
+    from mpo_lightning.export import main
+    from mpo_lightning.models.inference import load_model
+
+    hp = load_model(FIXTURE)[1]
+    cache = str(cache_dir / "synthetic-tiny-seed0")
+    _, fold, _ = calibration_scans(FIXTURE, hp, cache, 16, world=False)
+    calib, held, what = calibration_scans(FIXTURE, hp, cache, 16)
+    world = [n for n in held.names if n.startswith("heldout:")]
+    assert len(calib) == 16 and len(fold.names) == 24 and held.names[:24] == fold.names
+    assert len(world) == 6 * 10 * 4 == len(held.names) - 24 and len(held.y) == len(held.x) == 264
+    assert what.endswith("and 240 scans of the held-out world")
+    assert (cache_dir / "heldout-tiny-seed0" / "meta.json").is_file()
+    fp32 = tmp_path / "m.onnx"
+    assert main([f"ckpt={FIXTURE}", f"out={fp32}"]) == 0
+    parts = agreement(fp32, fp32, held)["parts"]
+    assert parts == {"fold": {"n": 24, "same_category": 1.0},
+                     "held-out world": {"n": 240, "same_category": 1.0}}
