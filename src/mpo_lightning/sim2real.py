@@ -4,8 +4,10 @@ trained from nothing on the embedded world, then scored on labelled real scans (
 ``../shared/real_places.csv``) with the recommended ``predict`` options. Writes ``DIR/sim2real/model.ckpt``,
 ``DIR/sim2real/eval.csv`` (predict's CSV with ``label`` and ``correct``),
 ``DIR/sim2real/explain/`` (each labelled scan's Grad-CAM, ``<scan>.png`` and its data
-``<scan>.json``) and ``DIR/sim2real/table.md``, and prints the table. A finished training run is skipped (as
-``train`` skips it), so running it again only scores."""
+``<scan>.json``), ``DIR/sim2real/heldout.json`` (the model on the held-out world, never trained
+on: ``python -m mpo_lightning.heldout``'s figures) and ``DIR/sim2real/table.md``, and prints
+the table. A finished training run is skipped (as ``train`` skips it), so running it again only
+scores."""
 
 from __future__ import annotations
 
@@ -67,7 +69,15 @@ def main(argv: list[str] | None = None) -> int:
     rows = classifier.predict_many(labels=args.eval)
     write_rows(rows, out / "eval.csv")
     explained = explain_labelled(model, rows, args.eval, out / "explain")
-    table = to_markdown(rows, args.eval, run_dir, score_lines(rows, classifier.classes), explained)
+    from .api.heldout import score_heldout
+    from .core.io import atomic_write_json
+
+    # the proxy methods are chosen on, beside the real scans: at the run's preset, at most quick
+    preset = cfg.data.preset if cfg.data.preset in ("tiny", "quick") else "quick"
+    heldout = {**score_heldout(classifier, preset, 0, cfg.paths.cache_dir), "preset": preset}
+    atomic_write_json(out / "heldout.json", heldout)
+    table = to_markdown(rows, args.eval, run_dir, score_lines(rows, classifier.classes), explained,
+                        heldout)
     atomic_write_text(out / "table.md", table)
     print(table)
     return 0
@@ -98,15 +108,18 @@ def explain_labelled(model: Path, rows: list[dict], eval_csv: Path, folder: Path
 
 
 def to_markdown(rows: list[dict], eval_csv: Path, run_dir: Path, summary: list[str],
-                explained: list[Path] = ()) -> str:
+                explained: list[Path] = (), heldout: dict | None = None) -> str:
     """Each labelled scan's prediction with its Grad-CAM picture, then predict's summary
-    (accuracy, mean p(true), confusion) and the synthetic test accuracy of the same model."""
+    (accuracy, mean p(true), confusion), the synthetic test accuracy of the same model and
+    its accuracy on the held-out world."""
     import json
 
     m = json.loads((run_dir / "metrics.json").read_text())
+    world = (f" Held-out world ({heldout['n']} scans, never trained on): {heldout['accuracy']:.2f} %, "
+             f"{heldout['wrong_confident']} wrong answers above p 0.8 (`heldout.json`)." if heldout else "")
     lines = [f"### Sim-to-real: the `{PROFILE}` profile's model on `{eval_csv.name}`", "",
              f"Synthetic test accuracy (fold {m['fold']}): {m['total']:.2f} %. Predict options: "
-             f"`precision={PRECISION}`.", "",
+             f"`precision={PRECISION}`.{world}", "",
              "| scan | true | predicted | p(true) | Grad-CAM |", "|---|---|---|---|---|"]
     # each picture relative to table.md, which lies beside its folder
     pictures = {p.name.removesuffix(".png"): f"{p.parent.name}/{p.name}" for p in explained}

@@ -408,6 +408,10 @@ def test_sim2real_trains_from_nothing_scores_the_labelled_scans_and_writes_its_f
     assert len(rows) == 6 and all(r["correct"] == str(int(r["category"] == r["label"])) for r in rows)
     table = (folder / "table.md").read_text()
     assert table in capsys.readouterr().out and table.count("| `") == 6 and "mean p(true)" in table
+    # the held-out world beside the real scans: every one of its scans, at the run's tiny preset
+    heldout = json.loads((folder / "heldout.json").read_text())
+    assert heldout["n"] == 240 == sum(map(sum, heldout["confusion"])) and heldout["preset"] == "tiny"
+    assert f"Held-out world (240 scans, never trained on): {heldout['accuracy']:.2f} %" in table
     # each labelled scan's Grad-CAM and its data, which draw the same picture with no checkpoint
     from mpo_lightning.explain import explain
 

@@ -14,8 +14,9 @@ from ..core.io import atomic_write_text
 TABLE_SUFFIXES = (".md", ".csv", ".tex")
 RUN_FILES = ("metrics.json", "gradcam.json")  # what a run wrote at test that tables and figures read
 # what ``sim2real outputs=OUTPUTS`` wrote beside its run: the real scans' scores and table,
-# and each scan's Grad-CAM data (``explain data=`` draws it again; not the checkpoint)
-SIM2REAL, SIM2REAL_FILES = "sim2real", ("eval.csv", "table.md")
+# the held-out world's scores, and each scan's Grad-CAM data (``explain data=`` draws it
+# again; not the checkpoint)
+SIM2REAL, SIM2REAL_FILES = "sim2real", ("eval.csv", "table.md", "heldout.json")
 
 
 def _kept(rel: tuple[str, ...], tables: set[str]) -> bool:
