@@ -3,7 +3,7 @@
     import mpo_lightning as mpo
     model = mpo.load_model("model.ckpt")                  # or .onnx
     scan = mpo.read_scan("frame.pcd.bin", sensor="hdl32e")
-    pred = model.predict(scan)                            # category, probabilities, confidence
+    pred = model.predict(scan)                            # category, probabilities, confidence, ood
     rows = model.predict_many("drive.pcap", smooth="hmm") # predict's CSV rows
     cam = mpo.explain(model, scan)                        # Grad-CAM maps and figure data
     mpo.export(model, "m.onnx", quantize="int8")
