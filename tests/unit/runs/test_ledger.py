@@ -364,6 +364,13 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
         assert row[1] == " / ".join(f"{100 * v:.0f}" for v in figures[1]) + " %"
         assert row[2] == " / ".join(f"{v:.1f}" for v in figures[2]) + " %"
         assert row[3] == " / ".join(str(v) for v in figures[3])
+    for name, files in (("`sim2real` (open streets, share 0.5)", "seed={}.json"),
+                        ("− open streets", "no_open_streets_seed={}.json")):
+        runs = [json.loads((folder / files.format(s)).read_text()) for s in range(3)]
+        row = re.search(rf"^\| {re.escape(name)} \| (.*) \|$", doc, re.M)[1].split(" | ")
+        assert row[0] == " / ".join(f"{r['accuracy']:.2f}" for r in runs) + " %"
+        for cell, category in zip(row[1:4], ("urban", "forest", "coast")):
+            assert cell == " / ".join(f"{r['per_category'][category]:.1f}" for r in runs)
     readme = (REPO / "README.md").read_text().replace("\n", " ")
     acc = [f"{s['accuracy']:.1f}" for s in seeds]
     assert f"**{acc[0]}, {acc[1]} and {acc[2]} %**" in readme
