@@ -251,10 +251,10 @@ def bench_deploy(ckpt: str | None = None, reference: str | None = None, cache: s
     with tempfile.TemporaryDirectory() as tmp:
         fp32, int8 = Path(tmp) / "m.onnx", Path(tmp) / "m8.onnx"
         export(net, hp, fp32)
+        world = world_scans(hp, dm)  # checked as export checks it: the fold and the held-out world
+        checked = HeldOut(np.concatenate([held.x, world.x]), np.concatenate([held.y, world.y]),
+                          held.names + world.names)
         try:
-            world = world_scans(hp, dm)  # checked as export checks it: the fold and the held-out world
-            checked = HeldOut(np.concatenate([held.x, world.x]), np.concatenate([held.y, world.y]),
-                              held.names + world.names)
             export(net, hp, int8, int8=(calib, checked, "bench"))
         except ExportError as exc:  # a refused int8 model: a failed figure, the rest measured
             out["deploy_int8_refused"] = str(exc)
@@ -268,7 +268,7 @@ def bench_deploy(ckpt: str | None = None, reference: str | None = None, cache: s
         if int8 is None:
             right = _probe_right({"fp32": (ckpt, PROBE_PRECISION)}, tmp)
         else:
-            agree = agreement(fp32, int8, held)
+            agree = agreement(fp32, int8, checked)
             right = _probe_right({"fp32": (ckpt, PROBE_PRECISION), "int8": (int8, "auto")}, tmp)
             out["deploy_onnx_int8_stream_scans_per_s"] = _stream(int8, drive, tmp)[1]
         if reference:
@@ -281,7 +281,9 @@ def bench_deploy(ckpt: str | None = None, reference: str | None = None, cache: s
             out["deploy_probe_scans"] = float(len(right["scans"]))
             out["deploy_probe_fp32_right"] = float(len(right["fp32"]))
         return out
-    out["deploy_int8_same_category"] = agree["same_category"]
+    out["deploy_int8_same_category"] = agree["same_category"]  # the check's scans, as export's
+    out["deploy_int8_same_category_fold"] = agree["parts"]["fold"]["same_category"]
+    out["deploy_int8_checked_scans"] = float(agree["n"])
     out["deploy_int8_max_prob_diff"] = agree["max_prob_diff"]
     out["deploy_int8_accuracy_loss_points"] = (out["deploy_onnx_fp32_test_accuracy"]
                                                - out["deploy_onnx_int8_test_accuracy"])
