@@ -180,6 +180,7 @@ def test_an_int8_export_that_disagrees_is_refused_and_nothing_is_written(cache_d
             main([f"ckpt={FIXTURE}", f"out={tmp_path / 'm.onnx'}", option])
 
 
+@pytest.mark.e2e  # simulates the held-out world and exports: end to end
 def test_the_int8_check_joins_the_heldout_world_to_the_fold(cache_dir, tmp_path):
     """The agreement check's scans: the fold's test scans and every scan of the held-out world
     (at the checkpoint's preset: tiny here), simulated beside the fold's cache; each part's
