@@ -69,11 +69,11 @@ def main(argv: list[str] | None = None) -> int:
     rows = classifier.predict_many(labels=args.eval)
     write_rows(rows, out / "eval.csv")
     explained = explain_labelled(model, rows, args.eval, out / "explain")
-    from .api.heldout import score_heldout
+    from .api.heldout import heldout_preset, score_heldout
     from .core.io import atomic_write_json
 
-    # the proxy methods are chosen on, beside the real scans: at the run's preset, at most quick
-    preset = cfg.data.preset if cfg.data.preset in ("tiny", "quick") else "quick"
+    # the proxy methods are chosen on, beside the real scans
+    preset = heldout_preset(cfg.data.preset)
     heldout = {**score_heldout(classifier, preset, 0, cfg.paths.cache_dir), "preset": preset}
     atomic_write_json(out / "heldout.json", heldout)
     table = to_markdown(rows, args.eval, run_dir, score_lines(rows, classifier.classes), explained,

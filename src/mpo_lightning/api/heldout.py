@@ -13,8 +13,15 @@ from tqdm.auto import tqdm
 
 from .. import CATEGORIES
 from .model import Model, load_model
+from .rows import confusion_lines
 
 CONFIDENT = 0.8  # a wrong answer above this probability is a confident one
+
+
+def heldout_preset(preset: str) -> str:
+    """The held-out world's size for a model trained at ``preset``: the same, at most
+    ``quick`` (1,200 scans)."""
+    return preset if preset in ("tiny", "quick") else "quick"
 
 
 def heldout_inputs(model: Model | dict, preset: str = "quick", seed: int = 0,
@@ -47,7 +54,7 @@ def score_heldout(model: Model | str | Path, preset: str = "quick", seed: int = 
     x, y = heldout_inputs(model, preset, seed, cache_dir, workers)
     probs = []
     for start in tqdm(range(0, len(x), batch_size), desc="held-out world", unit="batch"):
-        probs.append(model._predictor(x[start:start + batch_size].float()).numpy())
+        probs.append(model.probabilities(x[start:start + batch_size].float()).numpy())
     p = np.concatenate(probs)
     return summarize(p, y, model.classes)
 
@@ -71,13 +78,8 @@ def summarize(p: np.ndarray, y: np.ndarray, names: list[str]) -> dict:
 
 def score_lines(s: dict, names: list[str] = CATEGORIES) -> list[str]:
     """The figures as ``python -m mpo_lightning.heldout`` prints them."""
-    width = max(len(c) for c in names)
-    short = [c.replace("parking_", "p_")[:6] for c in names]
-    lines = [f"held-out world: {s['n']} scans; accuracy {s['accuracy']:.2f} %; mean p(true) "
-             f"{s['mean_p_true']:.3f}; wrong above p {CONFIDENT}: {s['wrong_confident']}"
-             + (f" (mean p of the wrong answers {s['mean_p_wrong']:.2f})" if s["mean_p_wrong"] else ""),
-             "per category: " + ", ".join(f"{c} {v:.1f}" for c, v in s["per_category"].items()),
-             "confusion (rows: true, columns: predicted)",
-             f"{'':{width}} " + " ".join(f"{c:>6}" for c in short)]
-    lines += [f"{c:{width}} " + " ".join(f"{v:6d}" for v in row) for c, row in zip(names, s["confusion"])]
-    return lines
+    return [f"held-out world: {s['n']} scans; accuracy {s['accuracy']:.2f} %; mean p(true) "
+            f"{s['mean_p_true']:.3f}; wrong above p {CONFIDENT}: {s['wrong_confident']}"
+            + (f" (mean p of the wrong answers {s['mean_p_wrong']:.2f})" if s["mean_p_wrong"] else ""),
+            "per category: " + ", ".join(f"{c} {v:.1f}" for c, v in s["per_category"].items()),
+            *confusion_lines(np.array(s["confusion"]), names)]

@@ -50,9 +50,13 @@ class Model:
         x = scan.input_for(self.hp) if isinstance(scan, LidarScan) else read_input(scan, self.hp)
         return self.predict_inputs(x[None])[0]
 
+    def probabilities(self, x: torch.Tensor) -> torch.Tensor:
+        """The class probabilities (N, K) of model inputs (N, C, H, W)."""
+        return self._predictor(x)
+
     def predict_inputs(self, x: torch.Tensor) -> list[Prediction]:
         """Model inputs (N, C, H, W), as ``LidarScan.input_for`` makes them."""
-        probs = self._predictor(x)
+        probs = self.probabilities(x)
         names = self.classes
         ood = ood_score(probs.numpy())
         return [Prediction(names[int(p.argmax())], dict(zip(names, map(float, p))), float(p.max()),

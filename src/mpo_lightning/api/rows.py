@@ -164,14 +164,19 @@ def score_lines(rows: list[dict], names: list[str]) -> list[str]:
     n = len(p_true)
     if not n:
         return ["labels: none of the inputs is in the labels CSV"]
-    width = max(len(c) for c in names)
-    short = [c.replace("parking_", "p_")[:6] for c in names]
     right, answered = int(np.trace(matrix)), int(matrix.sum())
     abstained = (f"; right {right}, wrong {answered - right}, abstained {n - answered} (unknown)"
                  if answered < n else "")
     return [f"labelled scans: {n} of {len(rows)}; accuracy {right}/{n} "
             f"({100 * right / n:.1f} %){abstained}; mean p(true) {np.mean(p_true):.3f}",
-            "confusion (rows: true, columns: predicted)",
+            *confusion_lines(matrix, names)]
+
+
+def confusion_lines(matrix: np.ndarray, names: list[str]) -> list[str]:
+    """A confusion matrix (rows: true category) as text, the categories with no scan left out."""
+    width = max(len(c) for c in names)
+    short = [c.replace("parking_", "p_")[:6] for c in names]
+    return ["confusion (rows: true, columns: predicted)",
             f"{'':{width}} " + " ".join(f"{c:>6}" for c in short),
             *(f"{c:{width}} " + " ".join(f"{v:6d}" for v in row)
               for c, row in zip(names, matrix) if row.sum())]

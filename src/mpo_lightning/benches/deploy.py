@@ -212,7 +212,7 @@ def bench_deploy(ckpt: str | None = None, reference: str | None = None, cache: s
 
     from ..core.errors import ConfigError
     from ..deploy.onnx import ExportError, export
-    from ..deploy.quantize import HeldOut, agreement, cache_scans, fold_data, world_scans
+    from ..deploy.quantize import agreement, cache_scans, fold_data, with_world
     from ..models.inference import forward, inference_dtype, load_model, prepare_for_inference, probabilities
     from ..sim2real import PRECISION as PROBE_PRECISION
 
@@ -251,9 +251,7 @@ def bench_deploy(ckpt: str | None = None, reference: str | None = None, cache: s
     with tempfile.TemporaryDirectory() as tmp:
         fp32, int8 = Path(tmp) / "m.onnx", Path(tmp) / "m8.onnx"
         export(net, hp, fp32)
-        world = world_scans(hp, dm)  # checked as export checks it: the fold and the held-out world
-        checked = HeldOut(np.concatenate([held.x, world.x]), np.concatenate([held.y, world.y]),
-                          held.names + world.names)
+        checked = with_world(held, hp, dm)  # checked as export checks it
         try:
             export(net, hp, int8, int8=(calib, checked, "bench"))
         except ExportError as exc:  # a refused int8 model: a failed figure, the rest measured

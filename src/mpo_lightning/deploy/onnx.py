@@ -210,7 +210,7 @@ def export_checkpoint(ckpt: str | Path, out: str | Path, quantize: str = "none",
     scans, with ``fp32_layers`` left in fp32 (default: the recipe's,
     :data:`~mpo_lightning.deploy.quantize.DEFAULT_RECIPE`); ``check_world``: the held-out
     scans are the fold's test scans and the held-out world's
-    (:func:`~mpo_lightning.deploy.quantize.world_scans`). Returns :func:`export`'s report,
+    (:func:`~mpo_lightning.deploy.quantize.with_world`). Returns :func:`export`'s report,
     with the model's hyper-parameters (``hp``)."""
     from ..models.inference import load_model
 

@@ -33,15 +33,14 @@ def calibration_scans(ckpt: str | Path, hp: dict, calib: str | None, n: int, tru
     ``calib``: a cache folder (its training split calibrates, its test split checks: the
     checkpoint's fold), scan files (a file, folder or glob; they calibrate, and the check runs
     on them), or None: the checkpoint's own training cache, where it is on this machine.
-    ``world``: the fold's test scans are joined by the held-out world's (:func:`world_scans`)."""
+    ``world``: the fold's test scans are joined by the held-out world's (:func:`with_world`)."""
     if calib is None or (Path(calib) / "meta.json").is_file():
         dm = fold_data(ckpt, calib, trust)
         x, held, what = cache_scans(dm, n)
         if world:
-            extra = world_scans(hp, dm)
-            held = HeldOut(np.concatenate([held.x, extra.x]), np.concatenate([held.y, extra.y]),
-                           held.names + extra.names)
-            what += f" and {len(extra.names)} scans of the held-out world"
+            n_fold = len(held.names)
+            held = with_world(held, hp, dm)
+            what += f" and {len(held.names) - n_fold} scans of the held-out world"
         return x, held, what
     from ..data.inputs import expand_inputs, read_input
 
@@ -52,17 +51,18 @@ def calibration_scans(ckpt: str | Path, hp: dict, calib: str | None, n: int, tru
     return x, HeldOut(x, None, [str(f) for f in files]), what
 
 
-def world_scans(hp: dict, dm) -> HeldOut:
-    """The held-out world (never trained on) as the check's scans: at the checkpoint's own
-    preset, at most ``quick`` (1,200 scans), simulated into its cache folder on first use. The
-    fold's test scans alone are 180 for a small preset: a check of 99 % on them allows one
-    changed answer, and a near-tie more or less decides it."""
-    from ..api.heldout import heldout_inputs
+def with_world(held: HeldOut, hp: dict, dm) -> HeldOut:
+    """The fold's held-out scans joined by every scan of the held-out world (never trained on),
+    at the checkpoint's own preset, at most ``quick`` (1,200 scans), simulated into its cache
+    folder on first use. The fold's test scans alone are 180 for a small preset: a check of
+    99 % on them allows one changed answer, and a near-tie more or less decides it."""
+    from ..api.heldout import heldout_inputs, heldout_preset
 
-    preset = dm.hparams.preset if dm.hparams.preset in ("tiny", "quick") else "quick"
     # beside the fold's own cache: the folder the checkpoint recorded may be another machine's
-    x, y, names = heldout_inputs(hp, preset, 0, Path(dm.cache_path).parent, with_names=True)
-    return HeldOut(x.float().numpy(), y, names)
+    x, y, names = heldout_inputs(hp, heldout_preset(dm.hparams.preset), 0, Path(dm.cache_path).parent,
+                                 with_names=True)
+    return HeldOut(np.concatenate([held.x, x.float().numpy()]), np.concatenate([held.y, y]),
+                   held.names + names)
 
 
 def probe_scans(labels: str | Path, hp: dict) -> HeldOut:
