@@ -53,3 +53,9 @@ randomize:
 target: null
 target_weight: 1.0
 on_device: true          # keep the fold on the training device (GPU) and slice batches there
+# Rehearsal, for fine-tuning on real data (data=labelled, recordings, mpo_sparse; refused here):
+# that share of every training batch drawn from the simulator's scans (data.rehearse: preset,
+# sim_seed, randomize, sensor; null: the init_from model's own), so that the head keeps the
+# categories the real scans lack. docs/real-data.md.
+mix_synthetic: 0.0
+rehearse: null

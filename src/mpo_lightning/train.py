@@ -121,6 +121,10 @@ def train(cfg: DictConfig) -> dict:
         with open_dict(cfg):
             cfg.init_from = parent["path"]
             cfg.init_from_key = parent["config_key"]
+            if cfg.data.get("mix_synthetic") and not cfg.data.get("rehearse"):
+                from .data.rehearsal import parent_rehearsal  # rehearse what the parent learnt
+
+                cfg.data.rehearse = parent_rehearsal(parent["checkpoint"], f"init_from={cfg.init_from}")
     keys, resumable = config_keys(cfg), config_keys(cfg, resumable=True)  # (key, legacy key)
     key = keys[0]
     datamodule = instantiate(cfg.data)

@@ -28,12 +28,15 @@ from .folds import fold_split
 from .ingestion import cache_without_source, ingest, ingest_spans, scans_fingerprint, spans_fingerprint
 from .inputs import CHANNELS, check_reflectance, rank_reflectance
 from .io import check_intensity_scale
+from .labelled import ingest_labelled, labelled_fingerprint
 from .layout import list_dataset
+from .rehearsal import MixedBatches, check_mix
 from .sensors import make_sensor
 from .synthetic.build import build_synthetic, synthetic_fingerprint
 from .synthetic.simulator import check_randomize, world_builders
 
 log = logging.getLogger(__name__)
+SOURCES = ("synthetic", "scans", "recordings", "labelled")
 
 
 class _Batches(Dataset):
@@ -82,14 +85,17 @@ class MPODataModule(L.LightningDataModule):
                  intensity_scale: float | str = "auto", every_n: int = 1, topic: str | None = None,
                  augment: dict | None = None, randomize: dict | None = None,
                  reflectance: str = "raw", labels: str | None = None, target: str | None = None,
-                 target_weight: float = 1.0, world: str = "embedded"):
+                 target_weight: float = 1.0, world: str = "embedded", mix_synthetic: float = 0.0,
+                 rehearse: dict | None = None):
         super().__init__()
         if modality not in MODALITIES:
             raise ConfigError(f"data.modality={modality!r}: choose one of {', '.join(MODALITIES)}")
-        if source not in ("synthetic", "scans", "recordings"):
-            raise ConfigError(f"data.source={source!r}: choose 'synthetic', 'scans' or 'recordings'")
+        if source not in SOURCES:
+            raise ConfigError(f"data.source={source!r}: choose one of {', '.join(SOURCES)}")
         if source == "recordings" and not labels:
             raise ConfigError("data.labels is not set: a CSV of recording,start_s,end_s,category[,set]")
+        if source == "labelled" and not labels:
+            raise ConfigError("data.labels is not set: a CSV of file,category[,sensor][,set]")
         if source == "scans" and not root:
             raise ConfigError("data.root is not set: point it at a Sparse MPO folder")
         if on_bad_scan not in ("raise", "skip"):
@@ -97,6 +103,7 @@ class MPODataModule(L.LightningDataModule):
         if int(every_n) < 1:
             raise ConfigError(f"data.every_n={every_n}: take every n-th rotation, n >= 1")
         check_intensity_scale(intensity_scale)
+        self.mix_synthetic, self.rehearse = check_mix(mix_synthetic, source, rehearse)
         self.save_hyperparameters(ignore=["category_dirs"])
         self.category_dirs = dict(category_dirs or {})
         self.sensor = make_sensor(sensor)
@@ -118,6 +125,7 @@ class MPODataModule(L.LightningDataModule):
             raise ConfigError(f"data.target_weight={target_weight}: a weight >= 0")
         self.target_weight = float(target_weight)
         self.target_x: torch.Tensor | None = None  # data.target's unlabelled scans, at setup
+        self._mixed: _Batches | None = None  # real training scans, then data.rehearse's
         self.class_names = list(CATEGORIES)
         self.cache_path: Path | None = None
         self.channels_last = False  # set by the entry point with perf.channels_last
@@ -131,9 +139,17 @@ class MPODataModule(L.LightningDataModule):
                 tag = "-r" + hashlib.sha1(json.dumps(self.randomize, sort_keys=True).encode()).hexdigest()[:8]
             name = "synthetic" if self.world == "embedded" else self.world
             return Path(h.cache_dir) / f"{name}-{h.preset}-seed{h.sim_seed}{tag}"
-        source = Path(h.labels if h.source == "recordings" else h.root).resolve()
+        labelled = h.source in ("recordings", "labelled")
+        source = Path(h.labels if labelled else h.root).resolve()
         key = hashlib.sha1(str(source).encode()).hexdigest()[:8]
-        return Path(h.cache_dir) / f"{source.stem if h.source == 'recordings' else source.name}-{key}"
+        return Path(h.cache_dir) / f"{source.stem if labelled else source.name}-{key}"
+
+    def _rehearsal_path(self) -> Path:
+        r = self.rehearse
+        tag = ""
+        if r["randomize"]:  # the name its parent's run gave the cache (_cache_path)
+            tag = "-r" + hashlib.sha1(json.dumps(r["randomize"], sort_keys=True).encode()).hexdigest()[:8]
+        return Path(self.hparams.cache_dir) / f"synthetic-{r['preset']}-seed{r['sim_seed']}{tag}"
 
     def prepare_data(self) -> None:
         h = self.hparams
@@ -143,11 +159,18 @@ class MPODataModule(L.LightningDataModule):
         elif h.source == "recordings":
             self.cache_path = ingest_spans(Path(h.labels), self._cache_path(), self.sensor,
                                            h.workers, self.reading)
+        elif h.source == "labelled":
+            self.cache_path = ingest_labelled(Path(h.labels), self._cache_path(), self.sensor,
+                                              self.reading)
         elif self._source_gone():
             self.cache_path = self._cache_path()
         else:
             self.cache_path = ingest(Path(h.root), self._cache_path(), self.sensor, h.workers,
                                      h.on_bad_scan, self.category_dirs, self._listing(), self.reading)
+        if self.rehearse:
+            r = self.rehearse
+            build_synthetic(self._rehearsal_path(), r["preset"], r["sim_seed"],
+                            make_sensor(r["sensor"]), h.workers, r["randomize"])
 
     def _source_gone(self) -> bool:
         """data.root is gone but its cache may be here: True when that cache is intact."""
@@ -172,6 +195,8 @@ class MPODataModule(L.LightningDataModule):
             return synthetic_fingerprint(h.preset, h.sim_seed, self.sensor, self.randomize, self.world)
         if h.source == "recordings":
             return spans_fingerprint(Path(h.labels), self.sensor, self.reading)
+        if h.source == "labelled":
+            return labelled_fingerprint(Path(h.labels), self.sensor, self.reading)
         if self._source_gone():
             return self._orphan_meta["fingerprint"]
         return scans_fingerprint(Path(h.root), self._listing(), self.sensor, h.on_bad_scan,
@@ -192,6 +217,11 @@ class MPODataModule(L.LightningDataModule):
         device = self._device()  # setup may run before a trainer (and its device) is attached
         if self._split["train"].x.device != device:
             self._split = {k: _Batches(b.x.to(device), b.y.to(device)) for k, b in self._split.items()}
+            self._mixed = None
+        if self.rehearse and self._mixed is None:
+            x, y = self._rehearsal_scans()
+            real = self._split["train"]
+            self._mixed = _Batches(torch.cat([real.x, x.to(device)]), torch.cat([real.y, y.to(device)]))
         if self.target_x is not None and self.target_x.device != device:
             self.target_x = self.target_x.to(device)
 
@@ -233,6 +263,17 @@ class MPODataModule(L.LightningDataModule):
         x = random_flip_shift(x, 0.5 if self.hparams.flip else 0.0, self.hparams.shift)
         return domain_randomize(x, self.augment, *(channels.index(c) if c in channels else None
                                                      for c in (0, 1)))
+
+    def _rehearsal_scans(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """Every scan of ``data.rehearse``'s simulated world, in this run's channels."""
+        cache = load_cache(self._rehearsal_path())
+        panoramas = cache.panoramas
+        if self.reflectance == "rank" and 1 in CHANNELS[self.modality]:
+            panoramas = rank_reflectance(panoramas)
+        log.info("data.mix_synthetic=%g: %d simulator scans of %s rehearsed", self.mix_synthetic,
+                 len(cache.category), cache.path)
+        x = torch.from_numpy(np.ascontiguousarray(panoramas[:, CHANNELS[self.modality]]))
+        return x, torch.from_numpy(cache.category)
 
     def _load_split(self) -> dict[str, _Batches]:
         h = self.hparams
@@ -279,6 +320,12 @@ class MPODataModule(L.LightningDataModule):
         return DataLoader(ds, sampler=BatchSampler(sampler, bs, drop_last=lone), batch_size=None)
 
     def train_dataloader(self):
+        if self._mixed is not None:
+            n_real = len(self._split["train"])
+            rank = self.trainer.global_rank if self.trainer is not None else 0
+            batches = MixedBatches(n_real, len(self._mixed) - n_real, self.hparams.batch_size,
+                                   self.mix_synthetic, self.hparams.split_seed * 1000 + rank)
+            return DataLoader(self._mixed, sampler=batches, batch_size=None)
         return self._loader("train", True)
 
     def val_dataloader(self):

@@ -66,7 +66,7 @@ def _worked_example() -> list[list[str]]:
 
 
 @pytest.mark.e2e
-def test_the_docs_worked_example_runs_as_written_and_tests_whole_spans(drive, tmp_path):
+def test_the_docs_worked_example_runs_as_written_and_tests_whole_spans(drive, cache_dir, tmp_path):
     """The page's three commands, in a folder holding what they name (``drive.bag``: the shared
     pcap's rotations; ``sim2real/model.ckpt``: a tiny simulator model): predict along the drive,
     a draft of the spans, then, with the spans corrected by hand, the 2-fold sweep from the
@@ -92,7 +92,7 @@ def test_the_docs_worked_example_runs_as_written_and_tests_whole_spans(drive, tm
     train = commands[2]
     assert train[3] == "-m"
     r = run_train(*train[4:], "model_width=0.0625", "data.batch_size=4", *NO_TEST_FIGURES,
-                  cache_dir=tmp_path / "cache", output_root=tmp_path, multirun=True, timeout=600)
+                  cache_dir=cache_dir, output_root=tmp_path, multirun=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
     m = [json.loads((tmp_path / "default" / "vgg" / "depth" / f"fold={k}" / "metrics.json").read_text())
          for k in (0, 1)]
@@ -101,6 +101,8 @@ def test_the_docs_worked_example_runs_as_written_and_tests_whole_spans(drive, tm
     assert [sum(row) for row in m[0]["confusion"]][:2] == [2, 3]
     assert [sum(row) for row in m[1]["confusion"]][:2] == [4, 0]
     assert all(x["init_from"]["path"] == str((tmp_path / "sim2real" / "model.ckpt").resolve()) for x in m)
+    # rehearsed from the parent's own training data: the tiny world the session has simulated
+    assert all(x["config"]["data"]["rehearse"]["preset"] == "tiny" for x in m)
 
 
 @pytest.mark.parametrize("rows, error, match", [

@@ -53,12 +53,14 @@ def test_every_experiment_profile_composes(name):
 
 @pytest.mark.parametrize("name", options("data"))
 def test_every_data_config_instantiates_a_datamodule(name, tmp_path):
-    needs = {"mpo_sparse": [f"data.root={tmp_path}"], "recordings": [f"data.labels={tmp_path}/l.csv"]}
+    needs = {"mpo_sparse": [f"data.root={tmp_path}"], "recordings": [f"data.labels={tmp_path}/l.csv"],
+             "labelled": [f"data.labels={tmp_path}/l.csv"]}
     cfg = composed(f"data={name}", f"paths.cache_dir={tmp_path}", *needs.get(name, []))
     dm = instantiate(cfg.data)
-    # labelled spans are few sets: no whole one to spare for validation
+    # labelled spans and scans are few sets: no whole one to spare for validation
     assert dm.hparams.cache_dir == str(tmp_path)
-    assert dm.hparams.val_split == ("none" if name == "recordings" else "set")
+    assert dm.hparams.val_split == ("none" if name in ("recordings", "labelled") else "set")
+    assert dm.mix_synthetic == 0 and dm.rehearse is None  # rehearsal is asked for, never implied
 
 
 @pytest.mark.parametrize("name", options("trainer"))
