@@ -1,9 +1,13 @@
+import json
+import shutil
+
 import numpy as np
 import pytest
 
 from mpo_lightning import CATEGORIES
 from mpo_lightning.core.errors import ConfigError
 from mpo_lightning.data import simulate_scan, to_panorama
+from tests.conftest import real_file
 
 
 def test_deterministic_and_shaped():
@@ -109,3 +113,48 @@ def test_porous_surfaces_show_what_lies_behind_their_gaps():
     np.testing.assert_allclose(t[behind], 10.0, atol=1e-4)
     np.testing.assert_allclose(t[~behind], 5.0, atol=1e-4)
     assert (material[~behind] == M["fence"]).all()
+
+
+def _ground_plane(tilt: float = 0.0, height: float = 1.8):
+    """The HDL-32E's rays onto the plane z = -height + tilt * x (and nothing else), projected."""
+    from mpo_lightning.data.projection import HDL32E, beam_directions, to_panorama
+
+    d = beam_directions(HDL32E).astype(np.float64)
+    t = -height / (d[:, 2] - tilt * d[:, 0])  # z = t dz = -height + tilt * t dx
+    hit = (t > 0) & (t < 90)
+    return to_panorama(np.column_stack([d[hit] * t[hit, None], np.full(hit.sum(), 50.0)]).astype(np.float32))
+
+
+def test_geometry_stats_count_the_ground_the_sky_and_the_ranges():
+    from mpo_lightning.data.synthetic.realism import RANGE_EDGES, geometry_stats
+
+    flat = geometry_stats(_ground_plane()[None])
+    assert flat["sky"] == 1.0 and flat["ground"] > 0.97  # nothing above the horizon: open sky
+    assert flat["ranges"].sum() == pytest.approx(1.0) and len(flat["ranges"]) == len(RANGE_EDGES) - 1
+    assert flat["ranges"][0] > 0.3  # the lowest rings meet the road within 5 m
+    # a sensor pitched by ~6 degrees: the road rises 1 m over 10 m ahead, falls behind; a
+    # floor per azimuth sector still calls it ground, where one height band would not
+    tilted = geometry_stats(_ground_plane(tilt=0.1)[None])
+    assert tilted["ground"] > 0.85
+    walls = _ground_plane()
+    walls[0, :, :] = np.where(walls[0] > 0, np.minimum(walls[0], 0.045), 0.045)  # a wall 4.5 m all round
+    boxed = geometry_stats(walls[None])
+    assert boxed["sky"] == 0.0 and boxed["ranges"][0] > 0.9 and boxed["ground"] < flat["ground"]
+
+
+def test_realism_sets_each_labelled_scan_beside_its_category_in_each_world(tmp_path):
+    from mpo_lightning import realism
+
+    for f in ("hdl32e_indoor.pcd", "kitti_seq00_000000.bin"):
+        shutil.copy2(real_file(f), tmp_path / f)
+    (tmp_path / "l.csv").write_text("file,category,sensor\nhdl32e_indoor.pcd,parking_in,hdl32e\n"
+                                    "kitti_seq00_000000.bin,residential,hdl64e\n")
+    out = tmp_path / "g.json"
+    assert realism.main([f"labels={tmp_path / 'l.csv'}", "sets=1", "scans=1", f"json={out}"]) == 0
+    rows = json.loads(out.read_text())
+    assert [(r["category"], r["sensor"]) for r in rows] == [("parking_in", "hdl32e"),
+                                                            ("residential", "hdl64e")]
+    for r in rows:
+        assert set(r) >= {"real", "embedded", "heldout"} and r["heldout"]["row_mae"] >= 0
+        assert r["embedded"]["ranges"] != r["heldout"]["ranges"]  # two worlds, two scenes
+    assert rows[0]["real"]["sky"] < 0.1  # indoors: a ceiling above

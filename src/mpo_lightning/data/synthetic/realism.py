@@ -134,3 +134,112 @@ def picture(real_dir: Path, out: Path, seed: int = 0) -> Path:
     path = save(fig, out)
     plt.close(fig)
     return path
+
+
+RANGE_EDGES = (0.0, 5.0, 10.0, 20.0, 40.0, np.inf)  # metres: the returns' range histogram
+GROUND_BAND = 0.3  # metres: the first ground return of a column, from the floor under it
+
+
+def geometry_stats(panoramas: np.ndarray, sensor=HDL32E) -> dict:
+    """What a scene's shape does to a panorama, per scan then averaged: the share of pixels
+    with no return, of the rows above the horizon that see open sky (no return), the share of
+    returns that are ground (:func:`ground_returns`), and the returns' range histogram
+    (``RANGE_EDGES``).
+    panoramas: (N, 2, H, W) depth in [0, 1] of ``sensor.max_range``; rows' elevations from
+    the sensor's field of view, top row first."""
+    depth = panoramas.reshape(-1, *panoramas.shape[-3:])[:, 0].astype(np.float32) * sensor.max_range
+    elevation = np.radians(np.linspace(sensor.fov_up, sensor.fov_down, depth.shape[1]))[None, :, None]
+    returns = depth > 0
+    below = np.broadcast_to(elevation < 0, depth.shape)
+    on_ground = ground_returns(depth, elevation[0, :, 0], returns & below)
+    ground = on_ground.sum((1, 2)) / np.maximum(returns.sum((1, 2)), 1)
+    sky, ranges = [], []
+    for r, b, d in zip(returns, below, depth):  # a few scans: per-scan histograms
+        sky.append(float((~r[~b]).mean()) if (~b).any() else np.nan)
+        ranges.append(np.histogram(d[r], RANGE_EDGES)[0] / max(r.sum(), 1))
+    return {"missing": float((~returns).mean()), "sky": float(np.nanmean(sky)),
+            "ground": float(ground.mean()), "ranges": np.mean(ranges, axis=0),
+            "missing_rows": (~returns).mean(axis=(0, 2))}
+
+
+def compare_labelled(labels: Path, worlds: tuple[str, ...] = ("embedded", "heldout"),
+                     n_sets: int = 5, n_scans: int = 2, seed: int = 0) -> list[dict]:
+    """Each labelled real scan (a ``file,category[,sensor]`` CSV, read with its row's sensor)
+    against ``n_sets`` x ``n_scans`` simulated scans of its own category from each world,
+    simulated as that sensor and projected as the real scan is: :func:`geometry_stats` of each."""
+    from ..labels import read_scan_labels
+    from ..sensors import make_sensor
+
+    out = []
+    for item in read_scan_labels(labels):
+        sensor = make_sensor(item.sensor or "hdl32e")
+        pano, _, _, _ = read_as_panorama(item.shown, sensor)
+        row = {"scan": str(item.shown), "category": item.category, "sensor": sensor.name,
+               "real": geometry_stats(pano[None], sensor)}
+        for world in worlds:
+            panos = np.stack([to_panorama(simulate_scan(item.category, s, i, seed, sensor=sensor,
+                                                        world=world), sensor)
+                              for s in range(n_sets) for i in range(n_scans)])
+            stats = geometry_stats(panos, sensor)
+            stats["row_mae"] = float(np.abs(stats["missing_rows"] - row["real"]["missing_rows"]).mean())
+            row[world] = stats
+        out.append(row)
+    return out
+
+
+def geometry_table(rows: list[dict]) -> str:
+    """One line per real scan and per world beside it: no-return, open-sky and ground shares,
+    the range histogram, and the simulated rows' mean distance to the real per-row profile."""
+    bins = " ".join(f"{a:g}-{b:g}" if np.isfinite(b) else f">{a:g}" for a, b in
+                    zip(RANGE_EDGES, RANGE_EDGES[1:]))
+    lines = [f"{'':44s} {'missing':>7s} {'sky':>5s} {'ground':>6s}   returns by range, m: {bins}"
+             "   row profile MAE"]
+    for r in rows:
+        for name, s in [("real", r["real"])] + [(w, r[w]) for w in r if w not in ("scan", "category",
+                                                                                     "sensor", "real")]:
+            title = f"{Path(r['scan']).name} ({r['category']}, {r['sensor']})" if name == "real" \
+                else f"  simulated {r['category']}, {name} world"
+            mae = f"{s['row_mae']:.3f}" if "row_mae" in s else ""
+            lines.append(f"{title:44s} {s['missing']:7.3f} {s['sky']:5.2f} {s['ground']:6.2f}   "
+                         f"{' '.join(f'{v:.2f}' for v in s['ranges']):24s}   {mae}".rstrip())
+    return "\n".join(lines)
+
+
+def _floor(z: np.ndarray, sectors: int = 16, rows: int = 4) -> np.ndarray:
+    """(N, H, W) heights below the horizon (NaN: none) -> (N, W) the floor under each column:
+    the median height of the lowest ``rows`` rows with returns in its sector of ``sectors``
+    (a tilted sensor's floor differs by sector)."""
+    n, h, w = z.shape
+    out = np.full((n, sectors), np.nan, np.float32)
+    cut = z.reshape(n, h, sectors, w // sectors)
+    seen = np.isfinite(cut).any(3)  # (N, H, sectors): rows with a return in the sector
+    for k in range(n):  # a few scans, 16 sectors: no hot path
+        for j in range(sectors):
+            lowest = np.flatnonzero(seen[k, :, j])[-rows:]
+            if len(lowest):
+                out[k, j] = np.nanmedian(cut[k, lowest, j])
+    return np.repeat(out, w // sectors, axis=1)
+
+
+def ground_returns(depth: np.ndarray, elevation: np.ndarray, candidates: np.ndarray,
+                   max_slope_deg: float = 10.0) -> np.ndarray:
+    """(N, H, W) depths in metres, each row's elevation (radians, top row first) -> which
+    returns are ground, as a ray ground filter labels them: up each column from the lowest
+    row, a return is ground when the slope from the last ground return below it is under
+    ``max_slope_deg`` (the first one's from the floor under it: :func:`_floor`, within
+    ``GROUND_BAND``). A slope, not a height band: a tilted sensor or a sloping street is
+    still ground, a wall or a car is not."""
+    rho, z = depth * np.cos(elevation)[None, :, None], depth * np.sin(elevation)[None, :, None]
+    floor = _floor(np.where(candidates, z, np.nan))
+    last_rho, last_z = np.zeros_like(floor), floor.copy()
+    first = np.ones(floor.shape, bool)
+    out = np.zeros(depth.shape, bool)
+    slope = np.tan(np.radians(max_slope_deg))
+    for row in range(depth.shape[1] - 1, -1, -1):  # 32 rows, every column of every scan at once
+        r, h, c = rho[:, row], z[:, row], candidates[:, row]
+        step = np.abs(h - last_z) <= slope * np.maximum(r - last_rho, 1e-3)
+        ok = c & np.where(first, np.abs(h - floor) < GROUND_BAND, step & (r > last_rho))
+        out[:, row] = ok
+        last_rho, last_z = np.where(ok, r, last_rho), np.where(ok, h, last_z)
+        first &= ~ok
+    return out
