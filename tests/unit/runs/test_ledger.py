@@ -374,3 +374,37 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
     readme = (REPO / "README.md").read_text().replace("\n", " ")
     acc = [f"{s['accuracy']:.1f}" for s in seeds]
     assert f"**{acc[0]}, {acc[1]} and {acc[2]} %**" in readme
+
+
+def test_the_real_and_simulated_statistics_table_is_the_ledger_s():
+    """docs/sim-to-real.md's per-category statistics of real and simulated scans, from
+    results/realism/real_places_geometry.json (``realism labels=``'s JSON)."""
+    import re
+
+    rows = json.loads((REPO / "results" / "realism" / "real_places_geometry.json").read_text())
+    doc = (REPO / "docs" / "sim-to-real.md").read_text()
+    doc = doc.split("**Real and simulated scans, by statistics.**", 1)[1]
+    table = [line[2:].rstrip(" |").split(" | ") for line in doc.splitlines()
+             if line.startswith("| ") and "---" not in line][1:]
+
+    def cells(stats: list[dict]) -> list[str]:
+        def join(values, fmt):
+            return " / ".join(format(v, fmt) for v in values)
+
+        ranges = [s["ranges"] for s in stats]
+        return [join([s["missing"] for s in stats], ".3f"), join([s["sky"] for s in stats], ".2f"),
+                join([s["ground"] for s in stats], ".2f"), join([r[0] for r in ranges], ".2f"),
+                join([r[1] for r in ranges], ".2f"), join([r[2] for r in ranges], ".2f"),
+                join([r[3] + r[4] for r in ranges], ".2f")]
+
+    reals = [t for t in table if not t[0].startswith("—")]
+    assert len(reals) == len(rows)
+    for t, r in zip(reals, rows):
+        assert t[1:8] == cells([r["real"]]), r["scan"]
+    simulated = [t for t in table if t[0].startswith("—")]
+    by_category = {r["category"]: r for r in rows}  # a category's simulated scans are its rows'
+    for t, category in zip(simulated, ("parking_in", "urban", "residential")):
+        r = by_category[category]
+        assert t[1:8] == cells([r["embedded"], r["heldout"]]), category
+        maes = re.findall(r"\d\.\d{3}", t[8])
+        assert f"{r['embedded']['row_mae']:.3f}" in maes and f"{r['heldout']['row_mae']:.3f}" in maes
