@@ -408,3 +408,28 @@ def test_the_real_and_simulated_statistics_table_is_the_ledger_s():
         assert t[1:8] == cells([r["embedded"], r["heldout"]]), category
         maes = re.findall(r"\d\.\d{3}", t[8])
         assert f"{r['embedded']['row_mae']:.3f}" in maes and f"{r['heldout']['row_mae']:.3f}" in maes
+
+
+def test_the_calibration_study_table_is_the_ledger_s():
+    """docs/sim-to-real.md's Mahalanobis and temperature figures, from
+    results/heldout/sim2real-32-true-epyc/calibration_study.json."""
+    import re
+
+    study = json.loads((REPO / "results" / "heldout" / "sim2real-32-true-epyc" /
+                        "calibration_study.json").read_text())
+    doc = (REPO / "docs" / "sim-to-real.md").read_text().split("**Two more confidence remedies", 1)[1]
+
+    def row(start: str) -> str:
+        return re.search(rf"^\| {re.escape(start)}.* \| (.*) \|$", doc, re.M)[1]
+
+    def joined(values, fmt=".3f"):
+        return " / ".join(format(v, fmt) for v in values)
+
+    auroc = {k: joined(r["auroc_wrong"][k] for r in study) for k in study[0]["auroc_wrong"]}
+    assert row("AUROC for wrong answers: `ood`") == auroc["normalised_entropy"]
+    assert row("AUROC for wrong answers: Mahalanobis") == auroc["mahalanobis"]
+    assert row("expected calibration error, T = 1") == joined(r["ece"]["T=1"] for r in study)
+    assert row("ECE, temperature fitted on the embedded") == joined(r["ece"]["embedded_test"] for r in study)
+    assert row("ECE, temperature fitted on the held-out") == joined(r["ece"]["heldout_seed1"] for r in study)
+    assert f"T {joined(r['temperature']['embedded_test'] for r in study)}" in doc
+    assert f"T {joined(r['temperature']['heldout_seed1'] for r in study)}" in doc
