@@ -25,7 +25,7 @@ from mpo_lightning.data.labels import read_scan_labels
 OPTIONS = [
     Option("ckpt", None, "simulator models, comma-separated", list),
     Option("labels", "../shared/real_places.csv", "labels CSV of real scans", Path),
-    Option("mix", ["0", "0.5"], "shares of data.mix_synthetic, comma-separated", list),
+    Option("mix", ["0", "0.5", "0.75", "0.9"], "shares of data.mix_synthetic, comma-separated", list),
     Option("steps", 60, "fine-tuning epochs (one batch each on a few scans)", int),
     Option("lr", 1e-3, "learning rate of the head", float),
     Option("outputs", "outputs/rehearsal_loo", "where the runs go", Path),

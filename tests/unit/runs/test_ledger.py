@@ -433,3 +433,31 @@ def test_the_calibration_study_table_is_the_ledger_s():
     assert row("ECE, temperature fitted on the held-out") == joined(r["ece"]["heldout_seed1"] for r in study)
     assert f"T {joined(r['temperature']['embedded_test'] for r in study)}" in doc
     assert f"T {joined(r['temperature']['heldout_seed1'] for r in study)}" in doc
+
+
+def test_the_rehearsal_table_is_the_ledger_s():
+    """docs/sim-to-real.md's leave-one-out fine-tuning table, from
+    results/rehearsal/loo-sim2real-32-true-epyc.json (scripts/rehearsal_loo.py's JSON), and the
+    claim it makes: at the worked example's share, at least zero-shot on every seed."""
+    import re
+
+    runs = json.loads((REPO / "results" / "rehearsal" / "loo-sim2real-32-true-epyc.json").read_text())
+    doc = (REPO / "docs" / "sim-to-real.md").read_text()
+    doc = doc.split("**Fine-tuning on a handful of real scans", 1)[1]
+
+    def cell(scans: list[dict]) -> str:
+        mean = sum(s["p_true"] for s in scans) / len(scans)
+        return f"{sum(s['right'] for s in scans)}/{len(scans)} ({mean:.3f})"
+
+    for name, key in (("none (zero-shot, predict)", "zero_shot"),
+                      ("the real scans alone (`data.mix_synthetic=0`)", "mix=0"),
+                      ("`data.mix_synthetic=0.5`", "mix=0.5"), ("`data.mix_synthetic=0.75`", "mix=0.75"),
+                      ("`data.mix_synthetic=0.9`", "mix=0.9")):
+        row = re.search(rf"^\| {re.escape(name)} \| (.*) \|$", doc, re.M)[1].replace("**", "").split(" | ")
+        assert row == [cell(r[key]) for r in runs], name
+    for r in runs:  # the worked example's share: never below zero-shot
+        zero, chosen = r["zero_shot"], r["mix=0.9"]
+        assert sum(s["right"] for s in chosen) >= sum(s["right"] for s in zero)
+        assert sum(s["p_true"] for s in chosen) >= sum(s["p_true"] for s in zero)
+    text = (REPO / "docs" / "real-data.md").read_text()
+    assert text.count("data.mix_synthetic=0.9") >= 2  # both worked examples use it
