@@ -127,7 +127,7 @@ def train(cfg: DictConfig) -> dict:
                 cfg.data.rehearse = parent_rehearsal(parent["checkpoint"], f"init_from={cfg.init_from}")
     keys, resumable = config_keys(cfg), config_keys(cfg, resumable=True)  # (key, legacy key)
     key = keys[0]
-    datamodule = instantiate(cfg.data)
+    datamodule = instantiate_data(cfg.data)
     data_fingerprint = datamodule.fingerprint()  # without building anything
     done = finished_metrics(run_dir, keys, data_fingerprint)
     if done is not None:
@@ -232,6 +232,20 @@ def train(cfg: DictConfig) -> dict:
     log.info("fold %d %s/%s: test accuracy %.2f %% -> %s", cfg.fold, cfg.model.name,
              cfg.data.modality, metrics["total"], run_dir / "metrics.json")
     return metrics
+
+
+def instantiate_data(node):
+    """The data module of ``cfg.data``; a problem it refuses (a ConfigError naming its key) is
+    raised as itself, not inside Hydra's InstantiationException (three lines, exit code 1)."""
+    from hydra.errors import InstantiationException
+    from hydra.utils import instantiate
+
+    try:
+        return instantiate(node)
+    except InstantiationException as exc:
+        if isinstance(exc.__cause__, MPOError):
+            raise exc.__cause__ from None
+        raise
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="train")

@@ -157,3 +157,14 @@ def test_rehearsal_keeps_the_categories_the_real_scans_lack(cache_dir, tmp_path)
     assert before > 0.6  # the simulator model knows them
     assert after[0.0] < 0.1  # fine-tuned on real scans alone, it forgets them
     assert after[0.5] > 0.75 * before  # rehearsed, it keeps them
+
+
+def test_the_training_command_refuses_a_bad_mix_as_itself(cache_dir, tmp_path):
+    """The data module's refusal reaches the command as the ConfigError naming the key (one
+    line, exit code 2), not wrapped in Hydra's InstantiationException."""
+    from mpo_lightning.train import train
+    from tests.helpers import tiny_config
+
+    cfg = tiny_config("data.mix_synthetic=1.5", cache_dir=cache_dir, output_root=tmp_path)
+    with pytest.raises(ConfigError, match=r"^data.mix_synthetic=1.5: the share"):
+        train(cfg)
