@@ -49,7 +49,9 @@ def score_heldout(model: Model | str | Path, preset: str = "quick", seed: int = 
                   precision: str = "32") -> dict:
     """``model`` (a :class:`Model`, a checkpoint or an ONNX file) on every scan of the held-out
     world: ``n``, ``accuracy`` (%), ``per_category`` (%), ``mean_p_true``, ``confusion`` (rows:
-    true), ``wrong_confident`` (wrong answers above p 0.8) and ``mean_p_wrong``."""
+    true), ``wrong_confident`` (wrong answers above p 0.8), ``mean_p_wrong``, and ``ece``
+    (the expected calibration error over 15 bins of the top probability) beside
+    ``mean_confidence``."""
     model = model if isinstance(model, Model) else load_model(model, precision)
     x, y = heldout_inputs(model, preset, seed, cache_dir, workers)
     probs = []
@@ -73,7 +75,18 @@ def summarize(p: np.ndarray, y: np.ndarray, names: list[str]) -> dict:
             "mean_p_true": round(float(p[np.arange(len(y)), y].mean()), 3),
             "confusion": confusion.tolist(),
             "wrong_confident": int((~right & (top > CONFIDENT)).sum()),
-            "mean_p_wrong": round(float(top[~right].mean()), 3) if (~right).any() else None}
+            "mean_p_wrong": round(float(top[~right].mean()), 3) if (~right).any() else None,
+            "mean_confidence": round(float(top.mean()), 3),
+            "ece": round(calibration_error(top, right), 4)}
+
+
+def calibration_error(top: np.ndarray, right: np.ndarray, bins: int = 15) -> float:
+    """The expected calibration error (Guo et al. 2017): the mean gap between the top
+    probability and the accuracy in ``bins`` equal-width bins of it, weighted by their scans."""
+    which = np.clip(np.digitize(top, np.linspace(0, 1, bins + 1)[1:-1]), 0, bins - 1)
+    counts = np.bincount(which, minlength=bins)
+    gap = np.abs(np.bincount(which, top, bins) - np.bincount(which, right.astype(float), bins))
+    return float(gap.sum() / max(counts.sum(), 1))
 
 
 def score_lines(s: dict, names: list[str] = CATEGORIES) -> list[str]:
@@ -81,5 +94,8 @@ def score_lines(s: dict, names: list[str] = CATEGORIES) -> list[str]:
     return [f"held-out world: {s['n']} scans; accuracy {s['accuracy']:.2f} %; mean p(true) "
             f"{s['mean_p_true']:.3f}; wrong above p {CONFIDENT}: {s['wrong_confident']}"
             + (f" (mean p of the wrong answers {s['mean_p_wrong']:.2f})" if s["mean_p_wrong"] else ""),
+            *([f"calibration: mean top probability {s['mean_confidence']:.3f} against accuracy "
+               f"{s['accuracy'] / 100:.3f}; expected calibration error {s['ece']:.3f}"]
+              if "ece" in s else []),
             "per category: " + ", ".join(f"{c} {v:.1f}" for c, v in s["per_category"].items()),
             *confusion_lines(np.array(s["confusion"]), names)]

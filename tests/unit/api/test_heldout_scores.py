@@ -26,3 +26,17 @@ def test_summary_counts_right_wrong_and_confident_wrong():
 def test_no_wrong_answer_has_no_mean_p_of_the_wrong():
     s = summarize(np.eye(3), np.arange(3), NAMES)
     assert s["accuracy"] == 100.0 and s["wrong_confident"] == 0 and s["mean_p_wrong"] is None
+
+
+def test_the_calibration_error_is_the_gap_between_confidence_and_accuracy():
+    from mpo_lightning.api.heldout import calibration_error
+
+    rng = np.random.default_rng(0)
+    top = rng.uniform(0.4, 1.0, 20_000)
+    calibrated = rng.random(20_000) < top  # right as often as it says
+    assert calibration_error(top, calibrated) < 0.01
+    assert abs(calibration_error(top, rng.random(20_000) < top - 0.2) - 0.2) < 0.01  # 0.2 too sure
+    # by hand: at 0.95 right 1 of 2 (gap 0.45), at 0.55 right 2 of 2 (gap 0.45): 0.45
+    s = summarize(np.array([[0.95, 0.05, 0], [0.95, 0.05, 0], [0.55, 0.45, 0], [0.55, 0.45, 0]]),
+                  np.array([0, 1, 0, 0]), NAMES)
+    assert s["ece"] == 0.45 and s["mean_confidence"] == 0.75
