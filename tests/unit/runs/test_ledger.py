@@ -365,12 +365,17 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
         assert row[2] == " / ".join(f"{v:.1f}" for v in figures[2]) + " %"
         assert row[3] == " / ".join(str(v) for v in figures[3])
     for name, files in (("`sim2real` (open streets, share 0.5)", "seed={}.json"),
-                        ("− open streets", "no_open_streets_seed={}.json")):
+                        ("− open streets", "no_open_streets_seed={}.json"),
+                        ("+ scene scale (`data.augment.depth_scale=[0.8,1.25]`)",
+                         "depth_scale_seed={}.json")):
         runs = [json.loads((folder / files.format(s)).read_text()) for s in range(3)]
         row = re.search(rf"^\| {re.escape(name)} \| (.*) \|$", doc, re.M)[1].split(" | ")
         assert row[0] == " / ".join(f"{r['accuracy']:.2f}" for r in runs) + " %"
         for cell, category in zip(row[1:4], ("urban", "forest", "coast")):
             assert cell == " / ".join(f"{r['per_category'][category]:.1f}" for r in runs)
+        if "shared_scans" in runs[0]:  # kept with the runs since the scene-scale ablation
+            assert row[4] == ", ".join(f"{r['shared_scans']['right']}/{r['shared_scans']['n']}" for r in runs)
+            assert row[5] == " / ".join(f"{r['synthetic_fold0']:.2f}" for r in runs) + " %"
     readme = (REPO / "README.md").read_text().replace("\n", " ")
     acc = [f"{s['accuracy']:.1f}" for s in seeds]
     assert f"**{acc[0]}, {acc[1]} and {acc[2]} %**" in readme
