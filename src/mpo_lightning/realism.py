@@ -48,6 +48,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if not args.real.is_dir():
         raise ConfigError(f"{args.real}: no such folder (give --real)")
+    print(f"assumed: every scan of {args.real} read as an HDL-32E (labels=<csv> with a sensor "
+          "column reads each as its own)")
     print(table(compare(args.real, args.sets, args.scans, randomize=args.randomize)))
     if args.out:
         print(f"wrote {picture(args.real, args.out)}")
