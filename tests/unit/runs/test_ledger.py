@@ -367,7 +367,8 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
     for name, files in (("`sim2real` (open streets, share 0.5)", "seed={}.json"),
                         ("− open streets", "no_open_streets_seed={}.json"),
                         ("+ scene scale (`data.augment.depth_scale=[0.8,1.25]`)",
-                         "depth_scale_seed={}.json")):
+                         "depth_scale_seed={}.json"),
+                        ("+ scene scale − open streets", "depth_scale_no_open_streets_seed={}.json")):
         runs = [json.loads((folder / files.format(s)).read_text()) for s in range(3)]
         row = re.search(rf"^\| {re.escape(name)} \| (.*) \|$", doc, re.M)[1].split(" | ")
         assert row[0] == " / ".join(f"{r['accuracy']:.2f}" for r in runs) + " %"
