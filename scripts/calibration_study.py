@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from mpo_lightning.api.heldout import heldout_inputs
+from mpo_lightning.api.heldout import calibration_error, heldout_inputs
 from mpo_lightning.api.model import load_model
 from mpo_lightning.core.cli import Option, parse_options
 from mpo_lightning.data.datamodule import MPODataModule
@@ -96,12 +96,8 @@ def fit_temperature(z: np.ndarray, y: np.ndarray) -> float:
     return float(grid[np.argmin([nll(t) for t in grid])])
 
 
-def ece(p: np.ndarray, y: np.ndarray, bins: int = 15) -> float:
-    top, right = p.max(1), p.argmax(1) == y
-    edges = np.linspace(0, 1, bins + 1)
-    which = np.clip(np.digitize(top, edges[1:-1]), 0, bins - 1)
-    return float(sum(abs(top[which == b].mean() - right[which == b].mean()) * (which == b).mean()
-                     for b in range(bins) if (which == b).any()))
+def ece(p: np.ndarray, y: np.ndarray) -> float:
+    return calibration_error(p.max(1), p.argmax(1) == y)  # heldout's, 15 bins
 
 
 def study(ckpt: str, labels: Path, shrink: float) -> dict:
@@ -119,7 +115,8 @@ def study(ckpt: str, labels: Path, shrink: float) -> dict:
     wrong = p.argmax(1) != held_y
     held_m = score(held_f)
     items = read_scan_labels(labels)
-    real_x = torch.stack([read_input(i.shown, hp, make_sensor(i.sensor) if i.sensor else None) for i in items])
+    real_x = torch.stack([read_input(i.shown, hp, make_sensor(i.sensor) if i.sensor else None)
+                          for i in items])
     real_z, real_f = logits_and_features(net, real_x)
     real_m, real_ood = score(real_f), ood_score(softmax(real_z))
     t = fit_temperature(test_z, test_y)

@@ -53,9 +53,9 @@ def plan(table: str, common: list[str], folds: list[int], extra: list[str],
     """Every run of the table: its overrides, config, whether it is already finished, and
     ``twin``: the run directory of the same run finished under a sibling experiment (another
     table's folder of the same profile), whose config differs only by that name."""
-    from hydra.utils import instantiate
     from omegaconf import OmegaConf
 
+    from .runs.config import datamodule
     from .runs.resume import config_key, finished_metrics
     from .runs.status import sweep_runs
 
@@ -67,7 +67,7 @@ def plan(table: str, common: list[str], folds: list[int], extra: list[str],
         key = json.dumps({k: v for k, v in data.items() if k not in ("fold", "modality")},
                          sort_keys=True, default=str)
         if key not in fingerprints:
-            fingerprints[key] = instantiate(cfg.data).fingerprint()
+            fingerprints[key] = datamodule(cfg).fingerprint()
         return fingerprints[key]
 
     def finished(overrides: list[str]):

@@ -20,6 +20,7 @@ from .core.errors import ConfigError, MPOError
 from .core.hardware import machine, use_channels_last
 from .core.io import atomic_write_json
 from .runs import config as _resolvers  # noqa: F401  (the config's resolvers)
+from .runs.config import datamodule as data_module
 from .runs.lock import RunLocked, run_lock
 from .runs.resume import config_keys, damaged_aside, finished_metrics, resume_checkpoint
 from .runs.sigterm import EXIT_CODE, is_sigterm, stop_at_once
@@ -127,7 +128,7 @@ def train(cfg: DictConfig) -> dict:
                 cfg.data.rehearse = parent_rehearsal(parent["checkpoint"], f"init_from={cfg.init_from}")
     keys, resumable = config_keys(cfg), config_keys(cfg, resumable=True)  # (key, legacy key)
     key = keys[0]
-    datamodule = instantiate_data(cfg.data)
+    datamodule = data_module(cfg)
     data_fingerprint = datamodule.fingerprint()  # without building anything
     done = finished_metrics(run_dir, keys, data_fingerprint)
     if done is not None:
@@ -232,20 +233,6 @@ def train(cfg: DictConfig) -> dict:
     log.info("fold %d %s/%s: test accuracy %.2f %% -> %s", cfg.fold, cfg.model.name,
              cfg.data.modality, metrics["total"], run_dir / "metrics.json")
     return metrics
-
-
-def instantiate_data(node):
-    """The data module of ``cfg.data``; a problem it refuses (a ConfigError naming its key) is
-    raised as itself, not inside Hydra's InstantiationException (three lines, exit code 1)."""
-    from hydra.errors import InstantiationException
-    from hydra.utils import instantiate
-
-    try:
-        return instantiate(node)
-    except InstantiationException as exc:
-        if isinstance(exc.__cause__, MPOError):
-            raise exc.__cause__ from None
-        raise
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="train")

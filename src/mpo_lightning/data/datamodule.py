@@ -39,6 +39,16 @@ log = logging.getLogger(__name__)
 SOURCES = ("synthetic", "scans", "recordings", "labelled")
 
 
+def synthetic_cache_path(cache_dir, preset: str, sim_seed: int, randomize: dict | None,
+                         world: str = "embedded") -> Path:
+    """Where a simulated world's cache lives: a randomised one beside the default one."""
+    tag = ""
+    if randomize:
+        tag = "-r" + hashlib.sha1(json.dumps(randomize, sort_keys=True).encode()).hexdigest()[:8]
+    name = "synthetic" if world == "embedded" else world
+    return Path(cache_dir) / f"{name}-{preset}-seed{sim_seed}{tag}"
+
+
 class _Batches(Dataset):
     """In-memory tensors indexed a whole batch at a time (no per-sample Python)."""
 
@@ -134,22 +144,15 @@ class MPODataModule(L.LightningDataModule):
     def _cache_path(self) -> Path:
         h = self.hparams
         if h.source == "synthetic":
-            tag = ""
-            if self.randomize:  # its own cache beside the default one
-                tag = "-r" + hashlib.sha1(json.dumps(self.randomize, sort_keys=True).encode()).hexdigest()[:8]
-            name = "synthetic" if self.world == "embedded" else self.world
-            return Path(h.cache_dir) / f"{name}-{h.preset}-seed{h.sim_seed}{tag}"
+            return synthetic_cache_path(h.cache_dir, h.preset, h.sim_seed, self.randomize, self.world)
         labelled = h.source in ("recordings", "labelled")
         source = Path(h.labels if labelled else h.root).resolve()
         key = hashlib.sha1(str(source).encode()).hexdigest()[:8]
         return Path(h.cache_dir) / f"{source.stem if labelled else source.name}-{key}"
 
     def _rehearsal_path(self) -> Path:
-        r = self.rehearse
-        tag = ""
-        if r["randomize"]:  # the name its parent's run gave the cache (_cache_path)
-            tag = "-r" + hashlib.sha1(json.dumps(r["randomize"], sort_keys=True).encode()).hexdigest()[:8]
-        return Path(self.hparams.cache_dir) / f"synthetic-{r['preset']}-seed{r['sim_seed']}{tag}"
+        r = self.rehearse  # the cache its parent's run trained on
+        return synthetic_cache_path(self.hparams.cache_dir, r["preset"], r["sim_seed"], r["randomize"])
 
     def prepare_data(self) -> None:
         h = self.hparams

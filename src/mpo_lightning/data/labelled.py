@@ -8,7 +8,6 @@ a few scans allow."""
 
 from __future__ import annotations
 
-import csv
 import logging
 from collections import Counter
 from dataclasses import asdict
@@ -19,7 +18,7 @@ import numpy as np
 from ..core.errors import ConfigError
 from .cache import CACHE_VERSION, build_once, content_fingerprint, write_cache
 from .inputs import read_as_panorama
-from .labels import read_scan_labels
+from .labels import csv_rows, read_scan_labels
 from .projection import Sensor
 from .sensors import make_sensor
 
@@ -28,19 +27,17 @@ log = logging.getLogger(__name__)
 
 def scan_sets(labels: Path, n: int) -> list[int]:
     """Each row's set: the CSV's ``set`` column, or the row's index (leave-one-out)."""
-    with open(labels, newline="") as f:
-        rows = list(csv.DictReader(f))
-    if not rows or "set" not in (k.strip() for k in rows[0]):
+    fields, rows = csv_rows(Path(labels), "data.labels")
+    if "set" not in fields:
         return list(range(n))
     out = []
-    for line, row in enumerate(rows, start=2):
-        value = next((v or "").strip() for k, v in row.items() if k and k.strip() == "set")
+    for line, row in rows:
         try:
-            s = int(value)
+            s = int(row["set"])
         except ValueError:
             s = -1
         if s < 0:
-            raise ConfigError(f"{labels}:{line}: set {value!r} is not an integer >= 0 (fold k "
+            raise ConfigError(f"{labels}:{line}: set {row['set']!r} is not an integer >= 0 (fold k "
                               "tests set k; leave the column out for one scan a fold)")
         out.append(s)
     if len(set(out)) < 2:

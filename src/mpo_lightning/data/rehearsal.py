@@ -15,6 +15,7 @@ import torch
 from torch.utils.data import Sampler
 
 from ..core.errors import ConfigError
+from .synthetic.simulator import check_randomize
 
 REHEARSE_KEYS = ("preset", "sim_seed", "randomize", "sensor")
 
@@ -39,8 +40,6 @@ def check_mix(share: float, source: str, rehearse: dict | None) -> tuple[float, 
     unknown = sorted(set(rehearse) - set(REHEARSE_KEYS))
     if unknown:
         raise ConfigError(f"data.rehearse.{unknown[0]}: not a key of it ({', '.join(REHEARSE_KEYS)})")
-    from .synthetic.simulator import check_randomize
-
     return share, {"preset": rehearse.get("preset", "small"),
                    "sim_seed": int(rehearse.get("sim_seed", 0)),
                    "randomize": check_randomize(rehearse.get("randomize")) or None,  # all off: none

@@ -90,14 +90,15 @@ class Runs:
             raise ConfigError(f"{path}: not a readable {GRADCAM_DATA} ({exc})") from None
 
     def test_split(self, run: Path) -> tuple[torch.Tensor, torch.Tensor]:
-        from hydra.utils import instantiate
         from omegaconf import OmegaConf
+
+        from ..runs.config import datamodule
 
         m = self.metrics(run)
         cfg = OmegaConf.create(m["config"])
         key = (int(cfg.fold), cfg.data.modality)
         if key not in self._splits:
-            dm = instantiate(cfg.data, on_device=False)
+            dm = datamodule(cfg, on_device=False)
             if m.get("data_fingerprint") and dm.fingerprint() != m["data_fingerprint"]:
                 raise ConfigError(f"{run / 'metrics.json'}: trained on data_fingerprint="
                                   f"{m['data_fingerprint']}, but its config now gives "

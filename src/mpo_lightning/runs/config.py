@@ -36,8 +36,18 @@ def compose_train(overrides: list[str] | None = None) -> DictConfig:
         raise ConfigError(" ".join(str(exc).split())) from None
 
 
-def datamodule(cfg: DictConfig):
-    """The run's DataModule from its ``data`` config, as the entry point builds it."""
+def datamodule(cfg: DictConfig, **overrides):
+    """The run's DataModule from its ``data`` config, as the entry point builds it. A problem it
+    refuses (an MPOError naming its key) is raised as itself, not inside Hydra's
+    InstantiationException (three lines, exit code 1)."""
+    from hydra.errors import InstantiationException
     from hydra.utils import instantiate
 
-    return instantiate(cfg.data)
+    from ..core.errors import MPOError
+
+    try:
+        return instantiate(cfg.data, **overrides)
+    except InstantiationException as exc:
+        if isinstance(exc.__cause__, MPOError):
+            raise exc.__cause__ from None
+        raise

@@ -153,12 +153,13 @@ def geometry_stats(panoramas: np.ndarray, sensor=HDL32E) -> dict:
     below = np.broadcast_to(elevation < 0, depth.shape)
     on_ground = ground_returns(depth, elevation[0, :, 0], returns & below)
     ground = on_ground.sum((1, 2)) / np.maximum(returns.sum((1, 2)), 1)
-    sky, ranges = [], []
-    for r, b, d in zip(returns, below, depth):  # a few scans: per-scan histograms
-        sky.append(float((~r[~b]).mean()) if (~b).any() else np.nan)
-        ranges.append(np.histogram(d[r], RANGE_EDGES)[0] / max(r.sum(), 1))
+    above = ~below[0]
+    sky = (~returns[:, above]).mean(1) if above.any() else np.full(len(depth), np.nan)
+    bins = np.digitize(depth, RANGE_EDGES[1:-1])  # each return's range bin
+    counts = np.stack([((bins == k) & returns).sum((1, 2)) for k in range(len(RANGE_EDGES) - 1)], 1)
+    ranges = counts / np.maximum(returns.sum((1, 2)), 1)[:, None]
     return {"missing": float((~returns).mean()), "sky": float(np.nanmean(sky)),
-            "ground": float(ground.mean()), "ranges": np.mean(ranges, axis=0),
+            "ground": float(ground.mean()), "ranges": ranges.mean(0),
             "missing_rows": (~returns).mean(axis=(0, 2))}
 
 
