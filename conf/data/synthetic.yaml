@@ -37,7 +37,10 @@ sensor: ${sensor}        # the sensor config group (conf/sensor), or a preset na
 # speckle [lo, hi] (the per-return noise's sigma; the default's 0.4), albedo sigma (each object's
 # own reflectivity factor). The four intensity options leave the depth as it is. open_streets share
 # (a scene option, per area): that share of the urban areas built with the building line 10-40 m
-# back behind big street trees.
+# back behind big street trees. variety share (a scene option, per area): that share of every
+# category's areas built from more layouts (data/synthetic/variety.py: shores with and without
+# structures, tracks and clearings, halls and small garages, lots of every kind, lanes and flats,
+# squares and arcades).
 randomize:
   mount_height: null
   roof_rings: null
@@ -48,6 +51,7 @@ randomize:
   speckle: null
   albedo: null
   open_streets: null
+  variety: null
 # Unlabelled real scans of the target sensor (files, folders, globs or recordings; null: off):
 # each training step adds target_weight x CORAL between their fc1 features and the batch's.
 target: null

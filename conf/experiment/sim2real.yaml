@@ -4,18 +4,23 @@
 # the `small` preset for 12 epochs, with the simulated sensor randomised per scan: its beam
 # layout (HDL-32E, HDL-64E, VLP-32C, OS1-64, each projected onto 32 x 384 as a real scan of
 # it is: predict's sensor=), its height above the ground (1.0-2.2 m) and how many of its lowest
-# rings the vehicle hides (0-3); and half the urban areas open streets (the building line
-# 10-40 m back behind big street trees). Chosen on the four labelled real scans of
-# ../shared/real_places.csv, so its score there is optimistic; depth only.
+# rings the vehicle hides (0-3); half the urban areas open streets (the building line 10-40 m
+# back behind big street trees; chosen on the four labelled real scans of
+# ../shared/real_places.csv, so its score there is optimistic); and every training scan's scene
+# scaled by s, log-uniform in [0.8, 1.25] (a street's width or a clearing's size alone cannot
+# name the place; chosen on the held-out world, data/synthetic/heldout.py, never trained on:
+# +4.7 points over three seeds, the shared scans as before). Depth only.
 defaults:
   - quick
   - _self_
 experiment_name: sim2real
-model_width: 0.5           # 4 of 4 on seeds 0, 1, 2 with open streets (full width not measured with them)
+model_width: 0.5
 trainer:
   max_epochs: 12
 data:
   preset: small
+  augment:
+    depth_scale: [0.8, 1.25]
   randomize:
     sensors: [hdl32e, hdl64e, vlp32c, os1-64]
     mount_height: [1.0, 2.2]

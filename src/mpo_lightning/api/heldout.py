@@ -24,18 +24,39 @@ def heldout_preset(preset: str) -> str:
     return preset if preset in ("tiny", "quick") else "quick"
 
 
+# the embedded world's scene options: the held-out world's areas are its own
+SCENE_OPTIONS = ("open_streets", "variety")
+
+
+def check_sensing(randomize: dict | None) -> dict:
+    """``randomize`` for the held-out world: how each of its scans is sensed (``data.randomize``'s
+    sensor and intensity options, drawn per scan), never what its areas are."""
+    from ..core.errors import ConfigError
+    from ..data.synthetic.simulator import check_randomize
+
+    spec = check_randomize(randomize)
+    if scene := [k for k in SCENE_OPTIONS if k in spec]:
+        raise ConfigError(f"randomize.{scene[0]}: a scene option of the embedded world; the held-out "
+                          "world's areas are its own (randomize takes how a scan is sensed)")
+    return spec
+
+
 def heldout_inputs(model: Model | dict, preset: str = "quick", seed: int = 0,
-                   cache_dir: str | Path = "data/cache", workers: int = 0, with_names: bool = False):
+                   cache_dir: str | Path = "data/cache", workers: int = 0, with_names: bool = False,
+                   randomize: dict | None = None):
     """Every scan of the held-out world as ``model``'s inputs (float16; ``model``: a
     :class:`Model` or its hyper-parameters) and their categories (and, ``with_names``, what
-    each scan is)."""
+    each scan is). ``randomize``: each scan sensed with a sensor, mount and roof drawn per scan
+    (:func:`check_sensing`; its own cache), where by default it is sensed as the model's data
+    was."""
     from ..data.datamodule import MPODataModule
 
     hp = model.hp if isinstance(model, Model) else model
     dm = MPODataModule(source="synthetic", preset=preset, sim_seed=seed, cache_dir=str(cache_dir),
                        modality=hp.get("modality") or "depth", sensor=hp.get("input_sensor"),
                        reflectance=hp.get("input_reflectance", "raw"), workers=workers,
-                       on_device=False, val_split="none", world="heldout")
+                       on_device=False, val_split="none", world="heldout",
+                       randomize=check_sensing(randomize) or None)
     dm.prepare_data()
     dm.setup("test")
     splits = [s for s in ("train", "val", "test") if len(dm.tensors(s)[1])]
@@ -46,14 +67,14 @@ def heldout_inputs(model: Model | dict, preset: str = "quick", seed: int = 0,
 
 def score_heldout(model: Model | str | Path, preset: str = "quick", seed: int = 0,
                   cache_dir: str | Path = "data/cache", workers: int = 0, batch_size: int = 256,
-                  precision: str = "32") -> dict:
+                  precision: str = "32", randomize: dict | None = None) -> dict:
     """``model`` (a :class:`Model`, a checkpoint or an ONNX file) on every scan of the held-out
     world: ``n``, ``accuracy`` (%), ``per_category`` (%), ``mean_p_true``, ``confusion`` (rows:
     true), ``wrong_confident`` (wrong answers above p 0.8), ``mean_p_wrong``, and ``ece``
     (the expected calibration error over 15 bins of the top probability) beside
-    ``mean_confidence``."""
+    ``mean_confidence``. ``randomize``: the world's scans sensed as :func:`heldout_inputs` says."""
     model = model if isinstance(model, Model) else load_model(model, precision)
-    x, y = heldout_inputs(model, preset, seed, cache_dir, workers)
+    x, y = heldout_inputs(model, preset, seed, cache_dir, workers, randomize=randomize)
     probs = []
     for start in tqdm(range(0, len(x), batch_size), desc="held-out world", unit="batch"):
         probs.append(model.probabilities(x[start:start + batch_size].float()).numpy())

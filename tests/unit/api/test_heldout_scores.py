@@ -40,3 +40,30 @@ def test_the_calibration_error_is_the_gap_between_confidence_and_accuracy():
     s = summarize(np.array([[0.95, 0.05, 0], [0.95, 0.05, 0], [0.55, 0.45, 0], [0.55, 0.45, 0]]),
                   np.array([0, 1, 0, 0]), NAMES)
     assert s["ece"] == 0.45 and s["mean_confidence"] == 0.75
+
+
+def test_the_heldout_world_sensed_by_other_sensors_keeps_its_areas_and_refuses_scene_options():
+    """``heldout randomize=``: each scan sensed with a sensor, mount and roof of its own; the
+    areas stay the held-out world's, so the embedded world's scene options are refused."""
+    import pytest
+
+    from mpo_lightning import heldout
+    from mpo_lightning.api.heldout import check_sensing
+    from mpo_lightning.core.errors import ConfigError
+    from mpo_lightning.data.projection import HDL32E
+    from mpo_lightning.data.synthetic.build import _simulate_set
+
+    spec = check_sensing({"sensors": ["hdl64e"], "roof_rings": [0, 0]})
+    assert spec == {"sensors": ["hdl64e"], "roof_rings": [0, 0]}
+    for bad in ({"variety": 0.5}, {"open_streets": 0.5}):
+        with pytest.raises(ConfigError, match=f"randomize.{next(iter(bad))}: a scene option"):
+            check_sensing(bad)
+    for text, message in (("[hdl64e]", "a mapping"), ("{sensors: [", "not YAML"),
+                          ("{sensors: [nope]}", "not a preset")):
+        with pytest.raises(ConfigError, match=message):
+            heldout.main(["ckpt=unused.ckpt", f"randomize={text}"])
+    plain, _, _ = _simulate_set("urban", 0, 1, 0, HDL32E, world="heldout")
+    sensed, rows, _ = _simulate_set("urban", 0, 1, 0, HDL32E, spec, world="heldout")
+    assert sensed.shape == plain.shape == (1, 2, 32, 384) and rows[0][3].startswith("heldout:")
+    # the same area seen by an HDL-64E (resampled to the model's 32 rows, as predict reads one)
+    assert (sensed[0, 0] > 0).mean() > 0.5 and not np.allclose(sensed, plain)

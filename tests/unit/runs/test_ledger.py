@@ -236,7 +236,9 @@ def test_the_readme_s_sim_to_real_table_and_figure_are_the_ledger_s(tmp_path):
         assert row[0] == true
         assert row[1:] == [f"{r[i]['category']} {float(r[i]['p_' + true]):.2f}" for r in runs], row
     means = [np.mean([float(r["p_" + r["label"]]) for r in rows]) for rows in runs]
-    assert all(sum(int(r["correct"]) for r in rows) == len(rows) for rows in runs)
+    right = [str(sum(int(r["correct"]) for r in rows)) for rows in runs]
+    summary = f"{', '.join(right[:-1])} and {right[-1]} of {len(runs[0])} right (seeds 0, 1, 2)"
+    assert summary in readme.replace("\n", " "), summary
     assert f"mean p(true) {min(means):.2f}–{max(means):.2f}" in readme
     # the figure: seed 0 on the Singapore street, and its caption's two top probabilities
     data_path = SIM2REAL[0] / "sim2real" / "explain" / "nuscenes_n015_lidar_top.pcd.bin.json"
@@ -364,11 +366,13 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
         assert row[1] == " / ".join(f"{100 * v:.0f}" for v in figures[1]) + " %"
         assert row[2] == " / ".join(f"{v:.1f}" for v in figures[2]) + " %"
         assert row[3] == " / ".join(str(v) for v in figures[3])
-    for name, files in (("`sim2real` (open streets, share 0.5)", "seed={}.json"),
+    for name, files in (("`sim2real` before scene scale (open streets, share 0.5)", "seed={}.json"),
                         ("− open streets", "no_open_streets_seed={}.json"),
-                        ("+ scene scale (`data.augment.depth_scale=[0.8,1.25]`)",
+                        ("+ scene scale (`data.augment.depth_scale=[0.8,1.25]`): **the profile now**",
                          "depth_scale_seed={}.json"),
-                        ("+ scene scale − open streets", "depth_scale_no_open_streets_seed={}.json")):
+                        ("+ scene scale − open streets", "depth_scale_no_open_streets_seed={}.json"),
+                        ("+ scene scale − open streets + variety (`data.randomize.variety=0.5`)",
+                         "depth_scale_no_open_streets_variety_seed={}.json")):
         runs = [json.loads((folder / files.format(s)).read_text()) for s in range(3)]
         row = re.search(rf"^\| {re.escape(name)} \| (.*) \|$", doc, re.M)[1].split(" | ")
         assert row[0] == " / ".join(f"{r['accuracy']:.2f}" for r in runs) + " %"
@@ -377,9 +381,28 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
         if "shared_scans" in runs[0]:  # kept with the runs since the scene-scale ablation
             assert row[4] == ", ".join(f"{r['shared_scans']['right']}/{r['shared_scans']['n']}" for r in runs)
             assert row[5] == " / ".join(f"{r['synthetic_fold0']:.2f}" for r in runs) + " %"
+    sensed = doc.split("**The held-out world seen by other sensors.**", 1)[1]
+    for name, files in (("`sim2real` before scene scale", "seed={}.json"),
+                        ("**the profile now** (+ scene scale)", "depth_scale_seed={}.json"),
+                        ("+ scene scale − open streets", "depth_scale_no_open_streets_seed={}.json"),
+                        ("+ scene scale − open streets + variety",
+                         "depth_scale_no_open_streets_variety_seed={}.json")):
+        level = [json.loads((folder / files.format(s)).read_text())["accuracy"] for s in range(3)]
+        other = [json.loads((folder / "sensed" / files.format(s)).read_text()) for s in range(3)]
+        assert all(o["randomize"]["sensors"] == ["hdl32e", "hdl64e", "vlp16", "os1-32", "os1-128"]
+                   for o in other)
+        row = re.search(rf"^\| {re.escape(name)} \| (.*) \|$", sensed, re.M)[1].split(" | ")
+        assert row == [" / ".join(f"{v:.2f}" for v in level) + " %",
+                       " / ".join(f"{o['accuracy']:.2f}" for o in other) + " %",
+                       f"{np.mean([o['accuracy'] for o in other]):.1f} %"], row
     readme = (REPO / "README.md").read_text().replace("\n", " ")
-    acc = [f"{s['accuracy']:.1f}" for s in seeds]
-    assert f"**{acc[0]}, {acc[1]} and {acc[2]} %**" in readme
+
+    def accuracies(runs):
+        return ", ".join(f"{r['accuracy']:.1f}" for r in runs[:-1]) + f" and {runs[-1]['accuracy']:.1f}"
+
+    profile = [json.loads((p / "sim2real" / "heldout.json").read_text()) for p in SIM2REAL]
+    assert f"**{accuracies(profile)} %**" in readme  # the ledger's profile
+    assert f"the profile before it {accuracies(seeds)}" in readme
 
 
 def test_the_real_and_simulated_statistics_table_is_the_ledger_s():

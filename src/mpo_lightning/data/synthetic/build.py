@@ -27,7 +27,7 @@ def _simulate_set(category: str, set_index: int, n: int, seed: int, sensor: Sens
         scan_sensor, height, rings, intensity = scan_setting(randomize, category, set_index, i, seed, sensor)
         points = simulate_scan(category, set_index, i, seed, scan_sensor, height, rings,
                                intensity=intensity, open_streets=randomize.get("open_streets", 0.0),
-                               world=world)
+                               world=world, variety=randomize.get("variety", 0.0))
         out[i] = to_panorama(points, scan_sensor)
     prefix = "synthetic" if world == "embedded" else world
     return out, [(category, set_index, i, f"{prefix}:{category}/{set_index}/{i}", 1)
@@ -38,6 +38,7 @@ def synthetic_fingerprint(preset: str, seed: int = 0, sensor: Sensor = HDL32E,
                           randomize: dict | None = None, world: str = "embedded") -> str:
     """What identifies a synthetic cache's content (checkpoints record it too)."""
     from .simulator import INTENSITY_KEYS, SIM_VERSION, check_randomize, world_builders
+    from .variety import VERSION as VARIETY_VERSION
 
     world_builders(world)  # a bad name: one error
     what = {"v": CACHE_VERSION, "sim": SIM_VERSION, "preset": preset, "seed": seed,
@@ -48,6 +49,8 @@ def synthetic_fingerprint(preset: str, seed: int = 0, sensor: Sensor = HDL32E,
         what["randomize"] = randomize
         if set(randomize) & set(INTENSITY_KEYS):  # intensity model 2: they leave the depth alone
             what["intensity"] = 2
+        if "variety" in randomize:  # its layouts change apart from SIM_VERSION's scenes
+            what["variety"] = VARIETY_VERSION
     return content_fingerprint(what)
 
 

@@ -90,7 +90,8 @@ def compare(real_dir: Path, n_sets: int = 5, n_scans: int = 2, seed: int = 0,
     def simulated_panorama(c, s, i):
         sensor, height, rings, intensity = scan_setting(spec, c, s, i, seed, HDL32E)
         points = simulate_scan(c, s, i, seed, sensor=sensor, height=height, roof_rings=rings,
-                               intensity=intensity, open_streets=spec.get("open_streets", 0.0))
+                               intensity=intensity, open_streets=spec.get("open_streets", 0.0),
+                               variety=spec.get("variety", 0.0))
         return to_panorama(points, sensor)
 
     simulated = {}

@@ -58,7 +58,7 @@ PRESETS = {"tiny": 4, "quick": 20, "small": 30, "full": None}
 # Sim-to-real domain randomisation of the simulated sensor (``data.randomize``), per scan:
 # what the simulator cannot know of a real one. Absent or null: the HDL-32E on a car roof.
 RANDOMIZE_KEYS = ("mount_height", "roof_rings", "sensors", "rotation_hz", "falloff", "laser_gain",
-                  "speckle", "albedo", "open_streets")
+                  "speckle", "albedo", "open_streets", "variety")
 # the options that change only the reported intensity (not which returns are lost)
 INTENSITY_KEYS = ("falloff", "laser_gain", "speckle", "albedo")
 
@@ -67,7 +67,7 @@ RANGES = {"mount_height": (float, 0.2, 5, " metres"), "roof_rings": (int, 0, 8, 
           "rotation_hz": (float, 2, 30, ""), "falloff": (float, 0, 4, ""), "speckle": (float, 0, 1.5, "")}
 # the options of one number in (0, 1]: what the number is
 UNIT_OPTIONS = {"laser_gain": "a log-normal sigma", "albedo": "a log-normal sigma",
-                "open_streets": "a share of areas"}
+                "open_streets": "a share of areas", "variety": "a share of areas"}
 
 
 def check_randomize(spec: dict | None) -> dict:
@@ -88,7 +88,13 @@ def check_randomize(spec: dict | None) -> dict:
     intensity options change what the sensor reports, never which returns are lost: the
     depth stays the default's. ``open_streets: share``: that share of the urban areas (drawn
     per area) built as open streets (:func:`~.scenes.urban`): the building line 10-40 m back
-    behind rows of big trees, where v6's cities are walls of facades at the walk."""
+    behind rows of big trees, where v6's cities are walls of facades at the walk.
+    ``variety: share``: that share of every category's areas (drawn per area) built from
+    :mod:`.variety`'s layouts (promenades, quays, cliffs and dunes; clearings, tracks, conifers
+    and cut banks; halls, open decks and small garages; lots between buildings, with islands,
+    bays along a street and at a store; front gardens, lanes, flats and detached houses;
+    canyons, medians, squares and arcades): the categories' variety, where v6 has one layout
+    each."""
     from ...core.errors import ConfigError
     from ..sensors import SENSORS
 
@@ -189,6 +195,18 @@ def is_open_street(category: str, set_index: int, seed: int, share: float) -> bo
             and np.random.default_rng([seed, CATEGORIES.index(category), set_index, 6]).random() < share)
 
 
+def is_variety_area(category: str, set_index: int, seed: int, share: float) -> bool:
+    """Whether ``data.randomize.variety=share`` builds this area from :mod:`.variety`: of every
+    ten areas of a category (a dataset's ten sets), round(10 x share) drawn by a permutation
+    of their own, so each category gets its share exactly and a share takes a subset of the
+    areas a larger one takes."""
+    if share <= 0:
+        return False
+    block, position = divmod(int(set_index), 10)
+    order = np.random.default_rng([seed, CATEGORIES.index(category), block, 8]).permutation(10)
+    return bool(order[position] < round(10 * share))
+
+
 WORLDS = ("embedded", "heldout")  # heldout: .heldout's areas, never trained on
 
 
@@ -207,7 +225,7 @@ def world_builders(world: str) -> dict:
 
 @lru_cache(maxsize=8)
 def _scene(category: str, set_index: int, seed: int, open_street: bool = False,
-           world: str = "embedded") -> _Scene:
+           world: str = "embedded", variety: bool = False) -> _Scene:
     import open3d as o3d
     import open3d.core as o3c
 
@@ -215,7 +233,12 @@ def _scene(category: str, set_index: int, seed: int, open_street: bool = False,
     extra = [7] if world == "heldout" else []
     rng = np.random.default_rng([seed, CATEGORIES.index(category), set_index, 1, *extra])
     builders = world_builders(world)
-    area = builders[category](rng, open_street=True) if open_street else builders[category](rng)
+    if variety:
+        from .variety import BUILDERS as VARIETY
+
+        area = VARIETY[category](rng)
+    else:
+        area = builders[category](rng, open_street=True) if open_street else builders[category](rng)
     vertices, triangles, materials = area.parts.merged()
     raycaster = o3d.t.geometry.RaycastingScene()
     raycaster.add_triangles(o3c.Tensor(vertices), o3c.Tensor(triangles))
@@ -282,7 +305,7 @@ def _intensity_mean(reflectivity, cos_incidence, t, gain, near, power, speckle, 
 def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
                   sensor: Sensor = HDL32E, height: float = SENSOR_HEIGHT,
                   roof_rings: int = 1, with_rays: bool = False, intensity: dict | None = None,
-                  open_streets: float = 0.0, world: str = "embedded"):
+                  open_streets: float = 0.0, world: str = "embedded", variety: float = 0.0):
     """One simulated scan of ``category``'s area ``set_index``: float32 (N, 4) points
     (x, y, z in the sensor frame, metres; intensity 0-255), from a sensor ``height`` metres
     above the road whose lowest ``roof_rings`` rings the vehicle hides. Deterministic in its
@@ -290,14 +313,18 @@ def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
     top beam), as a real scan's ring and firing fields say them. ``intensity``: the
     randomised intensity model of :func:`scan_setting` (``power``: the fall-off's exponent;
     ``laser_gains``: one gain per ring). ``open_streets``: the share of urban areas built as
-    open streets (:func:`is_open_street`; the embedded world's option). ``world``: embedded, or
-    heldout (:mod:`.heldout`: never trained on)."""
+    open streets (:func:`is_open_street`; the embedded world's option). ``variety``: the share
+    of areas built from :mod:`.variety`'s layouts (:func:`is_variety_area`; the embedded world's
+    option; an area drawn for both is a variety area). ``world``: embedded, or heldout
+    (:mod:`.heldout`: never trained on)."""
     if category not in BUILDERS:
         from ...core.errors import ConfigError
 
         raise ConfigError(f"unknown category {category!r}: choose from {', '.join(CATEGORIES)}")
-    open_street = world == "embedded" and is_open_street(category, int(set_index), int(seed), open_streets)
-    scene = _scene(category, int(set_index), int(seed), open_street, world)
+    varied = world == "embedded" and is_variety_area(category, int(set_index), int(seed), variety)
+    open_street = (world == "embedded" and not varied
+                   and is_open_street(category, int(set_index), int(seed), open_streets))
+    scene = _scene(category, int(set_index), int(seed), open_street, world, varied)
     rng = np.random.default_rng([seed, CATEGORIES.index(category), set_index, 2, scan_index])
     x, y, yaw = _pose(scene, rng, scan_index)
     d, t_roof, bias = _rays(sensor, int(seed), int(roof_rings))
