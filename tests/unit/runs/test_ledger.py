@@ -372,7 +372,9 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
                          "depth_scale_seed={}.json"),
                         ("+ scene scale − open streets", "depth_scale_no_open_streets_seed={}.json"),
                         ("+ scene scale − open streets + variety (`data.randomize.variety=0.5`)",
-                         "depth_scale_no_open_streets_variety_seed={}.json")):
+                         "depth_scale_no_open_streets_variety_seed={}.json"),
+                        ("+ scene scale − sensor randomisation (`data.randomize.sensors=null`)",
+                         "no_sensors_seed={}.json")):
         runs = [json.loads((folder / files.format(s)).read_text()) for s in range(3)]
         row = re.search(rf"^\| {re.escape(name)} \| (.*) \|$", doc, re.M)[1].split(" | ")
         assert row[0] == " / ".join(f"{r['accuracy']:.2f}" for r in runs) + " %"
@@ -386,7 +388,8 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
                         ("**the profile now** (+ scene scale)", "depth_scale_seed={}.json"),
                         ("+ scene scale − open streets", "depth_scale_no_open_streets_seed={}.json"),
                         ("+ scene scale − open streets + variety",
-                         "depth_scale_no_open_streets_variety_seed={}.json")):
+                         "depth_scale_no_open_streets_variety_seed={}.json"),
+                        ("the profile now − sensor randomisation", "no_sensors_seed={}.json")):
         level = [json.loads((folder / files.format(s)).read_text())["accuracy"] for s in range(3)]
         other = [json.loads((folder / "sensed" / files.format(s)).read_text()) for s in range(3)]
         assert all(o["randomize"]["sensors"] == ["hdl32e", "hdl64e", "vlp16", "os1-32", "os1-128"]
