@@ -120,3 +120,16 @@ def assert_picture(path: Path, wide: bool = False) -> np.ndarray:
     if wide:
         assert pixels.shape[1] > pixels.shape[0], (path, pixels.shape)
     return pixels
+
+
+def assert_valid_area(area, length: float) -> int:
+    """A simulated area (``data/synthetic``'s ``Area``) is a well-formed mesh with known
+    materials and a drive inside its ``length`` metres; returns its triangle count."""
+    from mpo_lightning.data.synthetic.scenes import MATERIALS
+
+    vertices, triangles, materials = area.parts.merged()
+    assert len(triangles) == len(materials) > 0 and triangles.max() < len(vertices)
+    assert materials.max() < len(MATERIALS) and np.isfinite(vertices).all()
+    lo, hi = area.x_range
+    assert 0 <= lo < hi <= length and area.lane > 0
+    return len(triangles)

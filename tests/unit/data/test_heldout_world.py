@@ -7,21 +7,15 @@ import pytest
 from mpo_lightning import CATEGORIES
 from mpo_lightning.core.errors import ConfigError
 from mpo_lightning.data.projection import HDL32E
-from mpo_lightning.data.synthetic import heldout, scenes, simulator
+from mpo_lightning.data.synthetic import heldout, simulator
 from mpo_lightning.data.synthetic.build import _simulate_set, synthetic_fingerprint
+from tests.helpers import assert_valid_area
 
 
 @pytest.mark.parametrize("category", CATEGORIES)
 def test_every_category_has_areas_of_several_kinds_inside_the_drive(category):
-    sizes = []
-    for set_index in range(6):
-        area = heldout.BUILDERS[category](np.random.default_rng([0, set_index]))
-        vertices, triangles, materials = area.parts.merged()
-        assert len(triangles) == len(materials) > 0 and triangles.max() < len(vertices)
-        assert materials.max() < len(scenes.MATERIALS) and np.isfinite(vertices).all()
-        lo, hi = area.x_range
-        assert 0 <= lo < hi <= heldout.SPAN and area.lane > 0
-        sizes.append(len(triangles))
+    sizes = [assert_valid_area(heldout.BUILDERS[category](np.random.default_rng([0, s])), heldout.SPAN)
+             for s in range(6)]
     assert len(set(sizes)) > 3  # areas differ from each other, not one layout repeated
 
 

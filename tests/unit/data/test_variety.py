@@ -9,6 +9,7 @@ from mpo_lightning.core.errors import ConfigError
 from mpo_lightning.data.projection import HDL32E
 from mpo_lightning.data.synthetic import heldout, scenes, simulator, variety
 from mpo_lightning.data.synthetic.build import _simulate_set, synthetic_fingerprint
+from tests.helpers import assert_valid_area
 
 LAYOUTS = {"coast": 4, "forest": 4, "parking_in": 3, "parking_out": 4, "residential": 4, "urban": 4}
 
@@ -16,18 +17,15 @@ LAYOUTS = {"coast": 4, "forest": 4, "parking_in": 3, "parking_out": 4, "resident
 @pytest.mark.parametrize("category", CATEGORIES)
 def test_every_layout_is_drawn_and_builds_a_valid_area(category, monkeypatch):
     drawn = []
-    real_layout = variety._layout
-    monkeypatch.setattr(variety, "_layout", lambda rng, names: drawn.append(real_layout(rng, names))
-                        or drawn[-1])
-    sizes = set()
-    for set_index in range(24):
-        area = variety.BUILDERS[category](np.random.default_rng([0, set_index]))
-        vertices, triangles, materials = area.parts.merged()
-        assert len(triangles) == len(materials) > 0 and triangles.max() < len(vertices)
-        assert materials.max() < len(scenes.MATERIALS) and np.isfinite(vertices).all()
-        lo, hi = area.x_range
-        assert 0 <= lo < hi <= scenes.LENGTH and area.lane > 0
-        sizes.add(len(triangles))
+    draw = variety._layout
+
+    def recorded(rng, names):
+        drawn.append(draw(rng, names))
+        return drawn[-1]
+
+    monkeypatch.setattr(variety, "_layout", recorded)
+    sizes = {assert_valid_area(variety.BUILDERS[category](np.random.default_rng([0, s])), scenes.LENGTH)
+             for s in range(24)}
     assert len(set(drawn)) == LAYOUTS[category]  # each of its layouts, over 24 areas
     assert len(sizes) > 12
 
