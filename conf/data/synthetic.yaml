@@ -25,6 +25,7 @@ augment:
   top_rows: 0
   intensity_gain: null
   range_cut: null        # [lo, hi] of the sensor's maximum range: returns beyond it lost
+  sector_mix: null       # m: each training scan takes a sector, U(0, m) of it, from another (CutMix)
 workers: 0               # processes for simulation / ingest; 0 = one per core
 on_bad_scan: raise       # raise | skip
 category_dirs: {}

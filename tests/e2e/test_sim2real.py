@@ -366,8 +366,8 @@ def randomised_cache(tmp_path_factory):
 
 @pytest.mark.e2e
 def test_a_randomised_run_trains_tests_and_its_checkpoint_loads(randomised_cache, tmp_path):
-    """Through the entry point: the randomised simulator's own cache, the augmented batches,
-    and a checkpoint whose data hyper-parameters hold lists (loaded by the safe unpickler)."""
+    """Through the entry point: the randomised simulator's own cache, the augmented batches
+    (sector_mix's soft targets in the loss and the accuracy), and a checkpoint whose data hyper-parameters hold lists (loaded by the safe unpickler)."""
     import json
 
     from mpo_lightning.models.checkpoints import read_checkpoint
@@ -375,14 +375,14 @@ def test_a_randomised_run_trains_tests_and_its_checkpoint_loads(randomised_cache
     from tests.helpers import NO_TEST_FIGURES, tiny_config
 
     train(tiny_config("data.augment.depth_scale=[0.8,1.25]", "data.augment.bottom_rows=2",
-                      *RANDOMISED, *NO_TEST_FIGURES, cache_dir=randomised_cache, output_root=tmp_path))
+                      "data.augment.sector_mix=0.5", *RANDOMISED, *NO_TEST_FIGURES, cache_dir=randomised_cache, output_root=tmp_path))
     run = tmp_path / "default" / "vgg" / "depth" / "fold=0"
     m = json.loads((run / "metrics.json").read_text())
     assert m["n_test"] == 24 and m["config"]["data"]["randomize"]["roof_rings"] == [0, 2]
     caches = sorted(p.name for p in randomised_cache.iterdir() if p.is_dir())
     assert len(caches) == 1 and caches[0].startswith("synthetic-tiny-seed0-r")  # not the default one
     hp = read_checkpoint(run / "checkpoints" / "best.ckpt")["datamodule_hyper_parameters"]
-    assert list(hp["augment"]["depth_scale"]) == [0.8, 1.25]
+    assert list(hp["augment"]["depth_scale"]) == [0.8, 1.25] and hp["augment"]["sector_mix"] == 0.5
 
 
 @pytest.mark.e2e

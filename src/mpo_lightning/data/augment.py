@@ -26,7 +26,7 @@ def random_flip_shift(x: torch.Tensor, flip_p: float = 0.5, shift: bool = True,
 
 # Sim-to-real: what the simulator cannot know about a real sensor and place, varied per scan
 # so that a real scan looks like one more sample (domain randomisation, Tobin et al. 2017).
-AUGMENT_KEYS = ("depth_scale", "bottom_rows", "top_rows", "intensity_gain", "range_cut")
+AUGMENT_KEYS = ("depth_scale", "bottom_rows", "top_rows", "intensity_gain", "range_cut", "sector_mix")
 
 
 def check_augment(spec: dict | None) -> dict:
@@ -47,6 +47,12 @@ def check_augment(spec: dict | None) -> dict:
     for key in ("bottom_rows", "top_rows"):
         if key in spec and int(spec[key]) < 0:
             raise ConfigError(f"data.augment.{key}={spec[key]}: a number of rows >= 0")
+    if "sector_mix" in spec:
+        m = spec["sector_mix"]
+        if isinstance(m, bool) or not isinstance(m, (int, float)) or not 0 < m <= 1:
+            raise ConfigError(f"data.augment.sector_mix={m}: the largest share of the panorama "
+                              "taken from another scan, in (0, 1]")
+        spec["sector_mix"] = float(m)
     return spec
 
 
@@ -95,3 +101,23 @@ def domain_randomize(x: torch.Tensor, spec: dict, depth: int | None, reflectance
         g = _log_uniform(n, *spec["intensity_gain"], dev, generator).to(x.dtype)
         x[:, reflectance] = (x[:, reflectance] * g[:, None, None]).clamp_max(1.0)
     return x * keep
+
+
+def sector_mix(x: torch.Tensor, y: torch.Tensor, largest: float, num_classes: int,
+               generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """CutMix (Yun et al. 2019) along the azimuth: each scan of a (N, C, H, W) batch takes the
+    columns of one circular sector, λ of the panorama (λ ~ U(0, ``largest``), rounded to whole
+    columns) at a random place, from another scan of the batch, and its target becomes
+    (1 - λ) its own one-hot plus λ the other's. Whole columns keep each range a physical one,
+    as a pixel-wise mixup of two depths would not; a place is then what all of its sides say
+    together, not one open side (``data.augment.sector_mix``; training batches only)."""
+    n, width = x.shape[0], x.shape[-1]
+    dev = x.device
+    other = torch.randperm(n, device=dev, generator=generator)
+    cols = torch.floor(torch.rand(n, device=dev, generator=generator) * largest * width + 0.5).long()
+    start = torch.randint(0, width, (n,), device=dev, generator=generator)
+    taken = ((torch.arange(width, device=dev)[None, :] - start[:, None]) % width) < cols[:, None]
+    mixed = torch.where(taken[:, None, None, :], x[other], x)
+    lam = (cols.to(torch.float32) / width)[:, None]
+    own = torch.nn.functional.one_hot(y, num_classes).to(torch.float32)
+    return mixed, (1 - lam) * own + lam * own[other]

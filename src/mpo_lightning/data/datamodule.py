@@ -22,7 +22,7 @@ from torch.utils.data import (
 
 from .. import CATEGORIES, MODALITIES
 from ..core.errors import ConfigError, ScanError
-from .augment import check_augment, domain_randomize, random_flip_shift
+from .augment import check_augment, domain_randomize, random_flip_shift, sector_mix
 from .cache import load_cache
 from .folds import fold_split
 from .ingestion import cache_without_source, ingest, ingest_spans, scans_fingerprint, spans_fingerprint
@@ -340,6 +340,8 @@ class MPODataModule(L.LightningDataModule):
     def on_after_batch_transfer(self, batch, dataloader_idx: int):
         x, y = batch
         if self.trainer is not None and self.trainer.training:
+            if "sector_mix" in self.augment:  # before the rest: one scene scale for the whole scan
+                x, y = sector_mix(x, y, self.augment["sector_mix"], len(CATEGORIES))
             x = self.augment_batch(x, CHANNELS[self.modality])
         if self.channels_last:
             x = x.contiguous(memory_format=torch.channels_last)

@@ -81,7 +81,7 @@ class PlaceClassifier(L.LightningModule):
             self.log("train/coral", coral, on_step=True, on_epoch=True)
             loss = F.cross_entropy(out, y) + self.trainer.datamodule.target_weight * coral
         acc = getattr(self, f"{stage}_acc")
-        acc(out, y)
+        acc(out, y.argmax(1) if y.ndim == 2 else y)  # sector_mix's soft targets: their larger part
         train = stage == "train"
         # val / test: epoch means over all ranks (shards may differ in size under DDP)
         self.log(f"{stage}/loss", loss, on_step=train, on_epoch=True, prog_bar=stage != "test",
