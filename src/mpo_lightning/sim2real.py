@@ -44,7 +44,7 @@ def main(argv: list[str] | None = None) -> int:
         raise ConfigError(f"eval={args.eval}: no such labels CSV")
     from .data.labels import read_scan_labels
 
-    read_scan_labels(args.eval)  # a bad row: refused before an hour of training
+    read_scan_labels(args.eval, "eval")  # a bad row: refused before an hour of training
     from .runs.config import compose_train
 
     overrides = train_overrides(args.outputs, extra)

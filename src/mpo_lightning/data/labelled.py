@@ -48,7 +48,7 @@ def scan_sets(labels: Path, n: int) -> list[int]:
 
 def labelled_fingerprint(labels: Path, sensor: Sensor, reading: dict) -> str:
     """The CSV's text, its files (names, sizes, times), the sensor and how they are read."""
-    items = read_scan_labels(labels)
+    items = read_scan_labels(labels, "data.labels")
     files = [(str(i.path), i.path.stat().st_size, i.path.stat().st_mtime_ns) for i in items]
     return content_fingerprint({"v": CACHE_VERSION, "labels": Path(labels).read_text(),
                                 "files": files, "sensor": asdict(sensor),
@@ -62,7 +62,7 @@ def ingest_labelled(labels: Path, path: Path, sensor: Sensor, reading: dict) -> 
     fingerprint = labelled_fingerprint(labels, sensor, reading)
 
     def build() -> Path:
-        items = read_scan_labels(labels)
+        items = read_scan_labels(labels, "data.labels")
         sets = scan_sets(labels, len(items))
         panoramas, rows, notes = [], [], Counter()
         for item, s in zip(items, sets):

@@ -41,11 +41,12 @@ def csv_rows(path: Path, option: str) -> tuple[list[str], Iterator[tuple[int, di
     return [f.strip() for f in reader.fieldnames or []], rows()
 
 
-def read_scan_labels(path: str | Path) -> list[Labelled]:
+def read_scan_labels(path: str | Path, option: str = "labels") -> list[Labelled]:
     """The rows of a labels CSV, each checked: its file exists, its category is one of ours,
-    its sensor (optional) a preset. A bad row is refused in one line naming the CSV's line."""
+    its sensor (optional) a preset. A bad row is refused in one line naming the CSV's line;
+    an unreadable CSV in one naming ``option``, the key it was given by."""
     path = Path(path)
-    fields, rows = csv_rows(path, "labels")
+    fields, rows = csv_rows(path, option)
     if "file" not in fields or "category" not in fields:
         raise ConfigError(f"{path}: a labels CSV needs the columns file,category[,sensor] "
                           f"(found {','.join(fields) or 'nothing'})")

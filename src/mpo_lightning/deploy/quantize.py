@@ -73,7 +73,7 @@ def probe_scans(labels: str | Path, hp: dict) -> HeldOut:
     from ..data.labels import read_scan_labels
     from ..data.sensors import make_sensor
 
-    rows = read_scan_labels(labels)
+    rows = read_scan_labels(labels, "probe")
     x = np.stack([read_input(r.path, hp, make_sensor(r.sensor) if r.sensor else None).float().numpy()
                   for r in rows])
     return HeldOut(x, np.array([CATEGORIES.index(r.category) for r in rows]),

@@ -2,6 +2,7 @@
 (``data.mix_synthetic``): the folds, the batches' share, the refusals, and that the head keeps
 a category the real scans lack."""
 
+import re
 import shutil
 
 import numpy as np
@@ -168,3 +169,16 @@ def test_the_training_command_refuses_a_bad_mix_as_itself(cache_dir, tmp_path):
     cfg = tiny_config("data.mix_synthetic=1.5", cache_dir=cache_dir, output_root=tmp_path)
     with pytest.raises(ConfigError, match=r"^data.mix_synthetic=1.5: the share"):
         train(cfg)
+
+
+def test_an_unreadable_labels_csv_is_refused_naming_the_key_it_came_by(tmp_path):
+    """data.labels from training, eval= from sim2real: the one line says which key to fix."""
+    from mpo_lightning.data.datamodule import MPODataModule
+    from mpo_lightning.data.labels import read_scan_labels
+
+    folder = tmp_path / "not-a-csv"
+    folder.mkdir()
+    with pytest.raises(ConfigError, match=rf"^data\.labels={re.escape(str(folder))}: cannot read"):
+        MPODataModule(source="labelled", labels=str(folder), cache_dir=str(tmp_path / "cache")).prepare_data()
+    with pytest.raises(ConfigError, match=r"^probe=.*: cannot read"):
+        read_scan_labels(folder, "probe")
