@@ -374,7 +374,11 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
                         ("+ scene scale − open streets + variety (`data.randomize.variety=0.5`)",
                          "depth_scale_no_open_streets_variety_seed={}.json"),
                         ("+ scene scale − sensor randomisation (`data.randomize.sensors=null`)",
-                         "no_sensors_seed={}.json")):
+                         "no_sensors_seed={}.json"),
+                        ("+ scene scale − mount height randomisation (`data.randomize.mount_height=null`)",
+                         "no_mount_height_seed={}.json"),
+                        ("+ scene scale + sector mix (`data.augment.sector_mix=0.5`)",
+                         "sector_mix_seed={}.json")):
         runs = [json.loads((folder / files.format(s)).read_text()) for s in range(3)]
         row = re.search(rf"^\| {re.escape(name)} \| (.*) \|$", doc, re.M)[1].split(" | ")
         assert row[0] == " / ".join(f"{r['accuracy']:.2f}" for r in runs) + " %"
@@ -389,7 +393,9 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
                         ("+ scene scale − open streets", "depth_scale_no_open_streets_seed={}.json"),
                         ("+ scene scale − open streets + variety",
                          "depth_scale_no_open_streets_variety_seed={}.json"),
-                        ("the profile now − sensor randomisation", "no_sensors_seed={}.json")):
+                        ("the profile now − sensor randomisation", "no_sensors_seed={}.json"),
+                        ("the profile now − mount height randomisation", "no_mount_height_seed={}.json"),
+                        ("the profile now + sector mix", "sector_mix_seed={}.json")):
         level = [json.loads((folder / files.format(s)).read_text())["accuracy"] for s in range(3)]
         other = [json.loads((folder / "sensed" / files.format(s)).read_text()) for s in range(3)]
         assert all(o["randomize"]["sensors"] == ["hdl32e", "hdl64e", "vlp16", "os1-32", "os1-128"]
@@ -398,6 +404,14 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
         assert row == [" / ".join(f"{v:.2f}" for v in level) + " %",
                        " / ".join(f"{o['accuracy']:.2f}" for o in other) + " %",
                        f"{np.mean([o['accuracy'] for o in other]):.1f} %"], row
+    # sector mix against the profile: calibration, confident wrong answers, shared scans
+    mix = doc.split("**Sector mix:", 1)[1].split("\n\n", 1)[0].replace("\n", " ")
+    for files, bold in (("sector_mix_seed={}.json", True), ("depth_scale_seed={}.json", False)):
+        runs = [json.loads((folder / files.format(s)).read_text()) for s in range(3)]
+        ece = " / ".join(f"{r['ece']:.3f}" for r in runs)
+        assert (f"**{ece}**" if bold else ece) in mix, ece
+        assert " / ".join(str(r["wrong_confident"]) for r in runs) in mix
+        assert " / ".join(f"{r['shared_scans']['mean_p_true']:.2f}" for r in runs) in mix
     readme = (REPO / "README.md").read_text().replace("\n", " ")
 
     def accuracies(runs):
