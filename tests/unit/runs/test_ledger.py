@@ -377,6 +377,8 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
                          "no_sensors_seed={}.json"),
                         ("+ scene scale − mount height randomisation (`data.randomize.mount_height=null`)",
                          "no_mount_height_seed={}.json"),
+                        ("+ scene scale − hidden rings randomisation (`data.randomize.roof_rings=null`)",
+                         "no_roof_rings_seed={}.json"),
                         ("+ scene scale + sector mix (`data.augment.sector_mix=0.5`)",
                          "sector_mix_seed={}.json")):
         runs = [json.loads((folder / files.format(s)).read_text()) for s in range(3)]
@@ -395,6 +397,7 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
                          "depth_scale_no_open_streets_variety_seed={}.json"),
                         ("the profile now − sensor randomisation", "no_sensors_seed={}.json"),
                         ("the profile now − mount height randomisation", "no_mount_height_seed={}.json"),
+                        ("the profile now − hidden rings randomisation", "no_roof_rings_seed={}.json"),
                         ("the profile now + sector mix", "sector_mix_seed={}.json")):
         level = [json.loads((folder / files.format(s)).read_text())["accuracy"] for s in range(3)]
         other = [json.loads((folder / "sensed" / files.format(s)).read_text()) for s in range(3)]
