@@ -380,7 +380,9 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
                         ("+ scene scale − hidden rings randomisation (`data.randomize.roof_rings=null`)",
                          "no_roof_rings_seed={}.json"),
                         ("+ scene scale + sector mix (`data.augment.sector_mix=0.5`)",
-                         "sector_mix_seed={}.json")):
+                         "sector_mix_seed={}.json"),
+                        ("+ scene scale + sector mix at a quarter (`data.augment.sector_mix=0.25`)",
+                         "sector_mix_0.25_seed={}.json")):
         runs = [json.loads((folder / files.format(s)).read_text()) for s in range(3)]
         row = re.search(rf"^\| {re.escape(name)} \| (.*) \|$", doc, re.M)[1].split(" | ")
         assert row[0] == " / ".join(f"{r['accuracy']:.2f}" for r in runs) + " %"
@@ -398,7 +400,8 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
                         ("the profile now − sensor randomisation", "no_sensors_seed={}.json"),
                         ("the profile now − mount height randomisation", "no_mount_height_seed={}.json"),
                         ("the profile now − hidden rings randomisation", "no_roof_rings_seed={}.json"),
-                        ("the profile now + sector mix", "sector_mix_seed={}.json")):
+                        ("the profile now + sector mix", "sector_mix_seed={}.json"),
+                        ("the profile now + sector mix at a quarter", "sector_mix_0.25_seed={}.json")):
         level = [json.loads((folder / files.format(s)).read_text())["accuracy"] for s in range(3)]
         other = [json.loads((folder / "sensed" / files.format(s)).read_text()) for s in range(3)]
         assert all(o["randomize"]["sensors"] == ["hdl32e", "hdl64e", "vlp16", "os1-32", "os1-128"]
@@ -409,7 +412,8 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
                        f"{np.mean([o['accuracy'] for o in other]):.1f} %"], row
     # sector mix against the profile: calibration, confident wrong answers, shared scans
     mix = doc.split("**Sector mix:", 1)[1].split("\n\n", 1)[0].replace("\n", " ")
-    for files, bold in (("sector_mix_seed={}.json", True), ("depth_scale_seed={}.json", False)):
+    for files, bold in (("sector_mix_seed={}.json", True), ("depth_scale_seed={}.json", False),
+                        ("sector_mix_0.25_seed={}.json", False)):
         runs = [json.loads((folder / files.format(s)).read_text()) for s in range(3)]
         ece = " / ".join(f"{r['ece']:.3f}" for r in runs)
         assert (f"**{ece}**" if bold else ece) in mix, ece
