@@ -410,6 +410,14 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
         assert row == [" / ".join(f"{v:.2f}" for v in level) + " %",
                        " / ".join(f"{o['accuracy']:.2f}" for o in other) + " %",
                        f"{np.mean([o['accuracy'] for o in other]):.1f} %"], row
+    # the hidden rings on a fourth seed: each accuracy and both four-seed means
+    rings = doc.split("**Hidden rings alone.**", 1)[1].split("\n\n", 1)[0].replace("\n", " ")
+    means = []
+    for files in ("depth_scale_seed={}.json", "no_roof_rings_seed={}.json"):
+        runs = [json.loads((folder / files.format(s)).read_text()) for s in range(4)]
+        assert f"{runs[3]['accuracy']:.2f} %" in rings and runs[3]["shared_scans"]["right"] == 4
+        means.append(np.mean([r["accuracy"] for r in runs]))
+    assert f"{means[0]:.2f} against {means[1]:.2f} %, {means[1] - means[0]:+.1f} points" in rings
     # sector mix against the profile: calibration, confident wrong answers, shared scans
     mix = doc.split("**Sector mix:", 1)[1].split("\n\n", 1)[0].replace("\n", " ")
     for files, bold in (("sector_mix_seed={}.json", True), ("depth_scale_seed={}.json", False),
