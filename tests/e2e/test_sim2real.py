@@ -367,7 +367,8 @@ def randomised_cache(tmp_path_factory):
 @pytest.mark.e2e
 def test_a_randomised_run_trains_tests_and_its_checkpoint_loads(randomised_cache, tmp_path):
     """Through the entry point: the randomised simulator's own cache, the augmented batches
-    (sector_mix's soft targets in the loss and the accuracy), and a checkpoint whose data hyper-parameters hold lists (loaded by the safe unpickler)."""
+    (sector_mix's soft targets in the loss and the accuracy), and a checkpoint whose data
+    hyper-parameters hold lists (loaded by the safe unpickler)."""
     import json
 
     from mpo_lightning.models.checkpoints import read_checkpoint
@@ -375,7 +376,8 @@ def test_a_randomised_run_trains_tests_and_its_checkpoint_loads(randomised_cache
     from tests.helpers import NO_TEST_FIGURES, tiny_config
 
     train(tiny_config("data.augment.depth_scale=[0.8,1.25]", "data.augment.bottom_rows=2",
-                      "data.augment.sector_mix=0.5", *RANDOMISED, *NO_TEST_FIGURES, cache_dir=randomised_cache, output_root=tmp_path))
+                      "data.augment.sector_mix=0.5", *RANDOMISED, *NO_TEST_FIGURES,
+                      cache_dir=randomised_cache, output_root=tmp_path))
     run = tmp_path / "default" / "vgg" / "depth" / "fold=0"
     m = json.loads((run / "metrics.json").read_text())
     assert m["n_test"] == 24 and m["config"]["data"]["randomize"]["roof_rings"] == [0, 2]
