@@ -41,7 +41,8 @@ sensor: ${sensor}        # the sensor config group (conf/sensor), or a preset na
 # back behind big street trees. variety share (a scene option, per area): that share of every
 # category's areas built from more layouts (data/synthetic/variety.py: shores with and without
 # structures, tracks and clearings, halls and small garages, lots of every kind, lanes and flats,
-# squares and arcades).
+# squares and arcades). areas_per_set k (a scene option): each set's scans from k areas (scan i
+# from area i mod k), each its own layout: k times the layouts for the same scans.
 randomize:
   mount_height: null
   roof_rings: null
@@ -53,6 +54,7 @@ randomize:
   albedo: null
   open_streets: null
   variety: null
+  areas_per_set: null
 # Unlabelled real scans of the target sensor (files, folders, globs or recordings; null: off):
 # each training step adds target_weight x CORAL between their fc1 features and the batch's.
 target: null

@@ -25,7 +25,7 @@ def heldout_preset(preset: str) -> str:
 
 
 # the embedded world's scene options: the held-out world's areas are its own
-SCENE_OPTIONS = ("open_streets", "variety")
+SCENE_OPTIONS = ("open_streets", "variety", "areas_per_set")
 
 
 def check_sensing(randomize: dict | None) -> dict:

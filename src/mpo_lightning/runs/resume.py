@@ -24,7 +24,8 @@ LATER_OPTIONS = (("data", "reflectance", "raw"), ("data", "randomize", "falloff"
                  ("data", "target_weight", 1.0), ("data", "randomize", "speckle", None),
                  ("data", "randomize", "albedo", None), ("data", "randomize", "open_streets", None),
                  ("variant", None), ("data", "mix_synthetic", 0.0), ("data", "rehearse", None),
-                 ("data", "randomize", "variety", None), ("data", "augment", "sector_mix", None))
+                 ("data", "randomize", "variety", None), ("data", "augment", "sector_mix", None),
+                 ("data", "randomize", "areas_per_set", None))
 
 
 def config_key(cfg: DictConfig, resumable: bool = False, legacy: bool = False) -> str:

@@ -382,7 +382,9 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
                         ("+ scene scale + sector mix (`data.augment.sector_mix=0.5`)",
                          "sector_mix_seed={}.json"),
                         ("+ scene scale + sector mix at a quarter (`data.augment.sector_mix=0.25`)",
-                         "sector_mix_0.25_seed={}.json")):
+                         "sector_mix_0.25_seed={}.json"),
+                        ("+ scene scale + three areas a set (`data.randomize.areas_per_set=3`)",
+                         "areas_per_set_3_seed={}.json")):
         runs = [json.loads((folder / files.format(s)).read_text()) for s in range(3)]
         row = re.search(rf"^\| {re.escape(name)} \| (.*) \|$", doc, re.M)[1].split(" | ")
         assert row[0] == " / ".join(f"{r['accuracy']:.2f}" for r in runs) + " %"
@@ -401,7 +403,8 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
                         ("the profile now − mount height randomisation", "no_mount_height_seed={}.json"),
                         ("the profile now − hidden rings randomisation", "no_roof_rings_seed={}.json"),
                         ("the profile now + sector mix", "sector_mix_seed={}.json"),
-                        ("the profile now + sector mix at a quarter", "sector_mix_0.25_seed={}.json")):
+                        ("the profile now + sector mix at a quarter", "sector_mix_0.25_seed={}.json"),
+                        ("the profile now + three areas a set", "areas_per_set_3_seed={}.json")):
         level = [json.loads((folder / files.format(s)).read_text())["accuracy"] for s in range(3)]
         other = [json.loads((folder / "sensed" / files.format(s)).read_text()) for s in range(3)]
         assert all(o["randomize"]["sensors"] == ["hdl32e", "hdl64e", "vlp16", "os1-32", "os1-128"]
@@ -427,6 +430,17 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
         assert (f"**{ece}**" if bold else ece) in mix, ece
         assert " / ".join(str(r["wrong_confident"]) for r in runs) in mix
         assert " / ".join(f"{r['shared_scans']['mean_p_true']:.2f}" for r in runs) in mix
+    # three areas a set against the profile: the means, calibration, confident wrong answers
+    areas = doc.split("**More areas a set:", 1)[1].split("\n\n", 1)[0].replace("\n", " ")
+    means = []
+    for files in ("areas_per_set_3_seed={}.json", "depth_scale_seed={}.json"):
+        runs = [json.loads((folder / files.format(s)).read_text()) for s in range(3)]
+        assert " / ".join(f"{r['ece']:.3f}" for r in runs) in areas
+        assert " / ".join(str(r["wrong_confident"]) for r in runs) in areas
+        assert " / ".join(f"{r['shared_scans']['mean_p_true']:.2f}" for r in runs) in areas
+        means.append(np.mean([r["accuracy"] for r in runs]))
+    gain = means[0] - means[1]
+    assert f"a mean of {means[0]:.2f} against the profile's {means[1]:.2f} ({gain:+.1f} points" in areas
     readme = (REPO / "README.md").read_text().replace("\n", " ")
 
     def accuracies(runs):

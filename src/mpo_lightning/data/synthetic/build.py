@@ -27,7 +27,8 @@ def _simulate_set(category: str, set_index: int, n: int, seed: int, sensor: Sens
         scan_sensor, height, rings, intensity = scan_setting(randomize, category, set_index, i, seed, sensor)
         points = simulate_scan(category, set_index, i, seed, scan_sensor, height, rings,
                                intensity=intensity, open_streets=randomize.get("open_streets", 0.0),
-                               world=world, variety=randomize.get("variety", 0.0))
+                               world=world, variety=randomize.get("variety", 0.0),
+                               areas_per_set=randomize.get("areas_per_set", 1))
         out[i] = to_panorama(points, scan_sensor)
     prefix = "synthetic" if world == "embedded" else world
     return out, [(category, set_index, i, f"{prefix}:{category}/{set_index}/{i}", 1)

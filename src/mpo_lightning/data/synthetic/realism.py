@@ -91,7 +91,8 @@ def compare(real_dir: Path, n_sets: int = 5, n_scans: int = 2, seed: int = 0,
         sensor, height, rings, intensity = scan_setting(spec, c, s, i, seed, HDL32E)
         points = simulate_scan(c, s, i, seed, sensor=sensor, height=height, roof_rings=rings,
                                intensity=intensity, open_streets=spec.get("open_streets", 0.0),
-                               variety=spec.get("variety", 0.0))
+                               variety=spec.get("variety", 0.0),
+                               areas_per_set=spec.get("areas_per_set", 1))
         return to_panorama(points, sensor)
 
     simulated = {}

@@ -53,12 +53,14 @@ SIM_VERSION = 6  # bump when the scenes or the sensor model change: caches rebui
 # indoor scan for parking_in; docs/simulator.md, "Realism"). v1 read two to five times too bright.
 INTENSITY = {"gain": 0.9, "near": 5.0, "power": 1.5, "speckle": 0.4, "floor": 1.0}
 PRESETS = {"tiny": 4, "quick": 20, "small": 30, "full": None}
+N_SETS = 10  # a dataset's sets per category: an area's number past them names a set's other areas
+MAX_AREAS_PER_SET = 8  # a set's areas are built once each and kept while its scans are simulated
 
 
 # Sim-to-real domain randomisation of the simulated sensor (``data.randomize``), per scan:
 # what the simulator cannot know of a real one. Absent or null: the HDL-32E on a car roof.
 RANDOMIZE_KEYS = ("mount_height", "roof_rings", "sensors", "rotation_hz", "falloff", "laser_gain",
-                  "speckle", "albedo", "open_streets", "variety")
+                  "speckle", "albedo", "open_streets", "variety", "areas_per_set")
 # the options that change only the reported intensity (not which returns are lost)
 INTENSITY_KEYS = ("falloff", "laser_gain", "speckle", "albedo")
 
@@ -94,7 +96,9 @@ def check_randomize(spec: dict | None) -> dict:
     and cut banks; halls, open decks and small garages; lots between buildings, with islands,
     bays along a street and at a store; front gardens, lanes, flats and detached houses;
     canyons, medians, squares and arcades): the categories' variety, where v6 has one layout
-    each."""
+    each. ``areas_per_set: k``: each set's scans from k areas instead of one (scan i from
+    area i mod k, each drawn by the category's own builder from a generator of its own): k
+    times the layouts for the same scans, each area driven a k-th as far."""
     from ...core.errors import ConfigError
     from ..sensors import SENSORS
 
@@ -116,6 +120,13 @@ def check_randomize(spec: dict | None) -> dict:
             if not 0 < value <= 1:
                 raise ConfigError(f"data.randomize.{key}={spec[key]}: {what} in (0, 1]")
             out[key] = value
+    if "areas_per_set" in spec:
+        k = spec["areas_per_set"]
+        if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= MAX_AREAS_PER_SET:
+            raise ConfigError(f"data.randomize.areas_per_set={k!r}: an integer, "
+                              f"1 <= k <= {MAX_AREAS_PER_SET}")
+        if k > 1:  # one: the default's one area a set, the cache of before the option existed
+            out["areas_per_set"] = k
     if "sensors" in spec:
         names = [str(n) for n in spec["sensors"]]
         bad = [n for n in names if n not in SENSORS]
@@ -205,6 +216,15 @@ def is_variety_area(category: str, set_index: int, seed: int, share: float) -> b
     block, position = divmod(int(set_index), 10)
     order = np.random.default_rng([seed, CATEGORIES.index(category), block, 8]).permutation(10)
     return bool(order[position] < round(10 * share))
+
+
+def scan_area(set_index: int, scan_index: int, areas_per_set: int = 1) -> tuple[int, int]:
+    """Which area a set's scan is of, and how far along its drive: with ``areas_per_set`` k,
+    scan i is the (i // k)-th of area i mod k. Area 0 is the set's own (its number the set's);
+    area a > 0 is numbered ``set_index + N_SETS * a``, so that it draws its layout, mount,
+    open street and variety from generators no set's own area uses. k = 1: the set's one area."""
+    a, along = int(scan_index) % int(areas_per_set), int(scan_index) // int(areas_per_set)
+    return int(set_index) + N_SETS * a, along
 
 
 WORLDS = ("embedded", "heldout")  # heldout: .heldout's areas, never trained on
@@ -305,7 +325,8 @@ def _intensity_mean(reflectivity, cos_incidence, t, gain, near, power, speckle, 
 def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
                   sensor: Sensor = HDL32E, height: float = SENSOR_HEIGHT,
                   roof_rings: int = 1, with_rays: bool = False, intensity: dict | None = None,
-                  open_streets: float = 0.0, world: str = "embedded", variety: float = 0.0):
+                  open_streets: float = 0.0, world: str = "embedded", variety: float = 0.0,
+                  areas_per_set: int = 1):
     """One simulated scan of ``category``'s area ``set_index``: float32 (N, 4) points
     (x, y, z in the sensor frame, metres; intensity 0-255), from a sensor ``height`` metres
     above the road whose lowest ``roof_rings`` rings the vehicle hides. Deterministic in its
@@ -316,20 +337,22 @@ def simulate_scan(category: str, set_index: int, scan_index: int, seed: int = 0,
     open streets (:func:`is_open_street`; the embedded world's option). ``variety``: the share
     of areas built from :mod:`.variety`'s layouts (:func:`is_variety_area`; the embedded world's
     option; an area drawn for both is a variety area). ``world``: embedded, or heldout
-    (:mod:`.heldout`: never trained on)."""
+    (:mod:`.heldout`: never trained on). ``areas_per_set``: the set's scans from that many
+    areas (:func:`scan_area`), each with its own layout, mount and drive."""
     if category not in BUILDERS:
         from ...core.errors import ConfigError
 
         raise ConfigError(f"unknown category {category!r}: choose from {', '.join(CATEGORIES)}")
-    varied = world == "embedded" and is_variety_area(category, int(set_index), int(seed), variety)
+    area, along = scan_area(set_index, scan_index, areas_per_set)
+    varied = world == "embedded" and is_variety_area(category, area, int(seed), variety)
     open_street = (world == "embedded" and not varied
-                   and is_open_street(category, int(set_index), int(seed), open_streets))
-    scene = _scene(category, int(set_index), int(seed), open_street, world, varied)
+                   and is_open_street(category, area, int(seed), open_streets))
+    scene = _scene(category, area, int(seed), open_street, world, varied)
     rng = np.random.default_rng([seed, CATEGORIES.index(category), set_index, 2, scan_index])
-    x, y, yaw = _pose(scene, rng, scan_index)
+    x, y, yaw = _pose(scene, rng, along)
     d, t_roof, bias = _rays(sensor, int(seed), int(roof_rings))
     # the rays leave a tilted sensor; the points are measured in its own frame (d * t)
-    mount = np.random.default_rng([seed, CATEGORIES.index(category), set_index, 3]).normal(
+    mount = np.random.default_rng([seed, CATEGORIES.index(category), area, 3]).normal(
         0, MOUNT_TILT_SIGMA, 2)
     tilted = d @ _tilt(*(mount + rng.normal(0, ROAD_TILT_SIGMA, 2))).T
 
