@@ -384,7 +384,9 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
                         ("+ scene scale + sector mix at a quarter (`data.augment.sector_mix=0.25`)",
                          "sector_mix_0.25_seed={}.json"),
                         ("+ scene scale + three areas a set (`data.randomize.areas_per_set=3`)",
-                         "areas_per_set_3_seed={}.json")):
+                         "areas_per_set_3_seed={}.json"),
+                        ("+ scene scale + three areas a set + sector mix "
+                         "(`data.augment.sector_mix=0.5`)", "areas_per_set_3_sector_mix_seed={}.json")):
         runs = [json.loads((folder / files.format(s)).read_text()) for s in range(3)]
         row = re.search(rf"^\| {re.escape(name)} \| (.*) \|$", doc, re.M)[1].split(" | ")
         assert row[0] == " / ".join(f"{r['accuracy']:.2f}" for r in runs) + " %"
@@ -404,7 +406,9 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
                         ("the profile now − hidden rings randomisation", "no_roof_rings_seed={}.json"),
                         ("the profile now + sector mix", "sector_mix_seed={}.json"),
                         ("the profile now + sector mix at a quarter", "sector_mix_0.25_seed={}.json"),
-                        ("the profile now + three areas a set", "areas_per_set_3_seed={}.json")):
+                        ("the profile now + three areas a set", "areas_per_set_3_seed={}.json"),
+                        ("the profile now + three areas a set + sector mix",
+                         "areas_per_set_3_sector_mix_seed={}.json")):
         level = [json.loads((folder / files.format(s)).read_text())["accuracy"] for s in range(3)]
         other = [json.loads((folder / "sensed" / files.format(s)).read_text()) for s in range(3)]
         assert all(o["randomize"]["sensors"] == ["hdl32e", "hdl64e", "vlp16", "os1-32", "os1-128"]
@@ -441,6 +445,15 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
         means.append(np.mean([r["accuracy"] for r in runs]))
     gain = means[0] - means[1]
     assert f"a mean of {means[0]:.2f} against the profile's {means[1]:.2f} ({gain:+.1f} points" in areas
+    together = doc.split("**Three areas a set with sector mix.**", 1)[1].split("\n\n", 1)[0]
+    together = together.replace("\n", " ")
+    runs = [json.loads((folder / f"areas_per_set_3_sector_mix_seed={s}.json").read_text()) for s in range(3)]
+    assert " / ".join(f"{r['ece']:.3f}" for r in runs) in together
+    assert "**" + " / ".join(str(r["wrong_confident"]) for r in runs) + "**" in together
+    assert " / ".join(f"{r['shared_scans']['mean_p_true']:.2f}" for r in runs) in together
+    mean = np.mean([r["accuracy"] for r in runs])
+    assert f"a mean of {mean:.2f}: {mean - means[1]:+.1f} over the profile" in together
+    assert f"{means[0] - mean:.1f} below three areas alone" in together
     readme = (REPO / "README.md").read_text().replace("\n", " ")
 
     def accuracies(runs):
