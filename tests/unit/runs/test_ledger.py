@@ -386,7 +386,9 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
                         ("+ scene scale + three areas a set (`data.randomize.areas_per_set=3`)",
                          "areas_per_set_3_seed={}.json"),
                         ("+ scene scale + three areas a set + sector mix "
-                         "(`data.augment.sector_mix=0.5`)", "areas_per_set_3_sector_mix_seed={}.json")):
+                         "(`data.augment.sector_mix=0.5`)", "areas_per_set_3_sector_mix_seed={}.json"),
+                        ("+ scene scale + six areas a set (`data.randomize.areas_per_set=6`)",
+                         "areas_per_set_6_seed={}.json")):
         runs = [json.loads((folder / files.format(s)).read_text()) for s in range(3)]
         row = re.search(rf"^\| {re.escape(name)} \| (.*) \|$", doc, re.M)[1].split(" | ")
         assert row[0] == " / ".join(f"{r['accuracy']:.2f}" for r in runs) + " %"
@@ -408,7 +410,8 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
                         ("the profile now + sector mix at a quarter", "sector_mix_0.25_seed={}.json"),
                         ("the profile now + three areas a set", "areas_per_set_3_seed={}.json"),
                         ("the profile now + three areas a set + sector mix",
-                         "areas_per_set_3_sector_mix_seed={}.json")):
+                         "areas_per_set_3_sector_mix_seed={}.json"),
+                        ("the profile now + six areas a set", "areas_per_set_6_seed={}.json")):
         level = [json.loads((folder / files.format(s)).read_text())["accuracy"] for s in range(3)]
         other = [json.loads((folder / "sensed" / files.format(s)).read_text()) for s in range(3)]
         assert all(o["randomize"]["sensors"] == ["hdl32e", "hdl64e", "vlp16", "os1-32", "os1-128"]
@@ -445,6 +448,14 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
         means.append(np.mean([r["accuracy"] for r in runs]))
     gain = means[0] - means[1]
     assert f"a mean of {means[0]:.2f} against the profile's {means[1]:.2f} ({gain:+.1f} points" in areas
+    six = doc.split("**Six areas a set, the dose.**", 1)[1].split("\n\n", 1)[0].replace("\n", " ")
+    runs = [json.loads((folder / f"areas_per_set_6_seed={s}.json").read_text()) for s in range(3)]
+    assert " / ".join(f"{r['ece']:.3f}" for r in runs) in six
+    assert " / ".join(str(r["wrong_confident"]) for r in runs) in six
+    assert " / ".join(f"{r['shared_scans']['mean_p_true']:.2f}" for r in runs) in six
+    six_mean = np.mean([r["accuracy"] for r in runs])
+    assert (f"a mean of {six_mean:.2f} ({six_mean - means[1]:+.1f} over the profile, "
+            f"{six_mean - means[0]:+.1f} over three areas") in six
     together = doc.split("**Three areas a set with sector mix.**", 1)[1].split("\n\n", 1)[0]
     together = together.replace("\n", " ")
     runs = [json.loads((folder / f"areas_per_set_3_sector_mix_seed={s}.json").read_text()) for s in range(3)]
@@ -454,6 +465,16 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
     mean = np.mean([r["accuracy"] for r in runs])
     assert f"a mean of {mean:.2f}: {mean - means[1]:+.1f} over the profile" in together
     assert f"{means[0] - mean:.1f} below three areas alone" in together
+    # the ensemble of the profile's seeds and its test-time views
+    ensemble = doc.split("**Ensembles and test-time views", 1)[1].split("\n\n", 1)[0].replace("\n", " ")
+    study = json.loads((folder / "ensemble_study.json").read_text())
+    members = [m["plain"]["accuracy"] for m in study["members"]]
+    assert f"gets {study['ensemble']['plain']['accuracy']:.2f} %" in ensemble
+    assert f"members' {' / '.join(f'{a:.2f}' for a in members)} (mean {np.mean(members):.2f})" in ensemble
+    plain = study["ensemble"]["plain"]
+    assert f"{plain['ece']:.3f} and {plain['wrong_confident']}" in ensemble
+    assert f"the ensemble {study['ensemble']['views']['accuracy']:.2f} %" in ensemble
+    assert [m["ckpt"].split("/")[-3] for m in study["members"]] == ["seed0", "seed1", "seed2", "seed3"]
     readme = (REPO / "README.md").read_text().replace("\n", " ")
 
     def accuracies(runs):
