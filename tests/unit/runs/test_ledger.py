@@ -474,7 +474,7 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
     plain = study["ensemble"]["plain"]
     assert f"{plain['ece']:.3f} and {plain['wrong_confident']}" in ensemble
     assert f"the ensemble {study['ensemble']['views']['accuracy']:.2f} %" in ensemble
-    assert [m["ckpt"].split("/")[-3] for m in study["members"]] == ["seed0", "seed1", "seed2", "seed3"]
+    assert [m["ckpt"].split(", ")[-2] for m in study["members"]] == [f"seed={s}" for s in range(4)]
     readme = (REPO / "README.md").read_text().replace("\n", " ")
 
     def accuracies(runs):
