@@ -43,7 +43,8 @@ def figures(p: np.ndarray, y: np.ndarray, names: list[str]) -> dict:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--ckpt", action="append", required=True, type=Path)
     parser.add_argument("--size", type=int, default=3, help="ensembles of every subset of this many")
     parser.add_argument("--cache-dir", default="data/cache")
@@ -62,8 +63,10 @@ def main() -> None:
     names = model.classes
     result["ensemble"] = {"plain": figures(np.mean(plain, 0), y, names),
                           "views": figures(np.mean(viewed, 0), y, names)}
-    result["subsets"] = [{"members": list(c), "accuracy": figures(np.mean([plain[i] for i in c], 0), y, names)["accuracy"]}
-                         for c in itertools.combinations(range(len(plain)), min(args.size, len(plain)))]
+    size = min(args.size, len(plain))
+    result["subsets"] = [{"members": list(c),
+                          "accuracy": summarize(np.mean([plain[i] for i in c], 0), y, names)["accuracy"]}
+                         for c in itertools.combinations(range(len(plain)), size)]
     args.out.write_text(json.dumps(result, indent=2) + "\n")
     for i, m in enumerate(result["members"]):
         print(f"member {i}: {m['plain']['accuracy']:.2f} %, with views {m['views']['accuracy']:.2f} %")

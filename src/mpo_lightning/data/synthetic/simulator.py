@@ -53,7 +53,7 @@ SIM_VERSION = 6  # bump when the scenes or the sensor model change: caches rebui
 # indoor scan for parking_in; docs/simulator.md, "Realism"). v1 read two to five times too bright.
 INTENSITY = {"gain": 0.9, "near": 5.0, "power": 1.5, "speckle": 0.4, "floor": 1.0}
 PRESETS = {"tiny": 4, "quick": 20, "small": 30, "full": None}
-N_SETS = 10  # a dataset's sets per category: an area's number past them names a set's other areas
+N_SETS = PAPER_COUNTS.shape[1]  # sets per category: an area's number past them names a set's other areas
 MAX_AREAS_PER_SET = 8  # a set's areas are built once each and kept while its scans are simulated
 
 
@@ -213,7 +213,7 @@ def is_variety_area(category: str, set_index: int, seed: int, share: float) -> b
     areas a larger one takes."""
     if share <= 0:
         return False
-    block, position = divmod(int(set_index), 10)
+    block, position = divmod(int(set_index), N_SETS)
     order = np.random.default_rng([seed, CATEGORIES.index(category), block, 8]).permutation(10)
     return bool(order[position] < round(10 * share))
 
