@@ -26,6 +26,7 @@ augment:
   intensity_gain: null
   range_cut: null        # [lo, hi] of the sensor's maximum range: returns beyond it lost
   sector_mix: null       # m: each training scan takes a sector, U(0, m) of it, from another (CutMix)
+  ray_drop: null         # r: each training scan loses a share U(0, r) of its returns, at random pixels
 workers: 0               # processes for simulation / ingest; 0 = one per core
 on_bad_scan: raise       # raise | skip
 category_dirs: {}

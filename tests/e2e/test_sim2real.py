@@ -156,6 +156,16 @@ def test_augmentation_is_off_when_off_and_each_option_changes_only_what_it_names
     near = torch.stack([x[i, 0][~lost[i]].max() for i in range(8)])
     assert (near < far).all() and (far > 0.2 - 1e-3).all() and (near < 0.5 + 1e-3).all()
     assert far.std() > 0.02  # one cut per scan
+    # ray drop: returns lost at scattered pixels, in both channels together, each scan its own
+    # share below r; the returns kept untouched
+    y = domain_randomize(x, check_augment({"ray_drop": 0.3}), 0, 1, g)
+    lost = (y == 0).all(1)
+    assert torch.equal((y == 0).any(1), lost) and torch.equal(y[~lost[:, None].expand_as(y)],
+                                                             x[~lost[:, None].expand_as(x)])
+    share = lost.float().mean((1, 2))
+    assert (share < 0.3 + 0.01).all() and share.std() > 0.03 and share.max() > 0.1
+    rows, cols = lost.float().mean(2), lost.float().mean(1)  # scattered, not whole rows or columns
+    assert (rows < 0.5).all() and (cols < 0.7).all()
     # a depth-only batch has no reflectance channel to scale
     d = x[:, :1]
     assert torch.equal(domain_randomize(d, check_augment({"intensity_gain": [2.0, 4.0]}), 0, None), d)
@@ -166,6 +176,8 @@ def test_augmentation_is_off_when_off_and_each_option_changes_only_what_it_names
     ({"bottom_rows": -1}, "data.augment.bottom_rows"),
     ({"flip_rows": 2}, "data.augment.flip_rows: no such option"),
     ({"range_cut": [0.5, 1.5]}, "data.augment.range_cut=.*<= 1 \\(of the sensor's maximum range\\)"),
+    ({"ray_drop": 1.0}, "data.augment.ray_drop=1.0: .*in \\(0, 1\\)"),
+    ({"ray_drop": [0, 0.2]}, "data.augment.ray_drop="),
 ])
 def test_a_bad_augmentation_is_refused_naming_its_key(spec, match):
     from mpo_lightning.data.augment import check_augment
@@ -376,7 +388,8 @@ def test_a_randomised_run_trains_tests_and_its_checkpoint_loads(randomised_cache
     from tests.helpers import NO_TEST_FIGURES, tiny_config
 
     train(tiny_config("data.augment.depth_scale=[0.8,1.25]", "data.augment.bottom_rows=2",
-                      "data.augment.sector_mix=0.5", *RANDOMISED, *NO_TEST_FIGURES,
+                      "data.augment.sector_mix=0.5", "data.augment.ray_drop=0.1", *RANDOMISED,
+                      *NO_TEST_FIGURES,
                       cache_dir=randomised_cache, output_root=tmp_path))
     run = tmp_path / "default" / "vgg" / "depth" / "fold=0"
     m = json.loads((run / "metrics.json").read_text())
@@ -385,6 +398,7 @@ def test_a_randomised_run_trains_tests_and_its_checkpoint_loads(randomised_cache
     assert len(caches) == 1 and caches[0].startswith("synthetic-tiny-seed0-r")  # not the default one
     hp = read_checkpoint(run / "checkpoints" / "best.ckpt")["datamodule_hyper_parameters"]
     assert list(hp["augment"]["depth_scale"]) == [0.8, 1.25] and hp["augment"]["sector_mix"] == 0.5
+    assert hp["augment"]["ray_drop"] == 0.1
 
 
 @pytest.mark.e2e

@@ -26,7 +26,8 @@ def random_flip_shift(x: torch.Tensor, flip_p: float = 0.5, shift: bool = True,
 
 # Sim-to-real: what the simulator cannot know about a real sensor and place, varied per scan
 # so that a real scan looks like one more sample (domain randomisation, Tobin et al. 2017).
-AUGMENT_KEYS = ("depth_scale", "bottom_rows", "top_rows", "intensity_gain", "range_cut", "sector_mix")
+AUGMENT_KEYS = ("depth_scale", "bottom_rows", "top_rows", "intensity_gain", "range_cut", "sector_mix",
+                "ray_drop")
 
 
 def check_augment(spec: dict | None) -> dict:
@@ -53,6 +54,12 @@ def check_augment(spec: dict | None) -> dict:
             raise ConfigError(f"data.augment.sector_mix={m}: the largest share of the panorama "
                               "taken from another scan, in (0, 1]")
         spec["sector_mix"] = float(m)
+    if "ray_drop" in spec:
+        r = spec["ray_drop"]
+        if isinstance(r, bool) or not isinstance(r, (int, float)) or not 0 < r < 1:
+            raise ConfigError(f"data.augment.ray_drop={r}: the largest share of a scan's returns "
+                              "lost, in (0, 1)")
+        spec["ray_drop"] = float(r)
     return spec
 
 
@@ -73,7 +80,11 @@ def domain_randomize(x: torch.Tensor, spec: dict, depth: int | None, reflectance
       the top (a sensor that sees less upwards) return nothing;
     - ``intensity_gain: [lo, hi]``: the reflectance channel times g (log-uniform), clipped at 1;
     - ``range_cut: [lo, hi]``: returns beyond c of the sensor's maximum range are lost
-      (log-uniform c; a sensor that sees less far, or far surfaces too dark to return).
+      (log-uniform c; a sensor that sees less far, or far surfaces too dark to return);
+    - ``ray_drop: r``: each return lost with probability u, u ~ U(0, r) per scan, at pixels
+      drawn independently: real sensors lose returns the simulator keeps (dark, wet, glass
+      and glancing surfaces; results/realism/: the indoor car park 2-9 % of every row against
+      the simulator's ~1 %), and scattered holes must not name a place.
 
     ``depth`` and ``reflectance``: their channels in ``x`` (None: not there)."""
     if not spec:
@@ -97,6 +108,9 @@ def domain_randomize(x: torch.Tensor, spec: dict, depth: int | None, reflectance
     if spec.get("top_rows"):
         k = torch.randint(0, int(spec["top_rows"]) + 1, (n,), device=dev, generator=generator)
         keep &= (rows[None, :] >= k[:, None])[:, None, :, None]
+    if "ray_drop" in spec:
+        u = torch.rand(n, device=dev, generator=generator) * spec["ray_drop"]
+        keep &= torch.rand(keep.shape, device=dev, generator=generator) >= u[:, None, None, None]
     if "intensity_gain" in spec and reflectance is not None:
         g = _log_uniform(n, *spec["intensity_gain"], dev, generator).to(x.dtype)
         x[:, reflectance] = (x[:, reflectance] * g[:, None, None]).clamp_max(1.0)
