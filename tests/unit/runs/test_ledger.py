@@ -388,7 +388,10 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
                         ("+ scene scale + three areas a set + sector mix "
                          "(`data.augment.sector_mix=0.5`)", "areas_per_set_3_sector_mix_seed={}.json"),
                         ("+ scene scale + six areas a set (`data.randomize.areas_per_set=6`)",
-                         "areas_per_set_6_seed={}.json")):
+                         "areas_per_set_6_seed={}.json"),
+                        ("+ scene scale + ray drop (`data.augment.ray_drop=0.15`)", "ray_drop_seed={}.json"),
+                        ("+ scene scale + six areas a set + ray drop (`data.augment.ray_drop=0.15`)",
+                         "areas_per_set_6_ray_drop_seed={}.json")):
         runs = [json.loads((folder / files.format(s)).read_text()) for s in range(3)]
         row = re.search(rf"^\| {re.escape(name)} \| (.*) \|$", doc, re.M)[1].split(" | ")
         assert row[0] == " / ".join(f"{r['accuracy']:.2f}" for r in runs) + " %"
@@ -411,7 +414,10 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
                         ("the profile now + three areas a set", "areas_per_set_3_seed={}.json"),
                         ("the profile now + three areas a set + sector mix",
                          "areas_per_set_3_sector_mix_seed={}.json"),
-                        ("the profile now + six areas a set", "areas_per_set_6_seed={}.json")):
+                        ("the profile now + six areas a set", "areas_per_set_6_seed={}.json"),
+                        ("the profile now + ray drop", "ray_drop_seed={}.json"),
+                        ("the profile now + six areas a set + ray drop",
+                         "areas_per_set_6_ray_drop_seed={}.json")):
         level = [json.loads((folder / files.format(s)).read_text())["accuracy"] for s in range(3)]
         other = [json.loads((folder / "sensed" / files.format(s)).read_text()) for s in range(3)]
         assert all(o["randomize"]["sensors"] == ["hdl32e", "hdl64e", "vlp16", "os1-32", "os1-128"]
@@ -465,6 +471,19 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
     mean = np.mean([r["accuracy"] for r in runs])
     assert f"a mean of {mean:.2f}: {mean - means[1]:+.1f} over the profile" in together
     assert f"{means[0] - mean:.1f} below three areas alone" in together
+    # ray drop alone and with six areas: the means against the profile's and six areas', calibration,
+    # confident wrong answers, the shared scans' mean p(true), the sensed means
+    drop = doc.split("**Ray drop.**", 1)[1].split("\n\n", 1)[0].replace("\n", " ")
+    for files, against in (("ray_drop_seed={}.json", means[1]),
+                           ("areas_per_set_6_ray_drop_seed={}.json", six_mean)):
+        runs = [json.loads((folder / files.format(s)).read_text()) for s in range(3)]
+        other = [json.loads((folder / "sensed" / files.format(s)).read_text())["accuracy"] for s in range(3)]
+        assert " / ".join(f"{r['ece']:.3f}" for r in runs) in drop
+        assert " / ".join(str(r["wrong_confident"]) for r in runs) in drop
+        assert " / ".join(f"{r['shared_scans']['mean_p_true']:.2f}" for r in runs) in drop
+        mean = np.mean([r["accuracy"] for r in runs])
+        assert f"a mean of {mean:.2f} ({mean - against:+.1f} against" in drop, mean
+        assert f"{np.mean(other):.1f} % sensed" in drop
     # the ensemble of the profile's seeds and its test-time views
     ensemble = doc.split("**Ensembles and test-time views", 1)[1].split("\n\n", 1)[0].replace("\n", " ")
     study = json.loads((folder / "ensemble_study.json").read_text())
