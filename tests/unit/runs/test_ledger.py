@@ -391,7 +391,9 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
                          "areas_per_set_6_seed={}.json"),
                         ("+ scene scale + ray drop (`data.augment.ray_drop=0.15`)", "ray_drop_seed={}.json"),
                         ("+ scene scale + six areas a set + ray drop (`data.augment.ray_drop=0.15`)",
-                         "areas_per_set_6_ray_drop_seed={}.json")):
+                         "areas_per_set_6_ray_drop_seed={}.json"),
+                        ("+ scene scale + six areas a set + ray drop, 16 epochs (`trainer.max_epochs=16`)",
+                         "areas_per_set_6_ray_drop_16_epochs_seed={}.json")):
         runs = [json.loads((folder / files.format(s)).read_text()) for s in range(3)]
         row = re.search(rf"^\| {re.escape(name)} \| (.*) \|$", doc, re.M)[1].split(" | ")
         assert row[0] == " / ".join(f"{r['accuracy']:.2f}" for r in runs) + " %"
@@ -417,7 +419,9 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
                         ("the profile now + six areas a set", "areas_per_set_6_seed={}.json"),
                         ("the profile now + ray drop", "ray_drop_seed={}.json"),
                         ("the profile now + six areas a set + ray drop",
-                         "areas_per_set_6_ray_drop_seed={}.json")):
+                         "areas_per_set_6_ray_drop_seed={}.json"),
+                        ("the profile now + six areas a set + ray drop, 16 epochs",
+                         "areas_per_set_6_ray_drop_16_epochs_seed={}.json")):
         level = [json.loads((folder / files.format(s)).read_text())["accuracy"] for s in range(3)]
         other = [json.loads((folder / "sensed" / files.format(s)).read_text()) for s in range(3)]
         assert all(o["randomize"]["sensors"] == ["hdl32e", "hdl64e", "vlp16", "os1-32", "os1-128"]
@@ -484,6 +488,13 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
         mean = np.mean([r["accuracy"] for r in runs])
         assert f"a mean of {mean:.2f} ({mean - against:+.1f} against" in drop, mean
         assert f"{np.mean(other):.1f} % sensed" in drop
+    longer = doc.split("**Sixteen epochs.**", 1)[1].split("\n\n", 1)[0].replace("\n", " ")
+    runs = [json.loads((folder / f"areas_per_set_6_ray_drop_16_epochs_seed={s}.json").read_text())
+            for s in range(3)]
+    assert " / ".join(f"{r['ece']:.3f}" for r in runs) in longer
+    assert " / ".join(str(r["wrong_confident"]) for r in runs) in longer
+    assert " / ".join(f"{r['shared_scans']['mean_p_true']:.2f}" for r in runs) in longer
+    assert f"a mean of {np.mean([r['accuracy'] for r in runs]):.2f}" in longer
     # the ensemble of the profile's seeds and its test-time views
     ensemble = doc.split("**Ensembles and test-time views", 1)[1].split("\n\n", 1)[0].replace("\n", " ")
     study = json.loads((folder / "ensemble_study.json").read_text())
@@ -502,6 +513,12 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
     profile = [json.loads((p / "sim2real" / "heldout.json").read_text()) for p in SIM2REAL]
     assert f"**{accuracies(profile)} %**" in readme  # the ledger's profile
     assert f"the profile before it {accuracies(seeds)}" in readme
+    longest = [json.loads((folder / f"areas_per_set_6_ray_drop_16_epochs_seed={s}.json").read_text())
+               for s in range(3)]
+    sensed = [json.loads((folder / "sensed" / f"areas_per_set_6_ray_drop_16_epochs_seed={s}.json")
+                         .read_text()) for s in range(3)]
+    assert (f"{np.mean([r['accuracy'] for r in longest]):.1f} % on average ({accuracies(longest)}) and "
+            f"{np.mean([r['accuracy'] for r in sensed]):.1f} % sensed") in readme
 
 
 def test_the_real_and_simulated_statistics_table_is_the_ledger_s():
