@@ -393,7 +393,9 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
                         ("+ scene scale + six areas a set + ray drop (`data.augment.ray_drop=0.15`)",
                          "areas_per_set_6_ray_drop_seed={}.json"),
                         ("+ scene scale + six areas a set + ray drop, 16 epochs (`trainer.max_epochs=16`)",
-                         "areas_per_set_6_ray_drop_16_epochs_seed={}.json")):
+                         "areas_per_set_6_ray_drop_16_epochs_seed={}.json"),
+                        ("+ scene scale + eight areas a set + ray drop (`data.randomize.areas_per_set=8`)",
+                         "areas_per_set_8_ray_drop_seed={}.json")):
         runs = [json.loads((folder / files.format(s)).read_text()) for s in range(3)]
         row = re.search(rf"^\| {re.escape(name)} \| (.*) \|$", doc, re.M)[1].split(" | ")
         assert row[0] == " / ".join(f"{r['accuracy']:.2f}" for r in runs) + " %"
@@ -421,7 +423,9 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
                         ("the profile now + six areas a set + ray drop",
                          "areas_per_set_6_ray_drop_seed={}.json"),
                         ("the profile now + six areas a set + ray drop, 16 epochs",
-                         "areas_per_set_6_ray_drop_16_epochs_seed={}.json")):
+                         "areas_per_set_6_ray_drop_16_epochs_seed={}.json"),
+                        ("the profile now + eight areas a set + ray drop",
+                         "areas_per_set_8_ray_drop_seed={}.json")):
         level = [json.loads((folder / files.format(s)).read_text())["accuracy"] for s in range(3)]
         other = [json.loads((folder / "sensed" / files.format(s)).read_text()) for s in range(3)]
         assert all(o["randomize"]["sensors"] == ["hdl32e", "hdl64e", "vlp16", "os1-32", "os1-128"]
@@ -495,6 +499,12 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
     assert " / ".join(str(r["wrong_confident"]) for r in runs) in longer
     assert " / ".join(f"{r['shared_scans']['mean_p_true']:.2f}" for r in runs) in longer
     assert f"a mean of {np.mean([r['accuracy'] for r in runs]):.2f}" in longer
+    dose = doc.split("**Eight areas a set, the dose's end.**", 1)[1].split("\n\n", 1)[0].replace("\n", " ")
+    runs = [json.loads((folder / f"areas_per_set_8_ray_drop_seed={s}.json").read_text()) for s in range(3)]
+    assert " / ".join(f"{r['ece']:.3f}" for r in runs) in dose
+    assert " / ".join(str(r["wrong_confident"]) for r in runs) in dose
+    assert " / ".join(f"{r['shared_scans']['mean_p_true']:.2f}" for r in runs) in dose
+    assert f"a mean of {np.mean([r['accuracy'] for r in runs]):.2f}" in dose
     # the ensemble of the profile's seeds and its test-time views
     ensemble = doc.split("**Ensembles and test-time views", 1)[1].split("\n\n", 1)[0].replace("\n", " ")
     study = json.loads((folder / "ensemble_study.json").read_text())
