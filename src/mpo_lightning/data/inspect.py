@@ -124,22 +124,32 @@ def _other_array(path: Path, refusal: ScanError) -> tuple[dict, np.ndarray]:
             "values": ranges, "drawn": "channels 0 and 1, each scaled to its own range"}, drawn
 
 
+def reflectance_white(pano: np.ndarray) -> float:
+    """The reflectance drawn white: 0.3, an HDL-32E's bright returns, or a brighter sensor's
+    (KITTI's) 99th percentile over returns, so that its picture is not a white sheet."""
+    returns = pano[1][pano[0] > 0]
+    return max(0.3, float(np.percentile(returns, 99))) if returns.size else 0.3
+
+
 def draw(path: Path, info: dict, pano: np.ndarray, out: Path, compare: str | None, sensor: Sensor
          ) -> Path:
     from ..viz.figures import plt, save, strips
 
+    white = 0.3
     if "drawn" in info:  # not a panorama: its channels on their own range
         panels = [(f"{path.name}: channel {i}", pano[i], "viridis", 1.0) for i in range(2)]
     else:
+        white = reflectance_white(pano)
         panels = [(f"{path.name}: depth (range / max range)", pano[0], "turbo", 0.4),
-                  (f"{path.name}: reflectance (intensity / 255)", pano[1], "gray", 0.3)]
+                  (f"{path.name}: reflectance (intensity / full scale, white at {white:.2f})", pano[1],
+                   "gray", white)]
     if compare:
         from .projection import to_panorama
         from .synthetic.simulator import simulate_scan
 
         sim = to_panorama(simulate_scan(compare, 0, 3, 0, sensor), sensor)
         panels += [(f"simulated {compare}: depth", sim[0], "turbo", 0.4),
-                   (f"simulated {compare}: reflectance", sim[1], "gray", 0.3)]
+                   (f"simulated {compare}: reflectance", sim[1], "gray", white)]
     fig = strips([[panel] for panel in panels])
     path = save(fig, out)
     plt.close(fig)

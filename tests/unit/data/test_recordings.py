@@ -285,6 +285,18 @@ def test_rows_mode_ring_refuses_a_scan_without_one_and_elevation_ignores_it(tmp_
                                                                                  n_columns=1084)))
 
 
+def test_the_reflectance_picture_is_white_at_a_bright_sensor_s_returns_not_clipped_at_a_dim_one_s():
+    from mpo_lightning.data.inspect import reflectance_white
+
+    pano = np.zeros((2, 32, 384), np.float32)
+    pano[0, :16] = 0.2  # returns on the upper half only: the empty rest must not count
+    pano[1, :16] = np.linspace(0.0, 0.1, 16 * 384).reshape(16, 384)
+    assert reflectance_white(pano) == 0.3  # an HDL-32E's dim returns: the fixed white
+    pano[1, :16] = np.linspace(0.2, 0.8, 16 * 384).reshape(16, 384)  # KITTI's bright ones
+    assert reflectance_white(pano) == pytest.approx(np.percentile(pano[1, :16], 99))
+    assert reflectance_white(np.zeros((2, 32, 384))) == 0.3  # no return at all
+
+
 @pytest.mark.parametrize("name", sorted(p.name for p in REAL.glob("*") if p.suffix != ".md")
                          or ["missing"])
 def test_inspect_runs_on_every_real_file(tmp_path, capsys, name):

@@ -442,71 +442,56 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
         assert f"{runs[3]['accuracy']:.2f} %" in rings and runs[3]["shared_scans"]["right"] == 4
         means.append(np.mean([r["accuracy"] for r in runs]))
     assert f"{means[0]:.2f} against {means[1]:.2f} %, {means[1] - means[0]:+.1f} points" in rings
+    def paragraph(head):  # the paragraph that starts with head, on one line
+        return doc.split(head, 1)[1].split("\n\n", 1)[0].replace("\n", " ")
+
+    def runs_of(files):
+        return [json.loads((folder / files.format(s)).read_text()) for s in range(3)]
+
+    def holds(text, runs, bold_ece=False, bold_wrong=False):
+        """The paragraph gives the seeds' calibration error, confident wrong answers and shared
+        scans' mean p(true); their mean accuracy back."""
+        ece = " / ".join(f"{r['ece']:.3f}" for r in runs)
+        wrong = " / ".join(str(r["wrong_confident"]) for r in runs)
+        assert (f"**{ece}**" if bold_ece else ece) in text, ece
+        assert (f"**{wrong}**" if bold_wrong else wrong) in text, wrong
+        assert " / ".join(f"{r['shared_scans']['mean_p_true']:.2f}" for r in runs) in text
+        return np.mean([r["accuracy"] for r in runs])
+
     # sector mix against the profile: calibration, confident wrong answers, shared scans
-    mix = doc.split("**Sector mix:", 1)[1].split("\n\n", 1)[0].replace("\n", " ")
+    mix = paragraph("**Sector mix:")
     for files, bold in (("sector_mix_seed={}.json", True), ("depth_scale_seed={}.json", False),
                         ("sector_mix_0.25_seed={}.json", False)):
-        runs = [json.loads((folder / files.format(s)).read_text()) for s in range(3)]
-        ece = " / ".join(f"{r['ece']:.3f}" for r in runs)
-        assert (f"**{ece}**" if bold else ece) in mix, ece
-        assert " / ".join(str(r["wrong_confident"]) for r in runs) in mix
-        assert " / ".join(f"{r['shared_scans']['mean_p_true']:.2f}" for r in runs) in mix
+        holds(mix, runs_of(files), bold_ece=bold)
     # three areas a set against the profile: the means, calibration, confident wrong answers
-    areas = doc.split("**More areas a set:", 1)[1].split("\n\n", 1)[0].replace("\n", " ")
-    means = []
-    for files in ("areas_per_set_3_seed={}.json", "depth_scale_seed={}.json"):
-        runs = [json.loads((folder / files.format(s)).read_text()) for s in range(3)]
-        assert " / ".join(f"{r['ece']:.3f}" for r in runs) in areas
-        assert " / ".join(str(r["wrong_confident"]) for r in runs) in areas
-        assert " / ".join(f"{r['shared_scans']['mean_p_true']:.2f}" for r in runs) in areas
-        means.append(np.mean([r["accuracy"] for r in runs]))
+    areas = paragraph("**More areas a set:")
+    means = [holds(areas, runs_of(files))
+             for files in ("areas_per_set_3_seed={}.json", "depth_scale_seed={}.json")]
     gain = means[0] - means[1]
     assert f"a mean of {means[0]:.2f} against the profile's {means[1]:.2f} ({gain:+.1f} points" in areas
-    six = doc.split("**Six areas a set, the dose.**", 1)[1].split("\n\n", 1)[0].replace("\n", " ")
-    runs = [json.loads((folder / f"areas_per_set_6_seed={s}.json").read_text()) for s in range(3)]
-    assert " / ".join(f"{r['ece']:.3f}" for r in runs) in six
-    assert " / ".join(str(r["wrong_confident"]) for r in runs) in six
-    assert " / ".join(f"{r['shared_scans']['mean_p_true']:.2f}" for r in runs) in six
-    six_mean = np.mean([r["accuracy"] for r in runs])
+    six = paragraph("**Six areas a set, the dose.**")
+    six_mean = holds(six, runs_of("areas_per_set_6_seed={}.json"))
     assert (f"a mean of {six_mean:.2f} ({six_mean - means[1]:+.1f} over the profile, "
             f"{six_mean - means[0]:+.1f} over three areas") in six
-    together = doc.split("**Three areas a set with sector mix.**", 1)[1].split("\n\n", 1)[0]
-    together = together.replace("\n", " ")
-    runs = [json.loads((folder / f"areas_per_set_3_sector_mix_seed={s}.json").read_text()) for s in range(3)]
-    assert " / ".join(f"{r['ece']:.3f}" for r in runs) in together
-    assert "**" + " / ".join(str(r["wrong_confident"]) for r in runs) + "**" in together
-    assert " / ".join(f"{r['shared_scans']['mean_p_true']:.2f}" for r in runs) in together
-    mean = np.mean([r["accuracy"] for r in runs])
+    together = paragraph("**Three areas a set with sector mix.**")
+    mean = holds(together, runs_of("areas_per_set_3_sector_mix_seed={}.json"), bold_wrong=True)
     assert f"a mean of {mean:.2f}: {mean - means[1]:+.1f} over the profile" in together
     assert f"{means[0] - mean:.1f} below three areas alone" in together
     # ray drop alone and with six areas: the means against the profile's and six areas', calibration,
     # confident wrong answers, the shared scans' mean p(true), the sensed means
-    drop = doc.split("**Ray drop.**", 1)[1].split("\n\n", 1)[0].replace("\n", " ")
+    drop = paragraph("**Ray drop.**")
     for files, against in (("ray_drop_seed={}.json", means[1]),
                            ("areas_per_set_6_ray_drop_seed={}.json", six_mean)):
-        runs = [json.loads((folder / files.format(s)).read_text()) for s in range(3)]
+        mean = holds(drop, runs_of(files))
         other = [json.loads((folder / "sensed" / files.format(s)).read_text())["accuracy"] for s in range(3)]
-        assert " / ".join(f"{r['ece']:.3f}" for r in runs) in drop
-        assert " / ".join(str(r["wrong_confident"]) for r in runs) in drop
-        assert " / ".join(f"{r['shared_scans']['mean_p_true']:.2f}" for r in runs) in drop
-        mean = np.mean([r["accuracy"] for r in runs])
         assert f"a mean of {mean:.2f} ({mean - against:+.1f} against" in drop, mean
         assert f"{np.mean(other):.1f} % sensed" in drop
-    longer = doc.split("**Sixteen epochs.**", 1)[1].split("\n\n", 1)[0].replace("\n", " ")
-    runs = [json.loads((folder / f"areas_per_set_6_ray_drop_16_epochs_seed={s}.json").read_text())
-            for s in range(3)]
-    assert " / ".join(f"{r['ece']:.3f}" for r in runs) in longer
-    assert " / ".join(str(r["wrong_confident"]) for r in runs) in longer
-    assert " / ".join(f"{r['shared_scans']['mean_p_true']:.2f}" for r in runs) in longer
-    assert f"a mean of {np.mean([r['accuracy'] for r in runs]):.2f}" in longer
-    dose = doc.split("**Eight areas a set, the dose's end.**", 1)[1].split("\n\n", 1)[0].replace("\n", " ")
-    runs = [json.loads((folder / f"areas_per_set_8_ray_drop_seed={s}.json").read_text()) for s in range(3)]
-    assert " / ".join(f"{r['ece']:.3f}" for r in runs) in dose
-    assert " / ".join(str(r["wrong_confident"]) for r in runs) in dose
-    assert " / ".join(f"{r['shared_scans']['mean_p_true']:.2f}" for r in runs) in dose
-    assert f"a mean of {np.mean([r['accuracy'] for r in runs]):.2f}" in dose
+    for head, files in (("**Sixteen epochs.**", "areas_per_set_6_ray_drop_16_epochs_seed={}.json"),
+                        ("**Eight areas a set, the dose's end.**", "areas_per_set_8_ray_drop_seed={}.json")):
+        text = paragraph(head)
+        assert f"a mean of {holds(text, runs_of(files)):.2f}" in text
     # the ensemble of the profile's seeds and its test-time views
-    ensemble = doc.split("**Ensembles and test-time views", 1)[1].split("\n\n", 1)[0].replace("\n", " ")
+    ensemble = paragraph("**Ensembles and test-time views")
     study = json.loads((folder / "ensemble_study.json").read_text())
     members = [m["plain"]["accuracy"] for m in study["members"]]
     assert f"gets {study['ensemble']['plain']['accuracy']:.2f} %" in ensemble
