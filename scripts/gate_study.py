@@ -1,6 +1,7 @@
 """The adaptive fusion's gate, measured (issue 54): for each fold, what the gate trains on
 (``model.gate_data``, ``gate_folds``, ``gate_views``) and what else might help it generalise
-(an entropy term, a temperature, dropping one member's features), each fitted as ``train``
+(an entropy term, a temperature, dropping one member's features, the members' typicality),
+each fitted as ``train``
 fits it (Lightning, the quick profile's schedule) over several seeds and scored on the fold's
 test scans: accuracy, the AUROC of w_reflectance where exactly one member is right, and the
 members' and softmax average's accuracy beside it. Choose on a development world
@@ -25,7 +26,7 @@ import lightning as L
 import numpy as np
 import torch
 
-from mpo_lightning.callbacks.gate import gate_auroc
+from mpo_lightning.callbacks.gate import gate_auroc, typicality_diagnosis
 from mpo_lightning.core.cli import parse_range
 from mpo_lightning.models import load_member
 from mpo_lightning.models.gate_data import (
@@ -38,9 +39,13 @@ from mpo_lightning.models.module import PlaceClassifier
 from mpo_lightning.models.zoo.fusion import AdaptiveFusion
 from mpo_lightning.runs.config import compose_train, datamodule
 
-# gate variants beyond the data: name -> (model.gate_prior, temperature, member dropout)
-REGULARISERS = {"plain": (0.0, 1.0, 0.0), "temp4": (0.0, 4.0, 0.0), "drop0.25": (0.0, 1.0, 0.25),
-                **{f"entropy{w:g}": (w, 1.0, 0.0) for w in (0.05, 0.1, 0.2, 0.3, 0.5, 1.0, 2.0)}}
+# gate variants beyond the data: name -> (model.gate_prior, temperature, member dropout,
+# model.gate_typicality)
+REGULARISERS = {"plain": (0.0, 1.0, 0.0, 0.0), "temp4": (0.0, 4.0, 0.0, 0.0),
+                "drop0.25": (0.0, 1.0, 0.25, 0.0),
+                **{f"entropy{w:g}": (w, 1.0, 0.0, 0.0) for w in (0.05, 0.1, 0.2, 0.3, 0.5, 1.0, 2.0)},
+                **{f"typ{b:g}": (0.0, 1.0, 0.0, b) for b in (0.5, 1.0, 2.0, 4.0)},
+                **{f"entropy0.05+typ{b:g}": (0.05, 1.0, 0.0, b) for b in (0.5, 1.0, 2.0, 4.0)}}
 
 
 class Variant(AdaptiveFusion):
@@ -52,14 +57,14 @@ class Variant(AdaptiveFusion):
     def set_variant(self, temperature: float, member_dropout: float):
         self.temperature, self.member_dropout = temperature, member_dropout
 
-    def _gate(self, fd, fr):
-        fd, fr = torch.flatten(fd.detach(), 1).float(), torch.flatten(fr.detach(), 1).float()
+    def _gate(self, fd5, fr5):
+        fd, fr = torch.flatten(fd5.detach(), 1).float(), torch.flatten(fr5.detach(), 1).float()
         if self.training and self.member_dropout:
             drop = torch.rand(len(fd), device=fd.device) < self.member_dropout
             which = torch.rand(len(fd), device=fd.device) < 0.5
             fd = fd * ~(drop & which)[:, None]
             fr = fr * ~(drop & ~which)[:, None]
-        return (self.gate(torch.cat([fd, fr], 1)) / self.temperature).softmax(-1)
+        return self.lean(self.gate(torch.cat([fd, fr], 1)) / self.temperature, fd5, fr5).softmax(-1)
 
 
 def fit_gate(net: Variant, gate_dm, cfg, entropy: float, seed: int) -> None:
@@ -127,7 +132,8 @@ def main() -> None:
         for mode, k in dict.fromkeys((m, k) for m, k, _ in specs):
             # built once with the most views; view v of a scan is the same for any count
             most = max(int(v) for m, kk, v in specs if (m, kk) == (mode, k))
-            net = Variant(*nets, gate_data=mode, gate_folds=int(k), gate_views=most)
+            net = Variant(*nets, gate_data=mode, gate_folds=int(k), gate_views=most,
+                          gate_typicality=1.0)  # the lean's stats; each variant sets its beta
             start = time.perf_counter()
             cache = args.root / "gate_study" / f"seed{args.sim_seed}" / f"fold{fold}" / f"{mode}K{k}V{most}"
             sub = {"accelerator": "cpu", "devices": 1, "precision": "32-true",
@@ -135,13 +141,21 @@ def main() -> None:
             full = gate_datamodule(net, dm, members, cache, sub, seed=0)
             built = time.perf_counter() - start
             n = full.info["scans"]
+            net.fit_typicality(GateInputs(*(t[:n] for t in full.inputs)), full.y[:n])
+            s = net.typicality_scores(test.depth, test.reflectance)
+            diag = typicality_diagnosis(s, test.p_depth, test.p_reflectance, y_test)
+            row[f"typicality/{mode}:{k}"] = diag
+            print(f"fold {fold} typicality ({mode}): " + ", ".join(
+                f"{m} mean {v['mean']:.2f}, AUROC for wrong {v['auroc_wrong']}"
+                for m, v in diag.items()), flush=True)
             for v in sorted({int(v) for m, kk, v in specs if (m, kk) == (mode, k)}):
                 gate_dm = GateDataModule(dm, GateInputs(*(t[:v * n] for t in full.inputs)),
                                          full.y[:v * n], full.batch_size, full.info)
                 spec = f"{mode}:{k}:{v}"
                 for name in args.regularisers.split(","):
-                    entropy, temperature, dropout = REGULARISERS[name]
+                    entropy, temperature, dropout, beta = REGULARISERS[name]
                     net.set_variant(temperature, dropout)
+                    net.gate_typicality = beta
                     runs = []
                     for s in range(args.seeds):
                         fit_gate(net, gate_dm, cfg, entropy, seed=s)
@@ -163,7 +177,8 @@ def main() -> None:
 
 
 def summarise(results: dict) -> None:
-    keys = sorted({k for row in results.values() for k in row if k != "members"})
+    keys = sorted({k for row in results.values() for k in row
+                   if k != "members" and not k.startswith("typicality/")})
     print(f"\n{'variant':28s} {'acc':>7s} {'auroc':>6s} {'w_r':>5s}  folds")
     ref = {m: np.mean([row["members"][m] for row in results.values()]) * 100
            for m in ("depth", "reflectance", "softmax_average")}

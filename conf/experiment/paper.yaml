@@ -8,11 +8,12 @@ data:
 trainer:
   max_epochs: 300
 # The paper's gate: trained on the members' training scans, with nothing pulling its weights
-# to even ones (the profile's own choice: a lookup, left out of every other model's config key)
+# to even ones nor leaning them by the members' typicality (the profile's own choice: a lookup, left out of every other model's config key)
 gate_by_model:
   adaptive_fusion:
     data: train
     prior: 0.0
+    typicality: 0.0
 callbacks:
   early_stopping:
     patience: 10

@@ -15,5 +15,9 @@ model:
   # x the KL divergence of the gate's weights from (1/2, 1/2): a pull to even weights that the
   # data must outweigh (0: the paper's gate)
   gate_prior: ${oc.select:gate_by_model.adaptive_fusion.prior,0.0}
+  # out of training, + this x (s_depth - s_reflectance) on the gate's log-odds of reflectance,
+  # s a member's typicality (standardised log Mahalanobis distance of its fc1 features to the
+  # gate's scans' class means; high: unlike what it trained on). 0: off, the paper's gate
+  gate_typicality: ${oc.select:gate_by_model.adaptive_fusion.typicality,0.0}
 data:
   modality: both

@@ -26,6 +26,20 @@ def gate_auroc(w_r: torch.Tensor, p_depth: torch.Tensor, p_reflectance: torch.Te
     return float(binary_auroc(w_r[one].float(), r[one].long()))
 
 
+def typicality_diagnosis(s: torch.Tensor, p_depth: torch.Tensor, p_reflectance: torch.Tensor,
+                         y: torch.Tensor) -> dict:
+    """Each member's mean typicality score and its AUROC for that member being wrong (None
+    where it is always or never wrong)."""
+    from torchmetrics.functional.classification import binary_auroc
+
+    out = {}
+    for i, (m, p) in enumerate((("depth", p_depth), ("reflectance", p_reflectance))):
+        wrong = p.argmax(1) != y
+        auroc = None if wrong.all() or not wrong.any() else float(binary_auroc(s[:, i], wrong.long()))
+        out[m] = {"mean": float(s[:, i].mean()), "auroc_wrong": auroc}
+    return out
+
+
 class GateWeights(Reports):
     def __init__(self):
         self.results: dict = {}
@@ -40,6 +54,7 @@ class GateWeights(Reports):
         self.sums = torch.zeros(k, 2, device=pl_module.device)
         self.counts = torch.zeros(k, device=pl_module.device)
         self.scans: list[tuple[torch.Tensor, ...]] = []
+        self.typicality: list[torch.Tensor] = []
 
     def on_validation_epoch_start(self, trainer, pl_module) -> None:
         self._start(pl_module)
@@ -55,6 +70,9 @@ class GateWeights(Reports):
             self.counts += torch.bincount(y, minlength=len(self.counts)).to(self.counts)
             self.scans.append((net.last_weights[:, 1].cpu(), *(p.cpu() for p in net.last_probs),
                                y.cpu()))
+            s = getattr(net, "last_typicality", None)
+            if s is not None and len(s) == len(y):
+                self.typicality.append(s.cpu())
 
     def on_validation_batch_end(self, trainer, pl_module, outputs, batch, batch_idx, dataloader_idx=0):
         self._add(pl_module, batch)
@@ -78,6 +96,9 @@ class GateWeights(Reports):
             w_r, pd, pr, y = (torch.cat(t) for t in zip(*self.scans))
             diagnosis = {**summary(pd, pr, y), "auroc_w_reflectance": gate_auroc(w_r, pd, pr, y),
                          "w_reflectance": float(w_r.mean())}
+            if len(self.typicality) == len(self.scans):  # model.gate_typicality: s per member
+                s = torch.cat(self.typicality)
+                diagnosis["typicality"] = typicality_diagnosis(s, pd, pr, y)
         gate = self.results.setdefault("gate", {})
         if diagnosis:
             gate[stage] = diagnosis

@@ -25,7 +25,8 @@ LATER_OPTIONS = (("data", "reflectance", "raw"), ("data", "randomize", "falloff"
                  ("data", "randomize", "albedo", None), ("data", "randomize", "open_streets", None),
                  ("variant", None), ("data", "mix_synthetic", 0.0), ("data", "rehearse", None),
                  ("data", "randomize", "variety", None), ("data", "augment", "sector_mix", None),
-                 ("data", "randomize", "areas_per_set", None), ("data", "augment", "ray_drop", None))
+                 ("data", "randomize", "areas_per_set", None), ("data", "augment", "ray_drop", None),
+                 ("model", "gate_typicality", 0.0))
 
 
 def config_key(cfg: DictConfig, resumable: bool = False, legacy: bool = False) -> str:

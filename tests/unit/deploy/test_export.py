@@ -18,20 +18,28 @@ from tests.helpers import FIXTURES
 
 def _model(name):
     torch.manual_seed(0)
-    if name == "adaptive_fusion":
+    if name.startswith("adaptive_fusion"):  # +typicality: the gate leaned by fitted statistics
         from mpo_lightning.models import AdaptiveFusion
+        from mpo_lightning.models.gate_data import member_outputs
 
-        return AdaptiveFusion(create("vgg", width=0.125), create("vgg_hcc_rwmp", width=0.125)), "both"
+        lean = 1.0 if name.endswith("+typicality") else 0.0
+        net = AdaptiveFusion(create("vgg", width=0.125), create("vgg_hcc_rwmp", width=0.125),
+                             gate_typicality=lean)
+        if lean:
+            net.fit_typicality(member_outputs(net, torch.rand(160, 2, 32, 384), 32),
+                               torch.arange(160) % 6)
+        return net, "both"
     modality = "both" if name == "late_fusion" else "depth"
     return create(name, width=0.125, in_channels=2 if modality == "both" else 1), modality
 
 
-@pytest.mark.parametrize("name", ["vgg", "vgg_hcc_rwmp", "late_fusion", "adaptive_fusion"])
+@pytest.mark.parametrize("name", ["vgg", "vgg_hcc_rwmp", "late_fusion", "adaptive_fusion",
+                                  "adaptive_fusion+typicality"])
 def test_export_matches_pytorch_in_onnxruntime(name, tmp_path):
     from tests.conftest import real_file
 
     net, modality = _model(name)
-    hp = {"model_name": name, "class_names": list(CATEGORIES), "modality": modality}
+    hp = {"model_name": name.split("+")[0], "class_names": list(CATEGORIES), "modality": modality}
     report = export(net, hp, tmp_path / "m.onnx", real_dir=real_file("sparse_mpo_depth_sample.npy").parent)
     # the real panorama (depth only) and a simulated scan of each category
     assert report["max_abs_diff"] <= 1e-4 and len(report["checked_on"]) == (7 if modality == "depth" else 6)
@@ -45,7 +53,7 @@ def test_export_matches_pytorch_in_onnxruntime(name, tmp_path):
     x = torch.rand(5, layout["shape"][1], 32, 384)
     got = ort.InferenceSession(str(tmp_path / "m.onnx")).run(None, {"panorama": x.numpy()})[0]
     with torch.inference_mode():
-        want = Probabilities(net.eval(), name == "adaptive_fusion")(x).numpy()
+        want = Probabilities(net.eval(), name.startswith("adaptive_fusion"))(x).numpy()
     np.testing.assert_allclose(got, want, atol=1e-4)
     np.testing.assert_allclose(got.sum(1), 1, atol=1e-5)
 

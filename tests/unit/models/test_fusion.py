@@ -145,10 +145,18 @@ def test_member_fusions_from_checkpoints(cache_dir, tmp_path, table3_tiny):
     refl0 = table3 / "vgg_hcc_rwmp" / "reflectance" / "fold=0" / "checkpoints" / "best.ckpt"
     members = [f"model.members.depth.ckpt='{depth0}'", f"model.members.reflectance.ckpt='{refl0}'"]
     # the same members named by path, in this process, with Grad-CAM and the rotation sweep
-    # through the gate (the sweeps above leave both out)
-    train(tiny_config("model=adaptive_fusion", *members, cache_dir=cache_dir, output_root=tmp_path))
+    # through the gate (the sweeps above leave both out), leaned by the members' typicality
+    train(tiny_config("model=adaptive_fusion", "model.gate_typicality=1", *members,
+                      cache_dir=cache_dir, output_root=tmp_path))
     run = tmp_path / "default" / "adaptive_fusion" / "both" / "fold=0"
     ada = json.loads((run / "metrics.json").read_text())
+    from mpo_lightning.models.checkpoints import read_checkpoint
+
+    state = read_checkpoint(run / "checkpoints" / "best.ckpt")["state_dict"]
+    for m in (0, 1):  # each member's statistics fitted on the gate's scans, in the checkpoint
+        assert state[f"net.typicality.{m}.precision"].abs().sum() > 0
+        assert state[f"net.typicality.{m}.scale"][1] != 1
+    assert set(ada["gate"]["test"]["typicality"]) == {"depth", "reflectance"}
     assert ada["epochs"] >= 1 and set(ada["gate_weights"]) == set(avg["per_category"])
     assert len(ada["rotation"]["angle"]) == 13
     summary = json.loads((run / "figures" / "test_gradcam_average.json").read_text())

@@ -63,6 +63,7 @@ class _FrozenPair(nn.Module):
         self.depth_model, self.reflectance_model = depth, reflectance
         for p in self.members().parameters():
             p.requires_grad_(False)
+        self.members().eval()  # from the start: a probe in train mode would move their BN statistics
 
     def members(self) -> nn.ModuleList:
         return nn.ModuleList([self.depth_model, self.reflectance_model])
@@ -118,11 +119,14 @@ class AdaptiveFusion(_FrozenPair):
     probability of the correct label. What it trains on (``gate_data``: the members' training
     scans, the validation set, or out-of-fold probabilities) is built before it trains, as
     :class:`~mpo_lightning.models.gate_data.GateInputs` (the members' outputs, which
-    :meth:`forward` takes in place of scans): see :mod:`~mpo_lightning.models.gate_data`."""
+    :meth:`forward` takes in place of scans): see :mod:`~mpo_lightning.models.gate_data`.
+    ``gate_typicality`` (beta, 0: off, the paper's) adds, out of training, beta (s_d - s_r) to
+    the gate's log-odds of reflectance, s each member's typicality score on the scan
+    (:mod:`~mpo_lightning.models.typicality`, fitted on the gate's scans before it trains)."""
 
     def __init__(self, depth: nn.Module, reflectance: nn.Module, hidden: int = 128,
                  dropout: float = 0.5, gate_data: str = "train", gate_folds: int = 2,
-                 gate_views: int = 1, gate_prior: float = 0.0):
+                 gate_views: int = 1, gate_prior: float = 0.0, gate_typicality: float = 0.0):
         super().__init__(depth, reflectance)
         from ..gate_data import check_gate_options
 
@@ -131,14 +135,47 @@ class AdaptiveFusion(_FrozenPair):
         if float(gate_prior) < 0:
             raise ConfigError(f"model.gate_prior={gate_prior}: a weight >= 0")
         self.gate_prior = float(gate_prior)
+        self.gate_typicality = float(gate_typicality)
+        if self.gate_typicality < 0:
+            raise ConfigError(f"model.gate_typicality={gate_typicality}: a weight >= 0 (0: off)")
         self._live_weights: torch.Tensor | None = None
         with torch.no_grad():
             probe = torch.zeros(1, 1, 32, 384)
             n_in = sum(m.forward_features(probe).numel() for m in (depth, reflectance))
         self.gate = nn.Sequential(nn.Linear(n_in, hidden), nn.ReLU(inplace=True),
                                   nn.Dropout(dropout), nn.Linear(hidden, 2))
+        self.typicality = self._typicality(probe) if self.gate_typicality else None
         self.last_weights: torch.Tensor | None = None
+        self.last_typicality: torch.Tensor | None = None  # (N, 2) of the last leaned batch
         self.last_probs: tuple[torch.Tensor, torch.Tensor] | None = None
+
+    def _typicality(self, probe: torch.Tensor) -> nn.ModuleList:
+        from ..typicality import Typicality
+
+        out = []
+        for name, m in (("depth", self.depth_model), ("reflectance", self.reflectance_model)):
+            if not hasattr(m, "embed"):
+                raise ConfigError(f"model.gate_typicality: the {name} member "
+                                  f"({type(m).__name__}) has no embed (the features its head "
+                                  "classifies) to measure typicality in")
+            with torch.no_grad():
+                f = m.forward_features(probe)
+                out.append(Typicality(m.classify(f).shape[1], m.embed(f).shape[1]))
+        return nn.ModuleList(out)
+
+    @torch.no_grad()
+    def fit_typicality(self, inputs, y: torch.Tensor) -> None:
+        """Each member's class means and covariance on the gate's scans (``inputs``:
+        :class:`~mpo_lightning.models.gate_data.GateInputs` of their first view)."""
+        for t, m, f in zip(self.typicality, (self.depth_model, self.reflectance_model),
+                           (inputs.depth, inputs.reflectance)):
+            z = torch.cat([m.embed(f[i:i + 512].float()) for i in range(0, len(f), 512)])
+            t.fit(z, y)
+
+    def typicality_scores(self, fd: torch.Tensor, fr: torch.Tensor) -> torch.Tensor:
+        """(N, 2): each member's standardised log Mahalanobis distance (high: atypical)."""
+        return torch.stack([t(m.embed(f.float())) for t, m, f in zip(
+            self.typicality, (self.depth_model, self.reflectance_model), (fd, fr))], 1)
 
     def weights(self, x: torch.Tensor) -> torch.Tensor:
         with torch.no_grad():
@@ -150,7 +187,18 @@ class AdaptiveFusion(_FrozenPair):
         # The gate is small: run it in fp32 so that (w_d, w_r) sums to 1 under bf16 autocast.
         f = torch.cat([torch.flatten(fd.detach(), 1), torch.flatten(fr.detach(), 1)], 1)
         with torch.autocast(f.device.type, enabled=False):
-            return self.gate(f.float()).softmax(-1)
+            return self.lean(self.gate(f.float()), fd, fr).softmax(-1)
+
+    def lean(self, logits: torch.Tensor, fd: torch.Tensor, fr: torch.Tensor) -> torch.Tensor:
+        """The gate's logits leaned by ``gate_typicality``, out of training only: on its own
+        training scans both members are typical, and the gate could learn only to undo it."""
+        if self.typicality is None or self.training or not self.gate_typicality:
+            return logits
+        s = self.typicality_scores(fd.detach(), fr.detach())
+        if not torch.compiler.is_exporting():
+            self.last_typicality = s.detach()
+        lean = self.gate_typicality / 2 * (s[:, 0] - s[:, 1])
+        return logits + torch.stack([-lean, lean], 1)
 
     def mix(self, w: torch.Tensor, pd: torch.Tensor, pr: torch.Tensor) -> torch.Tensor:
         """log(w_d p_d + w_r p_r), leaving ``w`` and the members' ``p`` for the callbacks."""

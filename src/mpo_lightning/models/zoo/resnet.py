@@ -65,8 +65,12 @@ class ResNet20(nn.Module):
         """No pool5 here: Grad-CAM on the last stage's output (8 x 96) stands in for it."""
         return {"": self.layers if layer == "pool5" else getattr(self, layer)}
 
+    def embed(self, features: torch.Tensor) -> torch.Tensor:
+        """The pooled features the head classifies."""
+        return torch.flatten(self.pool(features), 1)
+
     def classify(self, features: torch.Tensor) -> torch.Tensor:
-        return self.fc(torch.flatten(self.pool(features), 1))
+        return self.fc(self.embed(features))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.classify(self.forward_features(x))

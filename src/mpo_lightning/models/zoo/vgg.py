@@ -56,8 +56,12 @@ class VGG(nn.Module):
         """The layer Grad-CAM attributes to, per stream (one stream here)."""
         return {"": getattr(self.features, layer)}
 
+    def embed(self, features: torch.Tensor) -> torch.Tensor:
+        """fc1's output on pool5: the space the head classifies (and typicality is measured in)."""
+        return self.fc1(torch.flatten(self.rwmp_layer(features), 1))
+
     def classify(self, features: torch.Tensor) -> torch.Tensor:
-        return self.fc2(self.drop(self.fc1(torch.flatten(self.rwmp_layer(features), 1))))
+        return self.fc2(self.drop(self.embed(features)))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.classify(self.forward_features(x))
