@@ -29,6 +29,10 @@ def _members(part: dict) -> str:
             f"{100 * r['acc']:.1f} ({r['confidence']:.2f})")
 
 
+def _auroc(value: float | None) -> str:
+    return "n/a" if value is None else f"{value:.2f}"
+
+
 def gate_table(root: Path) -> str:
     """One Markdown table per variant of the adaptive fusion's runs under ``root``."""
     out = []
@@ -37,13 +41,16 @@ def gate_table(root: Path) -> str:
         views = f", {first['views']} view{'s' if first['views'] > 1 else ''} a scan"
         cross = f", cross-fitted in {first['folds']} groups of sets" if "folds" in first else ""
         val = all("val" in m["gate"] for m in folds.values())  # runs with a validation set
+        typ = all("typicality" in m["gate"]["test"] for m in folds.values())  # gate_typicality
         out += [f"**adaptive_fusion{f' ({variant})' if variant else ''}: the gate trained on "
                 f"`gate_data={first['data']}`{cross}{views}**", "",
                 "| fold | its data: depth / reflectance right, % (confidence) | exactly one right | "
                 + ("validation: depth / reflectance | exactly one right | " if val else "")
                 + "test: depth / reflectance right, % (confidence) | exactly one right | "
-                "AUROC of w_r | mean w_r | fusion, % |", "|---|---|---|---|---|---|---|---|"
-                + ("---|---|" if val else "")]
+                "AUROC of w_r | mean w_r | "
+                + ("typicality's AUROC for a wrong depth / reflectance | " if typ else "")
+                + "fusion, % |", "|---|---|---|---|---|---|---|---|"
+                + ("---|---|" if val else "") + ("---|" if typ else "")]
         aurocs, totals = [], []
         for fold in sorted(folds):
             m = folds[fold]
@@ -56,8 +63,10 @@ def gate_table(root: Path) -> str:
                        + (f"{_members(v)} | {100 * v['one_right']:.1f} % | " if val else "")
                        + f"{_members(t)} | "
                        f"{100 * t['one_right']:.1f} % ({round(t['one_right'] * t['n'])} scans) | "
-                       f"{'n/a' if au is None else f'{au:.2f}'} | {t['w_reflectance']:.2f} | "
-                       f"{m['total']:.2f} |")
+                       f"{_auroc(au)} | {t['w_reflectance']:.2f} | "
+                       + (" / ".join(_auroc(t["typicality"][k]["auroc_wrong"])
+                                     for k in ("depth", "reflectance")) + " | " if typ else "")
+                       + f"{m['total']:.2f} |")
         out += ["", f"Mean over {len(folds)} folds: fusion {np.mean(totals):.2f} %; AUROC "
                 f"{np.mean(aurocs):.2f} over the {len(aurocs)} folds where it is defined (min "
                 f"{min(aurocs):.2f})." if aurocs else "", ""]
