@@ -56,7 +56,7 @@ def plan(table: str, common: list[str], folds: list[int], extra: list[str],
     from omegaconf import OmegaConf
 
     from .runs.config import datamodule
-    from .runs.resume import config_key, finished_metrics
+    from .runs.resume import config_key, config_keys, finished_metrics
     from .runs.status import sweep_runs
 
     compose = fold_composer()
@@ -77,9 +77,9 @@ def plan(table: str, common: list[str], folds: list[int], extra: list[str],
         run_dir = Path(cfg.run_dir)
         if not (run_dir / "metrics.json").is_file():  # no key to compare: none computed
             return cfg, False, None
-        # the legacy key only where the key does not match (resolving a config takes ~0.1 s)
-        if any(finished_metrics(run_dir, config_key(cfg, legacy=legacy), fp) is not None
-               for legacy in (False, True)):
+        # the older keys only where the key does not match (resolving a config takes ~0.1 s)
+        if (finished_metrics(run_dir, config_key(cfg), fp) is not None
+                or finished_metrics(run_dir, config_keys(cfg)[1:], fp) is not None):
             return cfg, True, None
         try:
             other = json.loads((run_dir / "metrics.json").read_text()).get("precision") or "?"

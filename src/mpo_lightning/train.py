@@ -132,7 +132,7 @@ def train(cfg: DictConfig) -> dict:
                 from .data.rehearsal import parent_rehearsal  # rehearse what the parent learnt
 
                 cfg.data.rehearse = parent_rehearsal(parent["checkpoint"], f"init_from={cfg.init_from}")
-    keys, resumable = config_keys(cfg), config_keys(cfg, resumable=True)  # (key, legacy key)
+    keys, resumable = config_keys(cfg), config_keys(cfg, resumable=True)  # (key, older keys)
     key = keys[0]
     datamodule = data_module(cfg)
     data_fingerprint = datamodule.fingerprint()  # without building anything

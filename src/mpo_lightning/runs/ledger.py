@@ -61,7 +61,7 @@ def _rekeyed(path: Path) -> str | None:
         return None
     if "config_key" not in metrics:
         return None
-    new, legacy = config_keys(compose_train(overrides))
+    new, legacy, _ = config_keys(compose_train(overrides))
     if metrics["config_key"] != legacy or new == legacy:
         return None
     return json.dumps({**metrics, "config_key": new}, indent=2, default=str) + "\n"

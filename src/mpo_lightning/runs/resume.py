@@ -26,16 +26,22 @@ LATER_OPTIONS = (("data", "reflectance", "raw"), ("data", "randomize", "falloff"
                  ("variant", None), ("data", "mix_synthetic", 0.0), ("data", "rehearse", None),
                  ("data", "randomize", "variety", None), ("data", "augment", "sector_mix", None),
                  ("data", "randomize", "areas_per_set", None), ("data", "augment", "ray_drop", None),
-                 ("model", "gate_typicality", 0.0))
+                 ("model", "gate_typicality", 0.0), ("data", "world", "embedded"))
+# Options that keyed runs for a while before they joined LATER_OPTIONS: a run of those days holds
+# a key with the option in, at its off value too, and still counts as done (config_keys).
+KEYED_FOR_A_WHILE = (("data", "world", "embedded"),)  # 2026-12-23 to 2026-12-25
 
 
-def config_key(cfg: DictConfig, resumable: bool = False, legacy: bool = False) -> str:
+def config_key(cfg: DictConfig, resumable: bool = False, legacy: bool = False,
+               keyed_for_a_while: bool = False) -> str:
     """What decides a run's result: the resolved config without paths, worker counts and the
     profiles' per-model lookups (``*_by_model``: what they pick is in the resolved fields).
     ``resumable``: what a checkpoint must share to be trained on: the same, less how long and
     with what callbacks (raising ``trainer.max_epochs`` continues a run). ``legacy``: the key
     of runs written before 2026-12-17, which held the run's folder in every path derived from
-    it (checkpoint folder, logger, trainer root): a moved folder of runs trained again."""
+    it (checkpoint folder, logger, trainer root): a moved folder of runs trained again.
+    ``keyed_for_a_while``: the key of the days when the options of ``KEYED_FOR_A_WHILE`` were
+    keyed also at their off value."""
     c = OmegaConf.to_container(cfg if legacy else _placeless(cfg), resolve=True)
     optim = c.get("optim") or {}
     constant = optim.get("schedule", "constant") == "constant"
@@ -52,6 +58,8 @@ def config_key(cfg: DictConfig, resumable: bool = False, legacy: bool = False) -
     for k in ("cache_dir", "workers", "on_device"):
         c.get("data", {}).pop(k, None)
     for *parents, k, off in LATER_OPTIONS:  # at their off value: the key of before they existed
+        if keyed_for_a_while and (*parents, k, off) in KEYED_FOR_A_WHILE:
+            continue
         node = c
         for p in parents:
             node = node.get(p) or {}
@@ -72,9 +80,11 @@ def _placeless(cfg: DictConfig) -> DictConfig:
     return c
 
 
-def config_keys(cfg: DictConfig, resumable: bool = False) -> tuple[str, str]:
-    """The run's key and its legacy key (:func:`config_key`): a file of either is this run's."""
-    return config_key(cfg, resumable), config_key(cfg, resumable, legacy=True)
+def config_keys(cfg: DictConfig, resumable: bool = False) -> tuple[str, str, str]:
+    """The run's key, its legacy key and its key of the days of ``KEYED_FOR_A_WHILE``
+    (:func:`config_key`): a file of any is this run's."""
+    return (config_key(cfg, resumable), config_key(cfg, resumable, legacy=True),
+            config_key(cfg, resumable, keyed_for_a_while=True))
 
 
 def finished_metrics(run_dir: Path, key: str | tuple[str, ...], fingerprint: str | None = None

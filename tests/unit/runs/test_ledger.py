@@ -601,3 +601,36 @@ def test_the_rehearsal_table_is_the_ledger_s():
         assert sum(s["p_true"] for s in chosen) >= sum(s["p_true"] for s in zero)
     text = (REPO / "docs" / "real-data.md").read_text()
     assert text.count("data.mix_synthetic=0.9") >= 2  # both worked examples use it
+
+
+# runs of the ledger whose model changed since they were kept, on purpose (kept as the table's
+# row until run again): the adaptive fusion's gate before issue 54 (gate_data, gate_folds, views)
+CHANGED_SINCE_KEPT = {("table3", "adaptive_fusion")}
+
+
+@pytest.mark.parametrize("table", ["unimodal", "table3"])
+def test_the_ledger_s_runs_count_as_done_under_today_s_config(table):
+    """An option added after a run was kept must key it, at its off value, as before it existed
+    (resume.LATER_OPTIONS): one forgotten and ``reproduce`` trains the whole ledger again."""
+    from mpo_lightning import reproduce
+
+    root = LEDGER / "32-true"
+    common = ["experiment=quick", f"experiment_name={table}_quick", f"paths.output_root={root}",
+              "data=synthetic"]
+    runs = reproduce.plan(table, common, list(range(10)), ["trainer.precision=32-true"])
+    undone = [str(Path(r["cfg"].run_dir).relative_to(root)) for r in runs if not r["done"]
+              and (table, r["cfg"].model.name) not in CHANGED_SINCE_KEPT]
+    assert runs and not undone, f"{len(undone)} ledger runs train again, first: {undone[:3]}"
+
+
+@pytest.mark.parametrize("seed", sorted(int(p.name.split("=")[1]) for p in
+                                        (LEDGER / "sim2real" / "32-true").glob("seed=*")))
+def test_the_ledger_s_sim2real_runs_count_as_done_under_today_s_config(seed):
+    """Trained while ``data.world`` was keyed at its off value too (resume.KEYED_FOR_A_WHILE)."""
+    from mpo_lightning.runs.config import compose_train
+    from mpo_lightning.runs.resume import config_keys, finished_metrics
+    from mpo_lightning.sim2real import train_overrides
+
+    root = LEDGER / "sim2real" / "32-true" / f"seed={seed}"
+    cfg = compose_train(train_overrides(Path(f"'{root}'"), [f"seed={seed}", "trainer.precision=32-true"]))
+    assert finished_metrics(Path(cfg.run_dir), config_keys(cfg)) is not None, cfg.run_dir
