@@ -13,11 +13,12 @@ model:
   gate_folds: 2
   gate_views: 1            # views of each gate scan: itself, then random flips and shifts
   # x the KL divergence of the gate's weights from (1/2, 1/2): a pull to even weights that the
-  # data must outweigh (0: the paper's gate)
-  gate_prior: ${oc.select:gate_by_model.adaptive_fusion.prior,0.0}
+  # data must outweigh (0: the paper's gate; 0.05 chosen on the development world, docs/models.md)
+  gate_prior: ${oc.select:gate_by_model.adaptive_fusion.prior,0.05}
   # out of training, + this x (s_depth - s_reflectance) on the gate's log-odds of reflectance,
   # s a member's typicality (standardised log Mahalanobis distance of its fc1 features to the
-  # gate's scans' class means; high: unlike what it trained on). 0: off, the paper's gate
-  gate_typicality: ${oc.select:gate_by_model.adaptive_fusion.typicality,0.0}
+  # gate's scans' class means; high: unlike what it trained on). 0: off, the paper's gate;
+  # 1 chosen with the prior on the development world
+  gate_typicality: ${oc.select:gate_by_model.adaptive_fusion.typicality,1.0}
 data:
   modality: both

@@ -17,7 +17,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from .core.cli import Option, parse_options, parse_range, run_tool, split_overrides
+from .core.cli import Option, override, parse_options, parse_range, run_tool, split_overrides
 from .core.errors import ConfigError
 from .paper.tables import load_table, table_names, write_tables
 from .runs.estimate import estimate
@@ -227,7 +227,7 @@ def run(table: str, outputs: Path, quick: bool, data: str, data_root: str | None
     experiment_name = f"{table}_quick" if quick else table
     profile = "quick" if quick else "paper"
     common = [f"experiment={profile}", f"experiment_name={experiment_name}",
-              f"paths.output_root={outputs}", f"data={data}",
+              override("paths.output_root", outputs), f"data={data}",
               *([f"data.root={data_root}"] if data_root else [])]
     extra = folder_precision(outputs, extra)
     fold_list = parse_range(folds)

@@ -17,7 +17,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from .core.cli import Option, parse_options, run_tool, split_overrides
+from .core.cli import Option, override, parse_options, run_tool, split_overrides
 from .core.errors import ConfigError
 from .core.io import atomic_write_text
 
@@ -28,7 +28,7 @@ PRECISION = "32"  # predict's precision=: the table in fp32 on any CPU
 
 
 def train_overrides(outputs: Path, extra: list[str]) -> list[str]:
-    return [f"experiment={PROFILE}", f"experiment_name={PROFILE}", f"paths.output_root={outputs}",
+    return [f"experiment={PROFILE}", f"experiment_name={PROFILE}", override("paths.output_root", outputs),
             *extra]
 
 OPTIONS = [

@@ -21,6 +21,18 @@ _KEY = re.compile(r"^[A-Za-z_][\w-]*$")
 _BOOL_WORDS = ("true", "false", "1", "0", "yes", "no")
 
 
+_PLAIN_VALUE = re.compile(r"[\w\-+./:~@]+")  # what Hydra's override grammar reads as it is
+
+
+def override(key: str, value: Any) -> str:
+    """``key=value`` as a Hydra override, the value quoted where the grammar would read it
+    otherwise: a folder named ``seed=0`` or with a space or a comma in it."""
+    text = str(value)
+    if _PLAIN_VALUE.fullmatch(text):
+        return f"{key}={text}"
+    return f"{key}='" + text.replace("'", "\\'") + "'"
+
+
 def parse_range(text: str, key: str = "folds") -> list[int]:
     """``"0..9"`` -> [0, ..., 9] (inclusive); ``"3"`` -> [3]; ``"1,4"`` -> [1, 4]."""
     out = []

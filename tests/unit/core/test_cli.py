@@ -81,3 +81,14 @@ def test_key_values_of_the_docstring_commands_keep_their_usage():
         with pytest.raises(ConfigError) as err:
             parse_key_values(argv, ("ckpt", "out"), {"batch_size": "16"}, "USAGE TEXT")
         assert str(err.value) == f"{first}\nUSAGE TEXT"
+
+
+@pytest.mark.parametrize("folder", ["runs/seed=0", "my runs/a,b", "it's", "plain/runs-1.2"])
+def test_a_folder_reaches_the_config_as_it_is_named(folder, tmp_path):
+    """``sim2real outputs=results/sim2real/seed=0`` composes (Hydra read the ``=`` as its own)."""
+    from mpo_lightning.runs.config import compose_train
+    from mpo_lightning.sim2real import train_overrides
+
+    cfg = compose_train(train_overrides(tmp_path / folder, []))
+    assert cfg.paths.output_root == str(tmp_path / folder)
+    assert cfg.run_dir == f"{tmp_path / folder}/sim2real/vgg/depth/fold=0"

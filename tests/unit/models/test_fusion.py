@@ -37,6 +37,18 @@ def test_gate_weights_are_a_distribution_and_only_the_gate_trains():
     torch.testing.assert_close(logp.exp().sum(-1), torch.ones(5), rtol=1e-4, atol=1e-4)
 
 
+def test_the_gate_takes_its_stored_float16_features_under_bf16_autocast():
+    # the gate's training batches hold float16 pool5 (gate_data); autocast's cat refused them
+    d, r = members()
+    fused = AdaptiveFusion(d, r).train()
+    with torch.no_grad():
+        fd, fr = fused.member_features(torch.rand(3, 2, 32, 384))
+    with torch.autocast("cpu", torch.bfloat16):
+        w = fused._gate(fd.half(), fr.half())
+    assert w.dtype == torch.float32
+    torch.testing.assert_close(w.sum(-1), torch.ones(3))
+
+
 class _TwoPassGate(AdaptiveFusion):
     """The gate as it was: its own trunk passes under no_grad, then each member whole."""
 
@@ -146,10 +158,17 @@ def test_member_fusions_from_checkpoints(cache_dir, tmp_path, table3_tiny):
     members = [f"model.members.depth.ckpt='{depth0}'", f"model.members.reflectance.ckpt='{refl0}'"]
     # the same members named by path, in this process, with Grad-CAM and the rotation sweep
     # through the gate (the sweeps above leave both out), leaned by the members' typicality
-    train(tiny_config("model=adaptive_fusion", "model.gate_typicality=1", *members,
+    # (the default gate: prior and lean)
+    train(tiny_config("model=adaptive_fusion", *members,
                       cache_dir=cache_dir, output_root=tmp_path))
     run = tmp_path / "default" / "adaptive_fusion" / "both" / "fold=0"
     ada = json.loads((run / "metrics.json").read_text())
+    assert (ada["config"]["model"]["gate_prior"], ada["config"]["model"]["gate_typicality"]) == (0.05, 1.0)
+    # table3's row of the paper's gate beside it: its own folder, neither prior nor lean
+    paper_run = table3 / "paper_gate" / "adaptive_fusion" / "both" / "fold=0"
+    paper = json.loads((paper_run / "metrics.json").read_text())
+    assert (paper["config"]["model"]["gate_prior"], paper["config"]["model"]["gate_typicality"]) == (0, 0)
+    assert paper["config"]["variant"] == "paper_gate" and "typicality" not in paper["gate"]["test"]
     from mpo_lightning.models.checkpoints import read_checkpoint
 
     state = read_checkpoint(run / "checkpoints" / "best.ckpt")["state_dict"]

@@ -139,14 +139,14 @@ def test_reproduce_plans_runs_and_tabulates_one_fold(table3_tiny, monkeypatch, c
     monkeypatch.chdir(tmp_path)
     assert table3_tiny["rc"] == 0, table3_tiny["out"][-3000:]
     out = table3_tiny["out"]
-    assert "plan: table3 (quick profile), 4 sweeps, 6 runs over folds 0; 0 already done" in out
+    assert "plan: table3 (quick profile), 5 sweeps, 7 runs over folds 0; 0 already done" in out
     assert "estimate: about" in out and "testing (the rotation sweep and Grad-CAM included)" in out
     assert re.search(r"^  adaptive_fusion +\d+ min \d+ s$", out, re.M)  # and per model
     md = (tmp_path / "table3_quick" / "table3.md").read_text()
-    assert md.count("| 1/1 |") == 6 and "QUICK profile" in md and "SGD lr 0.01, cosine" in md
+    assert md.count("| 1/1 |") == 7 and "QUICK profile" in md and "SGD lr 0.01, cosine" in md
     split = args.index("--")
     assert reproduce.main([*args[:split], "--plan", *args[split:]]) == 0
-    assert "6 runs over folds 0; 6 already done" in capsys.readouterr().out
+    assert "7 runs over folds 0; 7 already done" in capsys.readouterr().out
     # the same runs planned in the other precision (trainer.precision defaults to what the
     # machine does fast): other settings, and the plan says how to count them
     theirs = json.loads(next((tmp_path / "table3_quick").rglob("metrics.json")).read_text())["precision"]
@@ -156,7 +156,7 @@ def test_reproduce_plans_runs_and_tabulates_one_fold(table3_tiny, monkeypatch, c
         assert reproduce.main([*args[:split], "--plan", *args[split:],
                                f"trainer.precision={other}"]) == 0
     out = capsys.readouterr().out
-    assert "0 already done" in out and "6 runs hold a metrics.json of other settings" in out
+    assert "0 already done" in out and "7 runs hold a metrics.json of other settings" in out
     assert (f"those were trained in {theirs}, this plan trains in {other} (trainer.precision, by "
             f"default what this machine does fast); to count them: -- trainer.precision={theirs}") in out
     # run again in full: no sweep is started for runs that are all done, and the table is
@@ -164,7 +164,7 @@ def test_reproduce_plans_runs_and_tabulates_one_fold(table3_tiny, monkeypatch, c
     (tmp_path / "table3_quick" / "table3.md").unlink()
     assert reproduce.main(args) == 0
     again = capsys.readouterr().out
-    assert "$ -m mpo_lightning.train" not in again and again.count("runs done, not started") == 4
+    assert "$ -m mpo_lightning.train" not in again and again.count("runs done, not started") == 5
     assert (tmp_path / "table3_quick" / "table3.md").read_text() == md
     # the uni-modal table shares two of these runs (vgg on depth, vgg_hcc_rwmp on
     # reflectance): planned as reused, not trained again, and once adopted they are its own
@@ -249,7 +249,7 @@ def test_a_member_without_its_checkpoint_is_trained_not_adopted(table3_tiny, tmp
     out = capsys.readouterr().out
     assert "1 finished runs have no best.ckpt, which this table's member fusions load" in out
     # once its fusions are done, a member's checkpoint is needed by none
-    for fusion in ("softmax_average", "adaptive_fusion"):
+    for fusion in ("softmax_average", "adaptive_fusion", "paper_gate"):  # the last, a variant's folder
         shutil.copytree(src / fusion, tmp_path / "table3_quick" / fusion)
     runs = reproduce.plan("table3", common, [0], args[split + 1:], ("unimodal_quick",))
     assert not any(r.get("no_checkpoint") for r in runs)

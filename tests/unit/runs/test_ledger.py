@@ -632,5 +632,5 @@ def test_the_ledger_s_sim2real_runs_count_as_done_under_today_s_config(seed):
     from mpo_lightning.sim2real import train_overrides
 
     root = LEDGER / "sim2real" / "32-true" / f"seed={seed}"
-    cfg = compose_train(train_overrides(Path(f"'{root}'"), [f"seed={seed}", "trainer.precision=32-true"]))
+    cfg = compose_train(train_overrides(root, [f"seed={seed}", "trainer.precision=32-true"]))
     assert finished_metrics(Path(cfg.run_dir), config_keys(cfg)) is not None, cfg.run_dir

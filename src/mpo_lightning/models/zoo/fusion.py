@@ -185,9 +185,11 @@ class AdaptiveFusion(_FrozenPair):
     def _gate(self, fd: torch.Tensor, fr: torch.Tensor) -> torch.Tensor:
         # detached: no gradient reaches the members through the gate (nor Grad-CAM's pool5).
         # The gate is small: run it in fp32 so that (w_d, w_r) sums to 1 under bf16 autocast.
-        f = torch.cat([torch.flatten(fd.detach(), 1), torch.flatten(fr.detach(), 1)], 1)
-        with torch.autocast(f.device.type, enabled=False):
-            return self.lean(self.gate(f.float()), fd, fr).softmax(-1)
+        # Cast before cat: autocast's cat refuses the gate data's float16 pool5 beside bf16.
+        with torch.autocast(fd.device.type, enabled=False):
+            f = torch.cat([torch.flatten(fd.detach(), 1).float(),
+                           torch.flatten(fr.detach(), 1).float()], 1)
+            return self.lean(self.gate(f), fd, fr).softmax(-1)
 
     def lean(self, logits: torch.Tensor, fd: torch.Tensor, fr: torch.Tensor) -> torch.Tensor:
         """The gate's logits leaned by ``gate_typicality``, out of training only: on its own
