@@ -334,7 +334,7 @@ def test_the_readme_s_headline_table_is_the_ledger_s_table3():
     rows = [[c.strip() for c in line.split("|")[1:-1]] for line in kept
             if line.startswith(("| depth", "| reflectance"))]
     want = [[r[0], r[1], r[-1].split(" (")[0], r[-1].split(" (")[1].split(",")[0]] for r in rows]
-    assert ours == want and len(want) == 6
+    assert ours == want and len(want) == 7
 
 
 def test_the_heldout_world_s_tables_are_the_ledger_s():
@@ -603,11 +603,6 @@ def test_the_rehearsal_table_is_the_ledger_s():
     assert text.count("data.mix_synthetic=0.9") >= 2  # both worked examples use it
 
 
-# runs of the ledger whose model changed since they were kept, on purpose (kept as the table's
-# row until run again): the adaptive fusion's gate before issue 54 (gate_data, gate_folds, views)
-CHANGED_SINCE_KEPT = {("table3", "adaptive_fusion")}
-
-
 @pytest.mark.parametrize("table", ["unimodal", "table3"])
 def test_the_ledger_s_runs_count_as_done_under_today_s_config(table):
     """An option added after a run was kept must key it, at its off value, as before it existed
@@ -618,8 +613,7 @@ def test_the_ledger_s_runs_count_as_done_under_today_s_config(table):
     common = ["experiment=quick", f"experiment_name={table}_quick", f"paths.output_root={root}",
               "data=synthetic"]
     runs = reproduce.plan(table, common, list(range(10)), ["trainer.precision=32-true"])
-    undone = [str(Path(r["cfg"].run_dir).relative_to(root)) for r in runs if not r["done"]
-              and (table, r["cfg"].model.name) not in CHANGED_SINCE_KEPT]
+    undone = [str(Path(r["cfg"].run_dir).relative_to(root)) for r in runs if not r["done"]]
     assert runs and not undone, f"{len(undone)} ledger runs train again, first: {undone[:3]}"
 
 
