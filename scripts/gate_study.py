@@ -1,7 +1,8 @@
 """The adaptive fusion's gate, measured (issue 54): for each fold, what the gate trains on
 (``model.gate_data``, ``gate_folds``, ``gate_views``) and what else might help it generalise
-(an entropy term, a temperature, dropping one member's features, the members' typicality),
-each fitted as ``train``
+(an entropy term, a temperature, dropping one member's features, the members' typicality,
+extra views of the training scans corrupted so that one member may fail: ``train:2:V:NAME``,
+``CORRUPTIONS``), each fitted as ``train``
 fits it (Lightning, the quick profile's schedule) over several seeds and scored on the fold's
 test scans: accuracy, the AUROC of w_reflectance where exactly one member is right, and the
 members' and softmax average's accuracy beside it. Choose on a development world
@@ -28,16 +29,26 @@ import torch
 
 from mpo_lightning.callbacks.gate import gate_auroc, typicality_diagnosis
 from mpo_lightning.core.cli import parse_range
+from mpo_lightning.data.augment import check_augment, domain_randomize, flip_and_shift
 from mpo_lightning.models import load_member
 from mpo_lightning.models.gate_data import (
     GateDataModule,
     GateInputs,
     gate_datamodule,
     member_outputs,
+    summary,
 )
 from mpo_lightning.models.module import PlaceClassifier
 from mpo_lightning.models.zoo.fusion import AdaptiveFusion
 from mpo_lightning.runs.config import compose_train, datamodule
+
+# corruptions of the gate's extra views (a data.augment spec, drawn per scan; fixed before any
+# was measured): scans the members never fitted, on which one of them may fail
+CORRUPTIONS = {"scale": {"depth_scale": [0.7, 1.4]},
+               "drop": {"ray_drop": 0.3},
+               "gain": {"intensity_gain": [0.5, 2.0]},
+               "all": {"depth_scale": [0.7, 1.4], "ray_drop": 0.3, "intensity_gain": [0.5, 2.0],
+                       "range_cut": [0.4, 1.0]}}
 
 # gate variants beyond the data: name -> (model.gate_prior, temperature, member dropout,
 # model.gate_typicality)
@@ -65,6 +76,34 @@ class Variant(AdaptiveFusion):
             fd = fd * ~(drop & which)[:, None]
             fr = fr * ~(drop & ~which)[:, None]
         return self.lean(self.gate(torch.cat([fd, fr], 1)) / self.temperature, fd5, fr5).softmax(-1)
+
+
+def corrupted_views(x: torch.Tensor, n_views: int, seed: int, spec: dict) -> list[torch.Tensor]:
+    """``views`` (the scan, then flips and shifts), each view after the first then corrupted
+    by ``spec`` with the view's own generator, drawn per scan."""
+    out = [x]
+    for v in range(1, n_views):
+        g = torch.Generator().manual_seed(seed * 1009 + v)  # as views draws view v
+        flip = torch.rand(len(x), generator=g) < 0.5
+        shift = torch.randint(0, x.shape[-1], (len(x),), generator=g)
+        xv = flip_and_shift(x, flip.to(x.device), shift.to(x.device))
+        out.append(domain_randomize(xv.cpu().float(), spec, 0, 1, generator=g).to(x.device, x.dtype))
+    return out
+
+
+def corrupted_datamodule(net, dm, corruption: str, n_views: int, seed: int = 0) -> GateDataModule:
+    """The members' training scans as ``train`` with ``model.gate_corrupt`` gives them, each
+    ``n_views`` times: the scan, then flipped and shifted views with ``CORRUPTIONS[corruption]``
+    drawn per scan."""
+    x, y = dm.tensors("train")
+    xs = corrupted_views(x, n_views, seed, check_augment(CORRUPTIONS[corruption]))
+    inputs = [member_outputs(net, xv, 256) for xv in xs]
+    inputs = GateInputs(*(torch.cat(p) for p in zip(*inputs)))
+    yv = y.cpu().repeat(len(xs))
+    info = {"data": f"train+{corruption}", "views": len(xs), "scans": len(y),
+            "train": summary(inputs.p_depth, inputs.p_reflectance, yv),
+            "corrupted": summary(inputs.p_depth[len(y):], inputs.p_reflectance[len(y):], yv[len(y):])}
+    return GateDataModule(dm, inputs, yv, int(dm.hparams.batch_size), info)
 
 
 def fit_gate(net: Variant, gate_dm, cfg, entropy: float, seed: int) -> None:
@@ -99,7 +138,8 @@ def main() -> None:
     ap.add_argument("--sim-seed", type=int, default=1)
     ap.add_argument("--folds", default="0..4", help="e.g. 0..4 or 1,3,4")
     ap.add_argument("--data", default="train:2:1,oof:2:1",
-                    help="gate data variants: MODE[:FOLDS:VIEWS], comma-separated")
+                    help="gate data variants: MODE[:FOLDS:VIEWS], comma-separated, or "
+                    "train:2:VIEWS:CORRUPTION (views 2.. corrupted: " + ", ".join(CORRUPTIONS) + ")")
     ap.add_argument("--regularisers", default=",".join(REGULARISERS))
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--out", type=Path, required=True)
@@ -128,7 +168,22 @@ def main() -> None:
         row["members"] = {**{m: float(r.float().mean()) for m, r in right.items()},
                           "softmax_average": float(average.float().mean()),
                           "one_right": float((right["depth"] ^ right["reflectance"]).float().mean())}
-        specs = [(spec.split(":") + ["2", "1"])[:3] for spec in args.data.split(",")]
+        specs = [(spec.split(":") + ["2", "1"])[:3] for spec in args.data.split(",")
+                 if spec.count(":") < 3]
+        for spec in args.data.split(","):
+            if spec.count(":") == 3:  # train with corrupted views
+                _, _, v, corruption = spec.split(":")
+                net = Variant(*nets, gate_typicality=1.0)
+                start = time.perf_counter()
+                gate_dm = corrupted_datamodule(net, dm, corruption, int(v))
+                built = time.perf_counter() - start
+                n = gate_dm.info["scans"]
+                net.fit_typicality(GateInputs(*(t[:n] for t in gate_dm.inputs)), gate_dm.y[:n])
+                c = gate_dm.info["corrupted"]
+                print(f"fold {fold} {spec}: corrupted views depth {c['depth']['acc'] * 100:.1f} %, "
+                      f"reflectance {c['reflectance']['acc'] * 100:.1f} %, exactly one right "
+                      f"{c['one_right'] * 100:.1f} % ({built:.0f} s)", flush=True)
+                run_variants(args, net, gate_dm, cfg, test, y_test, row, spec, built, fold)
         for mode, k in dict.fromkeys((m, k) for m, k, _ in specs):
             # built once with the most views; view v of a scan is the same for any count
             most = max(int(v) for m, kk, v in specs if (m, kk) == (mode, k))
@@ -151,29 +206,31 @@ def main() -> None:
             for v in sorted({int(v) for m, kk, v in specs if (m, kk) == (mode, k)}):
                 gate_dm = GateDataModule(dm, GateInputs(*(t[:v * n] for t in full.inputs)),
                                          full.y[:v * n], full.batch_size, full.info)
-                spec = f"{mode}:{k}:{v}"
-                for name in args.regularisers.split(","):
-                    entropy, temperature, dropout, beta = REGULARISERS[name]
-                    net.set_variant(temperature, dropout)
-                    net.gate_typicality = beta
-                    runs = []
-                    for s in range(args.seeds):
-                        fit_gate(net, gate_dm, cfg, entropy, seed=s)
-                        runs.append(score(net, test, y_test))
-                    key = f"{spec}/{name}"
-                    row[key] = {"runs": runs, "built_s": round(built, 1),
-                                "gate_train": full.info["train"]}
-                    aurocs = [r["auroc"] for r in runs if r["auroc"] is not None]
-                    print(f"fold {fold} {key:24s} acc {np.mean([r['acc'] for r in runs]) * 100:6.2f} "
-                          f"auroc {np.mean(aurocs) if aurocs else float('nan'):.3f} "
-                          f"w_r {np.mean([r['w_reflectance'] for r in runs]):.2f}  "
-                          f"(members {row['members']['depth'] * 100:.1f} / "
-                          f"{row['members']['reflectance'] * 100:.1f}, average "
-                          f"{row['members']['softmax_average'] * 100:.1f}; data {built:.0f} s)",
-                          flush=True)
+                run_variants(args, net, gate_dm, cfg, test, y_test, row, f"{mode}:{k}:{v}", built, fold)
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(results, indent=1))
     summarise(results)
+
+
+def run_variants(args, net, gate_dm, cfg, test, y_test, row, spec, built, fold) -> None:
+    for name in args.regularisers.split(","):
+        entropy, temperature, dropout, beta = REGULARISERS[name]
+        net.set_variant(temperature, dropout)
+        net.gate_typicality = beta
+        runs = []
+        for s in range(args.seeds):
+            fit_gate(net, gate_dm, cfg, entropy, seed=s)
+            runs.append(score(net, test, y_test))
+        key = f"{spec}/{name}"
+        row[key] = {"runs": runs, "built_s": round(built, 1), "gate_train": gate_dm.info["train"]}
+        aurocs = [r["auroc"] for r in runs if r["auroc"] is not None]
+        print(f"fold {fold} {key:24s} acc {np.mean([r['acc'] for r in runs]) * 100:6.2f} "
+              f"auroc {np.mean(aurocs) if aurocs else float('nan'):.3f} "
+              f"w_r {np.mean([r['w_reflectance'] for r in runs]):.2f}  "
+              f"(members {row['members']['depth'] * 100:.1f} / "
+              f"{row['members']['reflectance'] * 100:.1f}, average "
+              f"{row['members']['softmax_average'] * 100:.1f}; data {built:.0f} s)",
+              flush=True)
 
 
 def summarise(results: dict) -> None:

@@ -7,11 +7,14 @@ data:
   preset: full
 trainer:
   max_epochs: 300
-# The paper's gate: trained on the members' training scans, with nothing pulling its weights
-# to even ones nor leaning them by the members' typicality (the profile's own choice: a lookup, left out of every other model's config key)
+# The paper's gate: trained on the members' training scans, each once and as it is, with
+# nothing pulling its weights to even ones nor leaning them by the members' typicality (the
+# profile's own choice: a lookup, left out of every other model's config key)
 gate_by_model:
   adaptive_fusion:
     data: train
+    views: 1
+    corrupt: null
     prior: 0.0
     typicality: 0.0
 callbacks:

@@ -11,7 +11,12 @@ model:
   # of the training sets); a profile may set its own (gate_by_model, a lookup)
   gate_data: ${oc.select:gate_by_model.adaptive_fusion.data,train}
   gate_folds: 2
-  gate_views: 1            # views of each gate scan: itself, then random flips and shifts
+  # views of each gate scan: itself, then random flips and shifts, each corrupted by gate_corrupt
+  # (a data.augment spec, drawn per scan; null: none): scans the members never fitted, where
+  # one of them may fail. 3 views and this corruption chosen on the development world
+  # (docs/models.md); the paper's gate: 1 view, none
+  gate_views: ${oc.select:gate_by_model.adaptive_fusion.views,3}
+  gate_corrupt: '${oc.select:gate_by_model.adaptive_fusion.corrupt,{depth_scale: [0.7, 1.4], ray_drop: 0.3, intensity_gain: [0.5, 2.0], range_cut: [0.4, 1.0]}}'
   # x the KL divergence of the gate's weights from (1/2, 1/2): a pull to even weights that the
   # data must outweigh (0: the paper's gate; 0.05 chosen on the development world, docs/models.md)
   gate_prior: ${oc.select:gate_by_model.adaptive_fusion.prior,0.05}

@@ -30,34 +30,35 @@ AUGMENT_KEYS = ("depth_scale", "bottom_rows", "top_rows", "intensity_gain", "ran
                 "ray_drop")
 
 
-def check_augment(spec: dict | None) -> dict:
-    """``data.augment`` as a dict of its known keys (absent or null: off), each checked."""
+def check_augment(spec: dict | None, where: str = "data.augment") -> dict:
+    """``data.augment`` (or ``where``, another option of the same form) as a dict of its known
+    keys (absent or null: off), each checked."""
     from ..core.errors import ConfigError
 
     spec = {k: v for k, v in dict(spec or {}).items() if v not in (None, 0, False)}
     unknown = sorted(set(spec) - set(AUGMENT_KEYS))
     if unknown:
-        raise ConfigError(f"data.augment.{unknown[0]}: no such option ({', '.join(AUGMENT_KEYS)})")
+        raise ConfigError(f"{where}.{unknown[0]}: no such option ({', '.join(AUGMENT_KEYS)})")
     for key in ("depth_scale", "intensity_gain", "range_cut"):
         if key in spec:
             lo, hi = (float(v) for v in spec[key])
             if not 0 < lo <= hi or (key == "range_cut" and hi > 1):
-                raise ConfigError(f"data.augment.{key}={spec[key]}: [lo, hi] with 0 < lo <= hi"
+                raise ConfigError(f"{where}.{key}={spec[key]}: [lo, hi] with 0 < lo <= hi"
                                   + (" <= 1 (of the sensor's maximum range)" if key == "range_cut" else ""))
             spec[key] = (lo, hi)
     for key in ("bottom_rows", "top_rows"):
         if key in spec and int(spec[key]) < 0:
-            raise ConfigError(f"data.augment.{key}={spec[key]}: a number of rows >= 0")
+            raise ConfigError(f"{where}.{key}={spec[key]}: a number of rows >= 0")
     if "sector_mix" in spec:
         m = spec["sector_mix"]
         if isinstance(m, bool) or not isinstance(m, (int, float)) or not 0 < m <= 1:
-            raise ConfigError(f"data.augment.sector_mix={m}: the largest share of the panorama "
+            raise ConfigError(f"{where}.sector_mix={m}: the largest share of the panorama "
                               "taken from another scan, in (0, 1]")
         spec["sector_mix"] = float(m)
     if "ray_drop" in spec:
         r = spec["ray_drop"]
         if isinstance(r, bool) or not isinstance(r, (int, float)) or not 0 < r < 1:
-            raise ConfigError(f"data.augment.ray_drop={r}: the largest share of a scan's returns "
+            raise ConfigError(f"{where}.ray_drop={r}: the largest share of a scan's returns "
                               "lost, in (0, 1)")
         spec["ray_drop"] = float(r)
     return spec

@@ -14,9 +14,11 @@ which member to trust (docs/models.md). The gate's input stays the paper's: the 
 members' pool5 of each scan.
 
 The members run once over every gate scan (``gate_views`` views of it: the scan, then random
-flips and shifts as training batches have), and the gate trains on their outputs, so an epoch
-of the gate costs no member pass. Those outputs travel as :class:`GateInputs` batches, which
-:class:`~mpo_lightning.models.zoo.fusion.AdaptiveFusion` takes in place of scans."""
+flips and shifts as training batches have, each corrupted by ``gate_corrupt``: scans the
+members never fitted, on which one of them fails more often), and the gate trains on their
+outputs, so an epoch of the gate costs no member pass. Those outputs travel as
+:class:`GateInputs` batches, which :class:`~mpo_lightning.models.zoo.fusion.AdaptiveFusion`
+takes in place of scans."""
 
 from __future__ import annotations
 
@@ -51,6 +53,20 @@ class GateInputs(NamedTuple):
     p_reflectance: torch.Tensor
 
 
+def check_gate_corrupt(spec: dict | None, gate_views: int) -> dict:
+    """``model.gate_corrupt``: a ``data.augment`` spec for the gate's extra views (empty: off)."""
+    from ..data.augment import check_augment
+
+    spec = check_augment(spec, "model.gate_corrupt")
+    if "sector_mix" in spec:
+        raise ConfigError("model.gate_corrupt.sector_mix: mixes labels, which a view of one scan "
+                          "cannot; the other options of data.augment apply")
+    if spec and gate_views < 2:
+        raise ConfigError(f"model.gate_corrupt: corrupts the views after the scan itself, but "
+                          f"model.gate_views={gate_views}; set it to 2 or more")
+    return spec
+
+
 def check_gate_options(gate_data: str, gate_folds: int, gate_views: int) -> tuple[str, int, int]:
     if gate_data not in GATE_DATA:
         raise ConfigError(f"model.gate_data={gate_data!r}: choose train (the members' training "
@@ -79,17 +95,22 @@ def member_recipe(spec: dict, modality: str) -> dict:
             "batch_size": int(data.get("batch_size") or 64), "path": str(spec["ckpt"])}
 
 
-def views(x: torch.Tensor, n_views: int, seed: int) -> list[torch.Tensor]:
+def views(x: torch.Tensor, n_views: int, seed: int, corrupt: dict | None = None) -> list[torch.Tensor]:
     """``n_views`` views of every scan: the scan itself, then random flips and circular
-    shifts (seeded per view), as the training batches' augmentation draws them."""
-    from ..data.augment import flip_and_shift
+    shifts (seeded per view), as the training batches' augmentation draws them, each then
+    corrupted by ``corrupt`` (a checked ``model.gate_corrupt`` spec, drawn per scan) where
+    given: scans the members never fitted, on which one of them may fail."""
+    from ..data.augment import domain_randomize, flip_and_shift
 
     out = [x]
     for v in range(1, n_views):
         g = torch.Generator().manual_seed(seed * 1009 + v)
         flip = torch.rand(len(x), generator=g) < 0.5
         shift = torch.randint(0, x.shape[-1], (len(x),), generator=g)
-        out.append(flip_and_shift(x, flip.to(x.device), shift.to(x.device)))
+        xv = flip_and_shift(x, flip.to(x.device), shift.to(x.device))
+        if corrupt:  # on the CPU, where the seeded generator lives
+            xv = domain_randomize(xv.cpu().float(), corrupt, 0, 1, generator=g).to(x.device, x.dtype)
+        out.append(xv)
     return out
 
 
@@ -296,11 +317,15 @@ def gate_datamodule(fusion, base, members: dict, run_dir: Path | None, trainer_k
     x, y = base.tensors(split)
     if len(y) == 0:
         raise ConfigError(f"model.gate_data={mode}: the fold has no {split} scans")
-    x_views = views(x, fusion.gate_views, seed)
+    x_views = views(x, fusion.gate_views, seed, fusion.gate_corrupt)
     inputs = [member_outputs(fusion, xv, int(base.hparams.eval_batch_size), bf16) for xv in x_views]
     inputs = GateInputs(*(torch.cat(p) for p in zip(*inputs)))
     yv = y.repeat(len(x_views)).cpu()
     info = {"data": mode, "views": len(x_views), "scans": len(y)}
+    if fusion.gate_corrupt:
+        info["corrupt"] = {k: list(v) if isinstance(v, tuple) else v for k, v in fusion.gate_corrupt.items()}
+        n = len(y)
+        info["corrupted_views"] = summary(inputs.p_depth[n:], inputs.p_reflectance[n:], yv[n:])
     if mode == "oof":
         info["folds"] = fusion.gate_folds
         info["members_own"] = summary(inputs.p_depth, inputs.p_reflectance, yv)

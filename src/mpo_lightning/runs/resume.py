@@ -26,7 +26,8 @@ LATER_OPTIONS = (("data", "reflectance", "raw"), ("data", "randomize", "falloff"
                  ("variant", None), ("data", "mix_synthetic", 0.0), ("data", "rehearse", None),
                  ("data", "randomize", "variety", None), ("data", "augment", "sector_mix", None),
                  ("data", "randomize", "areas_per_set", None), ("data", "augment", "ray_drop", None),
-                 ("model", "gate_typicality", 0.0), ("data", "world", "embedded"))
+                 ("model", "gate_typicality", 0.0), ("data", "world", "embedded"),
+                 ("model", "gate_corrupt", None))
 # Options that keyed runs for a while before they joined LATER_OPTIONS: a run of those days holds
 # a key with the option in, at its off value too, and still counts as done (config_keys).
 KEYED_FOR_A_WHILE = (("data", "world", "embedded"),)  # 2026-12-23 to 2026-12-25

@@ -164,11 +164,17 @@ def test_member_fusions_from_checkpoints(cache_dir, tmp_path, table3_tiny):
     run = tmp_path / "default" / "adaptive_fusion" / "both" / "fold=0"
     ada = json.loads((run / "metrics.json").read_text())
     assert (ada["config"]["model"]["gate_prior"], ada["config"]["model"]["gate_typicality"]) == (0.05, 1.0)
+    # its gate trained on the scans and two corrupted views of each, where one member fails more
+    info = ada["gate"]
+    assert info["views"] == 3 and set(info["corrupt"]) == {"depth_scale", "ray_drop", "intensity_gain",
+                                                           "range_cut"}
+    assert info["train"]["n"] == 3 * info["scans"] and info["corrupted_views"]["n"] == 2 * info["scans"]
     # table3's row of the paper's gate beside it: its own folder, neither prior nor lean
     paper_run = table3 / "paper_gate" / "adaptive_fusion" / "both" / "fold=0"
     paper = json.loads((paper_run / "metrics.json").read_text())
     assert (paper["config"]["model"]["gate_prior"], paper["config"]["model"]["gate_typicality"]) == (0, 0)
     assert paper["config"]["variant"] == "paper_gate" and "typicality" not in paper["gate"]["test"]
+    assert (paper["config"]["model"]["gate_views"], paper["config"]["model"]["gate_corrupt"]) == (1, None)
     from mpo_lightning.models.checkpoints import read_checkpoint
 
     state = read_checkpoint(run / "checkpoints" / "best.ckpt")["state_dict"]

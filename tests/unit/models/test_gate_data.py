@@ -223,3 +223,38 @@ def test_the_gate_prior_is_the_kl_divergence_of_its_weights_from_even_ones():
     assert fusion.penalty() == 0.0  # a penalty of training only
     with pytest.raises(ConfigError, match="model.gate_prior=-1"):
         AdaptiveFusion(create("vgg", width=0.125), create("vgg_hcc_rwmp", width=0.125), gate_prior=-1)
+
+
+def test_gate_corrupt_changes_only_the_extra_views_and_only_what_it_names():
+    from mpo_lightning.models.gate_data import check_gate_corrupt, views
+
+    torch.manual_seed(0)
+    x = torch.rand(8, 2, 32, 384) * 0.5 + 0.1  # every pixel a return, none past full range
+    plain = views(x, 3, seed=4)
+    gain = views(x, 3, seed=4, corrupt=check_gate_corrupt({"intensity_gain": [2.0, 3.0]}, 3))
+    assert gain[0] is x  # the scan itself is never corrupted
+    for p, g in zip(plain[1:], gain[1:]):
+        torch.testing.assert_close(g[:, 0], p[:, 0], rtol=0, atol=0)  # depth untouched
+        assert (g[:, 1] > p[:, 1]).all()  # reflectance brightened on every scan
+    scale = views(x, 2, seed=4, corrupt=check_gate_corrupt({"depth_scale": [1.5, 1.6]}, 2))
+    torch.testing.assert_close(scale[1][:, 1], plain[1][:, 1], rtol=0, atol=0)
+    ratio = scale[1][:, 0] / plain[1][:, 0]
+    assert ((ratio > 1.49) & (ratio < 1.61)).all()  # one scene scale a scan, nothing lost
+    dropped = views(x, 2, seed=4, corrupt=check_gate_corrupt({"ray_drop": 0.5}, 2))[1]
+    lost = (dropped == 0).all(1)  # a lost return is lost in both channels
+    assert 0 < lost.float().mean() < 0.5 and ((dropped == 0).any(1) == lost).all()
+
+
+def test_gate_corrupt_refuses_what_a_view_cannot_take_naming_the_key():
+    from mpo_lightning.models.gate_data import check_gate_corrupt
+
+    assert check_gate_corrupt(None, 1) == {}
+    with pytest.raises(ConfigError, match=r"model.gate_corrupt: .* model.gate_views=1"):
+        check_gate_corrupt({"ray_drop": 0.3}, 1)
+    with pytest.raises(ConfigError, match=r"model.gate_corrupt.sector_mix"):
+        check_gate_corrupt({"sector_mix": 0.5}, 3)
+    with pytest.raises(ConfigError, match=r"model.gate_corrupt.ray_drop=1.5"):
+        check_gate_corrupt({"ray_drop": 1.5}, 3)
+    with pytest.raises(ConfigError, match=r"model.gate_corrupt.blur: no such option"):
+        AdaptiveFusion(create("vgg", width=0.125), create("vgg_hcc_rwmp", width=0.125),
+                       gate_views=2, gate_corrupt={"blur": 1})

@@ -341,13 +341,15 @@ def test_estimate_counts_the_gates_member_passes_and_its_cross_fitted_members():
         cfg = compose_train(["experiment=quick", "model=adaptive_fusion", *overrides])
         return estimate([{"done": False, "cfg": cfg}], timer=timer)["train"]
 
-    # 1080 training scans (val_split=none), batches of 64, 8 epochs
-    assert train_s("model.gate_data=train") == 1080 * 2 + 8 * 17
+    # 1080 training scans (val_split=none), batches of 64, 8 epochs; the default's 3 views
+    assert train_s("model.gate_data=train") == 3 * 1080 * 2 + 8 * 51
+    one = ("model.gate_views=1", "model.gate_corrupt=null")
+    assert train_s("model.gate_data=train", *one) == 1080 * 2 + 8 * 17
     assert train_s("model.gate_data=train", "model.gate_views=4") == 4 * 1080 * 2 + 8 * 68
     # two copies a member, each 16 epochs (its member's steps) of ceil(540 / 64) = 9, scoring
-    assert train_s("model.gate_data=oof") == 2 * 1080 * 2 + 2 * 9 * 16 * (3 + 5) + 8 * 17
+    assert train_s("model.gate_data=oof", *one) == 2 * 1080 * 2 + 2 * 9 * 16 * (3 + 5) + 8 * 17
     # val: the 120 scans of set k + 1, and no validation pass (they are the gate's data)
-    assert train_s("model.gate_data=val", "data.val_split=set") == 120 * 2 + 8 * 2
+    assert train_s("model.gate_data=val", "data.val_split=set", *one) == 120 * 2 + 8 * 2
 
 
 def test_the_timing_measures_what_each_model_does_at_train_and_test():

@@ -126,12 +126,14 @@ class AdaptiveFusion(_FrozenPair):
 
     def __init__(self, depth: nn.Module, reflectance: nn.Module, hidden: int = 128,
                  dropout: float = 0.5, gate_data: str = "train", gate_folds: int = 2,
-                 gate_views: int = 1, gate_prior: float = 0.0, gate_typicality: float = 0.0):
+                 gate_views: int = 1, gate_prior: float = 0.0, gate_typicality: float = 0.0,
+                 gate_corrupt: dict | None = None):
         super().__init__(depth, reflectance)
-        from ..gate_data import check_gate_options
+        from ..gate_data import check_gate_corrupt, check_gate_options
 
         self.gate_data, self.gate_folds, self.gate_views = check_gate_options(gate_data, gate_folds,
                                                                               gate_views)
+        self.gate_corrupt = check_gate_corrupt(gate_corrupt, self.gate_views)
         if float(gate_prior) < 0:
             raise ConfigError(f"model.gate_prior={gate_prior}: a weight >= 0")
         self.gate_prior = float(gate_prior)
