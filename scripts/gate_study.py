@@ -29,14 +29,12 @@ import torch
 
 from mpo_lightning.callbacks.gate import gate_auroc, typicality_diagnosis
 from mpo_lightning.core.cli import parse_range
-from mpo_lightning.data.augment import check_augment, domain_randomize, flip_and_shift
 from mpo_lightning.models import load_member
 from mpo_lightning.models.gate_data import (
     GateDataModule,
     GateInputs,
     gate_datamodule,
     member_outputs,
-    summary,
 )
 from mpo_lightning.models.module import PlaceClassifier
 from mpo_lightning.models.zoo.fusion import AdaptiveFusion
@@ -76,34 +74,6 @@ class Variant(AdaptiveFusion):
             fd = fd * ~(drop & which)[:, None]
             fr = fr * ~(drop & ~which)[:, None]
         return self.lean(self.gate(torch.cat([fd, fr], 1)) / self.temperature, fd5, fr5).softmax(-1)
-
-
-def corrupted_views(x: torch.Tensor, n_views: int, seed: int, spec: dict) -> list[torch.Tensor]:
-    """``views`` (the scan, then flips and shifts), each view after the first then corrupted
-    by ``spec`` with the view's own generator, drawn per scan."""
-    out = [x]
-    for v in range(1, n_views):
-        g = torch.Generator().manual_seed(seed * 1009 + v)  # as views draws view v
-        flip = torch.rand(len(x), generator=g) < 0.5
-        shift = torch.randint(0, x.shape[-1], (len(x),), generator=g)
-        xv = flip_and_shift(x, flip.to(x.device), shift.to(x.device))
-        out.append(domain_randomize(xv.cpu().float(), spec, 0, 1, generator=g).to(x.device, x.dtype))
-    return out
-
-
-def corrupted_datamodule(net, dm, corruption: str, n_views: int, seed: int = 0) -> GateDataModule:
-    """The members' training scans as ``train`` with ``model.gate_corrupt`` gives them, each
-    ``n_views`` times: the scan, then flipped and shifted views with ``CORRUPTIONS[corruption]``
-    drawn per scan."""
-    x, y = dm.tensors("train")
-    xs = corrupted_views(x, n_views, seed, check_augment(CORRUPTIONS[corruption]))
-    inputs = [member_outputs(net, xv, 256) for xv in xs]
-    inputs = GateInputs(*(torch.cat(p) for p in zip(*inputs)))
-    yv = y.cpu().repeat(len(xs))
-    info = {"data": f"train+{corruption}", "views": len(xs), "scans": len(y),
-            "train": summary(inputs.p_depth, inputs.p_reflectance, yv),
-            "corrupted": summary(inputs.p_depth[len(y):], inputs.p_reflectance[len(y):], yv[len(y):])}
-    return GateDataModule(dm, inputs, yv, int(dm.hparams.batch_size), info)
 
 
 def fit_gate(net: Variant, gate_dm, cfg, entropy: float, seed: int) -> None:
@@ -171,15 +141,16 @@ def main() -> None:
         specs = [(spec.split(":") + ["2", "1"])[:3] for spec in args.data.split(",")
                  if spec.count(":") < 3]
         for spec in args.data.split(","):
-            if spec.count(":") == 3:  # train with corrupted views
+            if spec.count(":") == 3:  # train, its views after the first corrupted (model.gate_corrupt)
                 _, _, v, corruption = spec.split(":")
-                net = Variant(*nets, gate_typicality=1.0)
+                net = Variant(*nets, gate_views=int(v), gate_corrupt=CORRUPTIONS[corruption],
+                              gate_typicality=1.0)
                 start = time.perf_counter()
-                gate_dm = corrupted_datamodule(net, dm, corruption, int(v))
+                gate_dm = gate_datamodule(net, dm, members, None, {}, seed=0)
                 built = time.perf_counter() - start
                 n = gate_dm.info["scans"]
                 net.fit_typicality(GateInputs(*(t[:n] for t in gate_dm.inputs)), gate_dm.y[:n])
-                c = gate_dm.info["corrupted"]
+                c = gate_dm.info["corrupted_views"]
                 print(f"fold {fold} {spec}: corrupted views depth {c['depth']['acc'] * 100:.1f} %, "
                       f"reflectance {c['reflectance']['acc'] * 100:.1f} %, exactly one right "
                       f"{c['one_right'] * 100:.1f} % ({built:.0f} s)", flush=True)

@@ -323,7 +323,7 @@ def gate_datamodule(fusion, base, members: dict, run_dir: Path | None, trainer_k
     yv = y.repeat(len(x_views)).cpu()
     info = {"data": mode, "views": len(x_views), "scans": len(y)}
     if fusion.gate_corrupt:
-        info["corrupt"] = {k: list(v) if isinstance(v, tuple) else v for k, v in fusion.gate_corrupt.items()}
+        info["corrupt"] = dict(fusion.gate_corrupt)
         n = len(y)
         info["corrupted_views"] = summary(inputs.p_depth[n:], inputs.p_reflectance[n:], yv[n:])
     if mode == "oof":
