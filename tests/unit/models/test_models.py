@@ -50,6 +50,26 @@ def test_vgg_hcc_rwmp_is_shift_invariant_and_vgg_is_not():
         assert not torch.allclose(plain(torch.roll(x, 96, -1)), plain(x), atol=1e-4)
 
 
+def test_row_pool_max_and_mean_stays_shift_invariant_and_sees_how_much_of_a_row():
+    torch.manual_seed(0)
+    net = create("vgg_hcc_rwmp", width=0.25, row_pool="max+mean").eval()
+    assert net.fc1[0].in_features == 2 * create("vgg_hcc_rwmp", width=0.25).fc1[0].in_features
+    x = torch.rand(2, 1, 32, 384)
+    with torch.no_grad():
+        for s in (32, 96, 352):
+            torch.testing.assert_close(net(torch.roll(x, s, -1)), net(x), rtol=1e-4, atol=1e-5)
+    # one feature lit in one column, or in every column: the same maximum, another mean
+    pool = net.rwmp_layer
+    one, every = torch.zeros(1, 1, 1, 12), torch.ones(1, 1, 1, 12)
+    one[..., 3] = 1
+    torch.testing.assert_close(pool(one)[0, :, 0, 0], torch.tensor([1.0, 1 / 12]))
+    torch.testing.assert_close(pool(every)[0, :, 0, 0], torch.tensor([1.0, 1.0]))
+    with pytest.raises(ConfigError, match="model.row_pool=mean"):
+        create("vgg_hcc_rwmp", row_pool="mean")
+    with pytest.raises(ConfigError, match="model.row_pool=max.mean: .*only with row-wise max pooling"):
+        create("vgg_hcc", row_pool="max+mean")
+
+
 def test_resnet20_is_the_cifar_resnet():
     net = create("resnet20")
     assert 0.26e6 < count_parameters(net) < 0.28e6  # He et al.: 0.27 M

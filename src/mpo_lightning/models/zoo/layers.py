@@ -25,10 +25,17 @@ class HCConv2d(nn.Conv2d):
 
 class RowWiseMaxPool(nn.Module):
     """Maximum over each row of the feature map: (N, C, H, W) -> (N, C, H, 1). Invariant to
-    horizontal shifts (Shi et al., DeepPano)."""
+    horizontal shifts (Shi et al., DeepPano). ``with_mean`` (``model.row_pool=max+mean``) also
+    gives each row's mean, (N, 2C, H, 1), as shift-invariant: the maximum says a feature is
+    somewhere in the row, the mean how much of the row has it (one open side, or all round)."""
+
+    def __init__(self, with_mean: bool = False):
+        super().__init__()
+        self.with_mean = with_mean
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return torch.amax(x, dim=-1, keepdim=True)
+        peak = torch.amax(x, dim=-1, keepdim=True)
+        return torch.cat([peak, x.mean(dim=-1, keepdim=True)], dim=1) if self.with_mean else peak
 
 
 def conv3x3(in_channels: int, out_channels: int, hcc: bool = False) -> nn.Conv2d:

@@ -1,24 +1,30 @@
 """The paper's baseline (table "Baseline Architecture"): VGG-11 with batch norm and a shrunk
-classifier, optionally with HCC convolutions and row-wise max pooling before fc1."""
+classifier, optionally with HCC convolutions and row-wise max pooling before fc1 (``row_pool``:
+``max``, the paper's, or ``max+mean``, each row's mean beside its maximum)."""
 
 from __future__ import annotations
 
 import torch
 from torch import nn
 
+from ...core.errors import ConfigError
 from ..registry import register_model
 from .layers import ConvBNReLU, RowWiseMaxPool
 
 # (stack, filters of each conv in the stack)
 STACKS = (("conv1", (64,)), ("conv2", (128,)), ("conv3", (256, 256)), ("conv4", (512, 512)),
           ("conv5", (512, 512)))
+ROW_POOLS = ("max", "max+mean")
 
 
 class VGG(nn.Module):
     def __init__(self, in_channels: int = 1, num_classes: int = 6, width: float = 1.0,
                  hcc: bool = False, rwmp: bool = False, fc_units: int = 128, dropout: float = 0.5,
-                 input_size: tuple[int, int] = (32, 384)):
+                 input_size: tuple[int, int] = (32, 384), row_pool: str = "max"):
         super().__init__()
+        if row_pool not in ROW_POOLS or (row_pool != "max" and not rwmp):
+            raise ConfigError(f"model.row_pool={row_pool}: one of {', '.join(ROW_POOLS)}, and only with "
+                              "row-wise max pooling (vgg_rwmp, vgg_hcc_rwmp)")
         self.hcc, self.rwmp = hcc, rwmp
         layers: dict[str, nn.Module] = {}
         channels = in_channels
@@ -34,8 +40,8 @@ class VGG(nn.Module):
             self.features.add_module(name, module)
         self.out_channels = channels  # of pool5, the input of fusion gates and Grad-CAM
         h, w = input_size[0] // 32, input_size[1] // 32
-        self.rwmp_layer = RowWiseMaxPool() if rwmp else nn.Identity()
-        fc_in = channels * h * (1 if rwmp else w)
+        self.rwmp_layer = RowWiseMaxPool(row_pool == "max+mean") if rwmp else nn.Identity()
+        fc_in = channels * h * ((2 if row_pool == "max+mean" else 1) if rwmp else w)
         self.fc1 = nn.Sequential(nn.Linear(fc_in, fc_units, bias=False), nn.BatchNorm1d(fc_units),
                                  nn.ReLU(inplace=True))
         self.drop = nn.Dropout(dropout)
