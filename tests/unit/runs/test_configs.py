@@ -49,6 +49,7 @@ def test_every_experiment_profile_composes(name):
         assert cfg.model.width == 0.5 and cfg.optim.schedule == "cosine" and cfg.data.val_split == "none"
         assert set(cfg.data.randomize.sensors) == {"hdl32e", "hdl64e", "vlp32c", "os1-64"}
         assert cfg.data.randomize.open_streets == 0.5 and cfg.data.preset == "small"
+        assert cfg.data.randomize.areas_per_set == 6 and cfg.data.augment.ray_drop == 0.15
 
 
 @pytest.mark.parametrize("name", options("data"))

@@ -368,7 +368,8 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
         assert row[3] == " / ".join(str(v) for v in figures[3])
     for name, files in (("`sim2real` before scene scale (open streets, share 0.5)", "seed={}.json"),
                         ("− open streets", "no_open_streets_seed={}.json"),
-                        ("+ scene scale (`data.augment.depth_scale=[0.8,1.25]`): **the profile now**",
+                        ("+ scene scale (`data.augment.depth_scale=[0.8,1.25]`): "
+                         "the profile until 2026-12-25",
                          "depth_scale_seed={}.json"),
                         ("+ scene scale − open streets", "depth_scale_no_open_streets_seed={}.json"),
                         ("+ scene scale − open streets + variety (`data.randomize.variety=0.5`)",
@@ -390,7 +391,8 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
                         ("+ scene scale + six areas a set (`data.randomize.areas_per_set=6`)",
                          "areas_per_set_6_seed={}.json"),
                         ("+ scene scale + ray drop (`data.augment.ray_drop=0.15`)", "ray_drop_seed={}.json"),
-                        ("+ scene scale + six areas a set + ray drop (`data.augment.ray_drop=0.15`)",
+                        ("+ scene scale + six areas a set + ray drop (`data.augment.ray_drop=0.15`): "
+                         "**the profile now**",
                          "areas_per_set_6_ray_drop_seed={}.json"),
                         ("+ scene scale + six areas a set + ray drop, 16 epochs (`trainer.max_epochs=16`)",
                          "areas_per_set_6_ray_drop_16_epochs_seed={}.json"),
@@ -406,25 +408,27 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
             assert row[5] == " / ".join(f"{r['synthetic_fold0']:.2f}" for r in runs) + " %"
     sensed = doc.split("**The held-out world seen by other sensors.**", 1)[1]
     for name, files in (("`sim2real` before scene scale", "seed={}.json"),
-                        ("**the profile now** (+ scene scale)", "depth_scale_seed={}.json"),
+                        ("the scene-scale profile", "depth_scale_seed={}.json"),
                         ("+ scene scale − open streets", "depth_scale_no_open_streets_seed={}.json"),
                         ("+ scene scale − open streets + variety",
                          "depth_scale_no_open_streets_variety_seed={}.json"),
-                        ("the profile now − sensor randomisation", "no_sensors_seed={}.json"),
-                        ("the profile now − mount height randomisation", "no_mount_height_seed={}.json"),
-                        ("the profile now − hidden rings randomisation", "no_roof_rings_seed={}.json"),
-                        ("the profile now + sector mix", "sector_mix_seed={}.json"),
-                        ("the profile now + sector mix at a quarter", "sector_mix_0.25_seed={}.json"),
-                        ("the profile now + three areas a set", "areas_per_set_3_seed={}.json"),
-                        ("the profile now + three areas a set + sector mix",
+                        ("the scene-scale profile − sensor randomisation", "no_sensors_seed={}.json"),
+                        ("the scene-scale profile − mount height randomisation",
+                         "no_mount_height_seed={}.json"),
+                        ("the scene-scale profile − hidden rings randomisation",
+                         "no_roof_rings_seed={}.json"),
+                        ("the scene-scale profile + sector mix", "sector_mix_seed={}.json"),
+                        ("the scene-scale profile + sector mix at a quarter", "sector_mix_0.25_seed={}.json"),
+                        ("the scene-scale profile + three areas a set", "areas_per_set_3_seed={}.json"),
+                        ("the scene-scale profile + three areas a set + sector mix",
                          "areas_per_set_3_sector_mix_seed={}.json"),
-                        ("the profile now + six areas a set", "areas_per_set_6_seed={}.json"),
-                        ("the profile now + ray drop", "ray_drop_seed={}.json"),
-                        ("the profile now + six areas a set + ray drop",
+                        ("the scene-scale profile + six areas a set", "areas_per_set_6_seed={}.json"),
+                        ("the scene-scale profile + ray drop", "ray_drop_seed={}.json"),
+                        ("the scene-scale profile + six areas a set + ray drop: **the profile now**",
                          "areas_per_set_6_ray_drop_seed={}.json"),
-                        ("the profile now + six areas a set + ray drop, 16 epochs",
+                        ("the scene-scale profile + six areas a set + ray drop, 16 epochs",
                          "areas_per_set_6_ray_drop_16_epochs_seed={}.json"),
-                        ("the profile now + eight areas a set + ray drop",
+                        ("the scene-scale profile + eight areas a set + ray drop",
                          "areas_per_set_8_ray_drop_seed={}.json")):
         level = [json.loads((folder / files.format(s)).read_text())["accuracy"] for s in range(3)]
         other = [json.loads((folder / "sensed" / files.format(s)).read_text()) for s in range(3)]
@@ -507,13 +511,57 @@ def test_the_heldout_world_s_tables_are_the_ledger_s():
 
     profile = [json.loads((p / "sim2real" / "heldout.json").read_text()) for p in SIM2REAL]
     assert f"**{accuracies(profile)} %**" in readme  # the ledger's profile
-    assert f"the profile before it {accuracies(seeds)}" in readme
+    assert f"{accuracies(seeds)} % (the profile before it)" in readme  # before scene scale
+    scale = [json.loads((folder / f"depth_scale_seed={s}.json").read_text()) for s in range(3)]
+    assert f"six areas and ray drop got {accuracies(scale)} %" in readme
     longest = [json.loads((folder / f"areas_per_set_6_ray_drop_16_epochs_seed={s}.json").read_text())
                for s in range(3)]
     sensed = [json.loads((folder / "sensed" / f"areas_per_set_6_ray_drop_16_epochs_seed={s}.json")
                          .read_text()) for s in range(3)]
     assert (f"{np.mean([r['accuracy'] for r in longest]):.1f} % on average ({accuracies(longest)}) and "
             f"{np.mean([r['accuracy'] for r in sensed]):.1f} % sensed") in readme
+
+
+def test_the_second_machine_s_invariance_table_is_the_ledger_s():
+    """docs/sim-to-real.md's table of the AVX-512 EPYC's rows (bf16-mixed, each beside the profile
+    re-run there), from results/heldout/sim2real-bf16-mixed-epyc-avx512: every cell of every row,
+    and the choice's figures."""
+    import re
+
+    folder = REPO / "results" / "heldout" / "sim2real-bf16-mixed-epyc-avx512"
+    doc = (REPO / "docs" / "sim-to-real.md").read_text().split("**The network's invariances", 1)[1]
+    means = {}
+    for name, stem in (("the profile (re-run here)", "profile"),
+                       ("+ six areas a set + ray drop (the ledger's row, re-run here)",
+                        "areas_per_set_6_ray_drop"),
+                       ("+ HCC + RWMP (`model=vgg_hcc_rwmp`)", "hcc_rwmp"),
+                       ("+ six areas a set + ray drop + HCC + RWMP", "areas_per_set_6_ray_drop_hcc_rwmp"),
+                       ("+ six areas a set + ray drop + HCC + RWMP over each row's maximum and mean "
+                        "(`model.row_pool=max+mean`)", "areas_per_set_6_ray_drop_hcc_rwmp_max_mean"),
+                       ("+ six areas a set + ray drop + HCC (`model=vgg_hcc`)",
+                        "areas_per_set_6_ray_drop_hcc")):
+        runs = [json.loads((folder / f"{stem}_seed={s}.json").read_text()) for s in range(3)]
+        sensed = [json.loads((folder / "sensed" / f"{stem}_seed={s}.json").read_text())
+                  for s in range(3)]
+        assert all("bf16-mixed" in r["machine"] and r["seed"] == s for s, r in enumerate(runs))
+        row = re.search(rf"^\| {re.escape(name)} \| (.*) \|$", doc, re.M)[1].split(" | ")
+        means[stem] = np.mean([r["accuracy"] for r in runs])
+        want = [" / ".join(f"{r['accuracy']:.2f}" for r in runs) + " %", f"{means[stem]:.2f}"]
+        want += [" / ".join(f"{r['per_category'][c]:.1f}" for r in runs)
+                 for c in ("urban", "forest", "coast", "parking_in")]
+        want += [", ".join(f"{r['shared_scans']['right']}/4" for r in runs),
+                 " / ".join(f"{r['shared_scans']['mean_p_true']:.2f}" for r in runs),
+                 " / ".join(f"{r['synthetic_fold0']:.2f}" for r in runs) + " %",
+                 f"{np.mean([o['accuracy'] for o in sensed]):.1f} %"]
+        assert row == want, name
+    gain = means["areas_per_set_6_ray_drop"] - means["profile"]
+    assert f"(mean {means['areas_per_set_6_ray_drop']:.2f}: +{gain:.1f}" in doc.replace("\n", " ")
+    # the profile now is that row's recipe
+    from mpo_lightning.runs.config import compose_train
+    from mpo_lightning.sim2real import train_overrides
+
+    cfg = compose_train(train_overrides(REPO / "outputs", []))
+    assert cfg.data.randomize.areas_per_set == 6 and cfg.data.augment.ray_drop == 0.15
 
 
 def test_the_real_and_simulated_statistics_table_is_the_ledger_s():
