@@ -531,7 +531,7 @@ def test_the_second_machine_s_invariance_table_is_the_ledger_s():
     folder = REPO / "results" / "heldout" / "sim2real-bf16-mixed-epyc-avx512"
     doc = (REPO / "docs" / "sim-to-real.md").read_text().split("**The network's invariances", 1)[1]
     means = {}
-    for name, stem in (("the profile (re-run here)", "profile"),
+    for name, stem in (("the profile before six areas (re-run here)", "profile"),
                        ("+ six areas a set + ray drop (the ledger's row, re-run here)",
                         "areas_per_set_6_ray_drop"),
                        ("+ HCC + RWMP (`model=vgg_hcc_rwmp`)", "hcc_rwmp"),
