@@ -647,6 +647,15 @@ def test_the_rehearsal_table_is_the_ledger_s():
         zero, chosen = r["zero_shot"], r["mix=0.9"]
         assert sum(s["right"] for s in chosen) >= sum(s["right"] for s in zero)
         assert sum(s["p_true"] for s in chosen) >= sum(s["p_true"] for s in zero)
+    # the profile's models since 2026-12-25, and the same claim
+    runs = json.loads((REPO / "results" / "rehearsal" / "loo-sim2real-32-true-epyc-avx512.json").read_text())
+    for name, key in (("none (zero-shot)", "zero_shot"), ("the real scans alone (mix 0)", "mix=0"),
+                      ("rehearsal (mix 0.9)", "mix=0.9")):
+        row = re.search(rf"^\| {re.escape(name)} \| (.*) \|$", doc, re.M)[1].split(" | ")
+        assert row == [cell(r[key]) for r in runs], name
+    for r in runs:
+        assert sum(s["right"] for s in r["mix=0.9"]) >= sum(s["right"] for s in r["zero_shot"])
+        assert sum(s["p_true"] for s in r["mix=0.9"]) >= sum(s["p_true"] for s in r["zero_shot"])
     text = (REPO / "docs" / "real-data.md").read_text()
     assert text.count("data.mix_synthetic=0.9") >= 2  # both worked examples use it
 
