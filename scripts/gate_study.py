@@ -66,14 +66,17 @@ class Variant(AdaptiveFusion):
     def set_variant(self, temperature: float, member_dropout: float):
         self.temperature, self.member_dropout = temperature, member_dropout
 
-    def _gate(self, fd5, fr5):
-        fd, fr = torch.flatten(fd5.detach(), 1).float(), torch.flatten(fr5.detach(), 1).float()
-        if self.training and self.member_dropout:
+    def _gate(self, fd5, fr5, pd, pr):
+        if not (self.training and self.member_dropout):
+            f = self.gate_features(fd5, fr5, pd, pr)
+        else:
+            if self.gate_input != "pool5":
+                raise SystemExit("member dropout: pool5 gates only")
+            fd, fr = torch.flatten(fd5.detach(), 1).float(), torch.flatten(fr5.detach(), 1).float()
             drop = torch.rand(len(fd), device=fd.device) < self.member_dropout
             which = torch.rand(len(fd), device=fd.device) < 0.5
-            fd = fd * ~(drop & which)[:, None]
-            fr = fr * ~(drop & ~which)[:, None]
-        return self.lean(self.gate(torch.cat([fd, fr], 1)) / self.temperature, fd5, fr5).softmax(-1)
+            f = torch.cat([fd * ~(drop & which)[:, None], fr * ~(drop & ~which)[:, None]], 1)
+        return self.lean(self.gate(f) / self.temperature, fd5, fr5).softmax(-1)
 
 
 def fit_gate(net: Variant, gate_dm, cfg, entropy: float, seed: int) -> None:
@@ -109,8 +112,14 @@ def main() -> None:
     ap.add_argument("--folds", default="0..4", help="e.g. 0..4 or 1,3,4")
     ap.add_argument("--data", default="train:2:1,oof:2:1",
                     help="gate data variants: MODE[:FOLDS:VIEWS], comma-separated, or "
-                    "train:2:VIEWS:CORRUPTION (views 2.. corrupted: " + ", ".join(CORRUPTIONS) + ")")
+                    "MODE:2:VIEWS:CORRUPTION (views 2.. corrupted: " + ", ".join(CORRUPTIONS) + ")")
     ap.add_argument("--regularisers", default=",".join(REGULARISERS))
+    ap.add_argument("--gate-input", default="pool5",
+                    help="model.gate_input of the corrupted-view variants, comma-separated "
+                    "(keys of inputs other than pool5 end in @INPUT)")
+    ap.add_argument("--experiment-name", default="table3_quick",
+                    help="where under ROOT the members are (members trained with "
+                    "data.val_split=set for gate data val: pass that override too)")
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("overrides", nargs="*", help="train config overrides after the profile's")
@@ -119,7 +128,7 @@ def main() -> None:
     logging.getLogger("lightning.pytorch").setLevel(logging.WARNING)
     results = json.loads(args.out.read_text()) if args.out.is_file() else {}
     for fold in parse_range(args.folds):
-        overrides = ["experiment=quick", "experiment_name=table3_quick", "data=synthetic",
+        overrides = ["experiment=quick", f"experiment_name={args.experiment_name}", "data=synthetic",
                      f"paths.output_root={args.root}", f"data.sim_seed={args.sim_seed}",
                      "model=adaptive_fusion", f"fold={fold}", "trainer.precision=32-true",
                      *args.overrides]
@@ -142,19 +151,26 @@ def main() -> None:
                  if spec.count(":") < 3]
         for spec in args.data.split(","):
             if spec.count(":") == 3:  # train, its views after the first corrupted (model.gate_corrupt)
-                _, _, v, corruption = spec.split(":")
-                net = Variant(*nets, gate_views=int(v), gate_corrupt=CORRUPTIONS[corruption],
-                              gate_typicality=1.0)
+                mode, _, v, corruption = spec.split(":")
                 start = time.perf_counter()
-                gate_dm = gate_datamodule(net, dm, members, None, {}, seed=0)
+                gate_dm = gate_datamodule(Variant(*nets, gate_data=mode, gate_views=int(v),
+                                                  gate_corrupt=CORRUPTIONS[corruption]),
+                                          dm, members, None, {}, seed=0)
                 built = time.perf_counter() - start
                 n = gate_dm.info["scans"]
-                net.fit_typicality(GateInputs(*(t[:n] for t in gate_dm.inputs)), gate_dm.y[:n])
                 c = gate_dm.info["corrupted_views"]
                 print(f"fold {fold} {spec}: corrupted views depth {c['depth']['acc'] * 100:.1f} %, "
                       f"reflectance {c['reflectance']['acc'] * 100:.1f} %, exactly one right "
                       f"{c['one_right'] * 100:.1f} % ({built:.0f} s)", flush=True)
-                run_variants(args, net, gate_dm, cfg, test, y_test, row, spec, built, fold)
+                for gate_input in args.gate_input.split(","):
+                    # the lean's statistics (each variant sets its beta); read as input instead
+                    lean = 0.0 if gate_input == "probs+typicality" else 1.0
+                    net = Variant(*nets, gate_data=mode, gate_views=int(v),
+                                  gate_corrupt=CORRUPTIONS[corruption], gate_typicality=lean,
+                                  gate_input=gate_input)
+                    net.fit_typicality(GateInputs(*(t[:n] for t in gate_dm.inputs)), gate_dm.y[:n])
+                    key = spec if gate_input == "pool5" else f"{spec}@{gate_input}"
+                    run_variants(args, net, gate_dm, cfg, test, y_test, row, key, built, fold)
         for mode, k in dict.fromkeys((m, k) for m, k, _ in specs):
             # built once with the most views; view v of a scan is the same for any count
             most = max(int(v) for m, kk, v in specs if (m, kk) == (mode, k))

@@ -17,6 +17,7 @@ gate_by_model:
     corrupt: null
     prior: 0.0
     typicality: 0.0
+    input: pool5
 callbacks:
   early_stopping:
     patience: 10

@@ -25,5 +25,9 @@ model:
   # gate's scans' class means; high: unlike what it trained on). 0: off, the paper's gate;
   # 1 chosen with the prior on the development world
   gate_typicality: ${oc.select:gate_by_model.adaptive_fusion.typicality,1.0}
+  # what the gate reads: pool5 (both members' pool5, the paper's), probs (their
+  # log-probabilities: stacking's level-1 input) or probs+typicality (also both typicality
+  # scores, the lean learned from the corrupted views; needs gate_typicality 0)
+  gate_input: ${oc.select:gate_by_model.adaptive_fusion.input,pool5}
 data:
   modality: both

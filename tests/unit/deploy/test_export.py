@@ -22,10 +22,11 @@ def _model(name):
         from mpo_lightning.models import AdaptiveFusion
         from mpo_lightning.models.gate_data import member_outputs
 
-        lean = 1.0 if name.endswith("+typicality") else 0.0
+        gate_input = name.split("@")[1] if "@" in name else "pool5"  # @: model.gate_input
+        lean = 1.0 if name.endswith("+typicality") and gate_input == "pool5" else 0.0
         net = AdaptiveFusion(create("vgg", width=0.125), create("vgg_hcc_rwmp", width=0.125),
-                             gate_typicality=lean)
-        if lean:
+                             gate_typicality=lean, gate_input=gate_input)
+        if net.typicality is not None:
             net.fit_typicality(member_outputs(net, torch.rand(160, 2, 32, 384), 32),
                                torch.arange(160) % 6)
         return net, "both"
@@ -34,12 +35,13 @@ def _model(name):
 
 
 @pytest.mark.parametrize("name", ["vgg", "vgg_hcc_rwmp", "late_fusion", "adaptive_fusion",
-                                  "adaptive_fusion+typicality"])
+                                  "adaptive_fusion+typicality", "adaptive_fusion@probs+typicality"])
 def test_export_matches_pytorch_in_onnxruntime(name, tmp_path):
     from tests.conftest import real_file
 
     net, modality = _model(name)
-    hp = {"model_name": name.split("+")[0], "class_names": list(CATEGORIES), "modality": modality}
+    hp = {"model_name": name.split("+")[0].split("@")[0], "class_names": list(CATEGORIES),
+          "modality": modality}
     report = export(net, hp, tmp_path / "m.onnx", real_dir=real_file("sparse_mpo_depth_sample.npy").parent)
     # the real panorama (depth only) and a simulated scan of each category
     assert report["max_abs_diff"] <= 1e-4 and len(report["checked_on"]) == (7 if modality == "depth" else 6)

@@ -43,8 +43,9 @@ def test_the_gate_takes_its_stored_float16_features_under_bf16_autocast():
     fused = AdaptiveFusion(d, r).train()
     with torch.no_grad():
         fd, fr = fused.member_features(torch.rand(3, 2, 32, 384))
+        pd, pr = fused.probs(fd, fr)
     with torch.autocast("cpu", torch.bfloat16):
-        w = fused._gate(fd.half(), fr.half())
+        w = fused._gate(fd.half(), fr.half(), pd, pr)
     assert w.dtype == torch.float32
     torch.testing.assert_close(w.sum(-1), torch.ones(3))
 

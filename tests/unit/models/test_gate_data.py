@@ -175,10 +175,12 @@ def test_cross_fitting_groups_are_whole_sets_that_cover_the_training_sets():
         set_groups(sets, 8)
 
 
+@pytest.mark.parametrize("gate_input", ["pool5", "probs", "probs+typicality"])
 @pytest.mark.parametrize("right", ["reflectance", "depth"])
-def test_a_gate_shown_one_member_always_wrong_learns_to_trust_the_other(right):
+def test_a_gate_shown_one_member_always_wrong_learns_to_trust_the_other(right, gate_input):
     torch.manual_seed(0)
-    fusion = AdaptiveFusion(create("vgg", width=0.125), create("vgg_hcc_rwmp", width=0.125))
+    fusion = AdaptiveFusion(create("vgg", width=0.125), create("vgg_hcc_rwmp", width=0.125),
+                            gate_input=gate_input)
     n = 256
     y = torch.randint(0, 6, (n,))
     good, bad = (torch.nn.functional.one_hot(c, 6) * 0.85 + 0.025 for c in (y, (y + 1) % 6))
@@ -258,3 +260,52 @@ def test_gate_corrupt_refuses_what_a_view_cannot_take_naming_the_key():
     with pytest.raises(ConfigError, match=r"model.gate_corrupt.blur: no such option"):
         AdaptiveFusion(create("vgg", width=0.125), create("vgg_hcc_rwmp", width=0.125),
                        gate_views=2, gate_corrupt={"blur": 1})
+
+
+def test_the_gate_reads_what_gate_input_names_and_nothing_else():
+    torch.manual_seed(0)
+    d, r = create("vgg", width=0.125).eval(), create("vgg_hcc_rwmp", width=0.125).eval()
+    n = 16
+    with torch.no_grad():
+        fd, fr = (m.forward_features(torch.rand(n, 1, 32, 384)) for m in (d, r))
+    p = torch.softmax(torch.randn(2, n, 6) * 3, -1)
+    inputs = GateInputs(fd, fr, p[0], p[1])
+    other_pool5 = inputs._replace(depth=fd.flip(0), reflectance=fr.flip(0))  # other scans' pool5
+    other_probs = inputs._replace(p_depth=p[0].flip(0))
+
+    def w(fusion, x):
+        with torch.no_grad():
+            fusion(x)
+        return fusion.last_weights
+
+    def moved(a, b):
+        return (a - b).abs().max() > 1e-4
+
+    pool5 = AdaptiveFusion(d, r).eval()
+    assert moved(w(pool5, inputs), w(pool5, other_pool5))
+    assert not moved(w(pool5, inputs), w(pool5, other_probs))  # the paper's gate: pool5 only
+    probs = AdaptiveFusion(d, r, gate_input="probs").eval()
+    assert probs.gate[0].in_features == 12  # two members' log-probabilities of six classes
+    assert not moved(w(probs, inputs), w(probs, other_pool5))
+    assert moved(w(probs, inputs), w(probs, other_probs))
+    typical = AdaptiveFusion(d, r, gate_input="probs+typicality").eval()
+    assert typical.gate[0].in_features == 14
+    y = torch.arange(n) % 6
+    typical.fit_typicality(inputs, y)
+    # pool5 reaches this gate only through the two typicality scores, in training as out of it
+    for mode in (False, True):
+        typical.train(mode)
+        typical.gate[2].p = 0.0  # dropout off, so that the two passes compare
+        assert moved(w(typical, inputs), w(typical, other_pool5))
+    typical.eval()
+    s = typical.typicality_scores(fd, fr)
+    torch.testing.assert_close(typical.gate_features(fd, fr, p[0], p[1])[:, 12:], s)
+
+
+def test_bad_gate_inputs_are_refused_naming_the_key():
+    d, r = create("vgg", width=0.125), create("vgg_hcc_rwmp", width=0.125)
+    with pytest.raises(ConfigError, match=r"model.gate_input='fc1': choose pool5, probs, "):
+        AdaptiveFusion(d, r, gate_input="fc1")
+    with pytest.raises(ConfigError, match=r"model.gate_input=probs\+typicality .* "
+                       r"model.gate_typicality=1.0 would add them twice"):
+        AdaptiveFusion(d, r, gate_input="probs+typicality", gate_typicality=1.0)

@@ -10,6 +10,8 @@ from ...core.errors import ConfigError
 from ..registry import BOTH, model_spec, register_model
 from .vgg import VGG
 
+GATE_INPUTS = ("pool5", "probs", "probs+typicality")  # model.gate_input
+
 
 @register_model(modalities=BOTH)
 def early_fusion(in_channels: int = 2, num_classes: int = 6, base: str = "vgg", **kw) -> VGG:
@@ -122,12 +124,15 @@ class AdaptiveFusion(_FrozenPair):
     :meth:`forward` takes in place of scans): see :mod:`~mpo_lightning.models.gate_data`.
     ``gate_typicality`` (beta, 0: off, the paper's) adds, out of training, beta (s_d - s_r) to
     the gate's log-odds of reflectance, s each member's typicality score on the scan
-    (:mod:`~mpo_lightning.models.typicality`, fitted on the gate's scans before it trains)."""
+    (:mod:`~mpo_lightning.models.typicality`, fitted on the gate's scans before it trains).
+    ``gate_input`` is what the gate reads: ``pool5`` (the paper's), ``probs`` (the members'
+    log-probabilities, stacking's level-1 input: Wolpert 1992) or ``probs+typicality`` (also
+    both typicality scores, so that the gate learns the lean from its corrupted views)."""
 
     def __init__(self, depth: nn.Module, reflectance: nn.Module, hidden: int = 128,
                  dropout: float = 0.5, gate_data: str = "train", gate_folds: int = 2,
                  gate_views: int = 1, gate_prior: float = 0.0, gate_typicality: float = 0.0,
-                 gate_corrupt: dict | None = None):
+                 gate_corrupt: dict | None = None, gate_input: str = "pool5"):
         super().__init__(depth, reflectance)
         from ..gate_data import check_gate_corrupt, check_gate_options
 
@@ -140,13 +145,24 @@ class AdaptiveFusion(_FrozenPair):
         self.gate_typicality = float(gate_typicality)
         if self.gate_typicality < 0:
             raise ConfigError(f"model.gate_typicality={gate_typicality}: a weight >= 0 (0: off)")
+        if gate_input not in GATE_INPUTS:
+            raise ConfigError(f"model.gate_input={gate_input!r}: choose " + ", ".join(GATE_INPUTS))
+        if gate_input == "probs+typicality" and self.gate_typicality:
+            raise ConfigError(f"model.gate_input={gate_input} reads the typicality scores, so "
+                              f"model.gate_typicality={gate_typicality} would add them twice; "
+                              "set it to 0")
+        self.gate_input = gate_input
         self._live_weights: torch.Tensor | None = None
         with torch.no_grad():
             probe = torch.zeros(1, 1, 32, 384)
-            n_in = sum(m.forward_features(probe).numel() for m in (depth, reflectance))
+            pool5 = [m.forward_features(probe) for m in (depth, reflectance)]
+            n_classes = depth.classify(pool5[0]).shape[1]
+        n_in = {"pool5": sum(f.numel() for f in pool5), "probs": 2 * n_classes,
+                "probs+typicality": 2 * n_classes + 2}[gate_input]
         self.gate = nn.Sequential(nn.Linear(n_in, hidden), nn.ReLU(inplace=True),
                                   nn.Dropout(dropout), nn.Linear(hidden, 2))
-        self.typicality = self._typicality(probe) if self.gate_typicality else None
+        reads_typicality = self.gate_typicality or gate_input == "probs+typicality"
+        self.typicality = self._typicality(probe) if reads_typicality else None
         self.last_weights: torch.Tensor | None = None
         self.last_typicality: torch.Tensor | None = None  # (N, 2) of the last leaned batch
         self.last_probs: tuple[torch.Tensor, torch.Tensor] | None = None
@@ -181,17 +197,31 @@ class AdaptiveFusion(_FrozenPair):
 
     def weights(self, x: torch.Tensor) -> torch.Tensor:
         with torch.no_grad():
-            features = self.member_features(x)
-        return self._gate(*features)
+            fd, fr = self.member_features(x)
+            pd, pr = self.probs(fd, fr)
+        return self._gate(fd, fr, pd, pr)
 
-    def _gate(self, fd: torch.Tensor, fr: torch.Tensor) -> torch.Tensor:
+    def gate_features(self, fd: torch.Tensor, fr: torch.Tensor, pd: torch.Tensor,
+                      pr: torch.Tensor) -> torch.Tensor:
+        """What the gate reads (``gate_input``), from the members' pool5 and probabilities."""
         # detached: no gradient reaches the members through the gate (nor Grad-CAM's pool5).
-        # The gate is small: run it in fp32 so that (w_d, w_r) sums to 1 under bf16 autocast.
         # Cast before cat: autocast's cat refuses the gate data's float16 pool5 beside bf16.
+        if self.gate_input == "pool5":
+            return torch.cat([torch.flatten(fd.detach(), 1).float(),
+                              torch.flatten(fr.detach(), 1).float()], 1)
+        parts = [torch.log(pd.detach().float() + 1e-6), torch.log(pr.detach().float() + 1e-6)]
+        if self.gate_input == "probs+typicality":
+            s = self.typicality_scores(fd.detach(), fr.detach())
+            if not self.training and not torch.compiler.is_exporting():
+                self.last_typicality = s.detach()
+            parts.append(s)
+        return torch.cat(parts, 1)
+
+    def _gate(self, fd: torch.Tensor, fr: torch.Tensor, pd: torch.Tensor,
+              pr: torch.Tensor) -> torch.Tensor:
+        # The gate is small: run it in fp32 so that (w_d, w_r) sums to 1 under bf16 autocast.
         with torch.autocast(fd.device.type, enabled=False):
-            f = torch.cat([torch.flatten(fd.detach(), 1).float(),
-                           torch.flatten(fr.detach(), 1).float()], 1)
-            return self.lean(self.gate(f), fd, fr).softmax(-1)
+            return self.lean(self.gate(self.gate_features(fd, fr, pd, pr)), fd, fr).softmax(-1)
 
     def lean(self, logits: torch.Tensor, fd: torch.Tensor, fr: torch.Tensor) -> torch.Tensor:
         """The gate's logits leaned by ``gate_typicality``, out of training only: on its own
@@ -222,13 +252,13 @@ class AdaptiveFusion(_FrozenPair):
         return self.gate_prior * (w * torch.log(2 * w + 1e-12)).sum(1).mean()
 
     def combine(self, fd: torch.Tensor, fr: torch.Tensor) -> torch.Tensor:
-        w = self._gate(fd, fr)
-        return self.mix(w, *self.probs(fd, fr))
+        pd, pr = self.probs(fd, fr)
+        return self.mix(self._gate(fd, fr, pd, pr), pd, pr)
 
     def forward(self, x):
         from ..gate_data import GateInputs
 
         if isinstance(x, GateInputs):  # the gate's training batches: the members' outputs
-            return self.mix(self._gate(x.depth, x.reflectance), x.p_depth.float(),
-                            x.p_reflectance.float())
+            pd, pr = x.p_depth.float(), x.p_reflectance.float()
+            return self.mix(self._gate(x.depth, x.reflectance, pd, pr), pd, pr)
         return super().forward(x)
