@@ -157,7 +157,6 @@ def main() -> None:
                                                   gate_corrupt=CORRUPTIONS[corruption]),
                                           dm, members, None, {}, seed=0)
                 built = time.perf_counter() - start
-                n = gate_dm.info["scans"]
                 c = gate_dm.info["corrupted_views"]
                 print(f"fold {fold} {spec}: corrupted views depth {c['depth']['acc'] * 100:.1f} %, "
                       f"reflectance {c['reflectance']['acc'] * 100:.1f} %, exactly one right "
@@ -168,7 +167,7 @@ def main() -> None:
                     net = Variant(*nets, gate_data=mode, gate_views=int(v),
                                   gate_corrupt=CORRUPTIONS[corruption], gate_typicality=lean,
                                   gate_input=gate_input)
-                    net.fit_typicality(GateInputs(*(t[:n] for t in gate_dm.inputs)), gate_dm.y[:n])
+                    net.fit_typicality(*gate_dm.reference)
                     key = spec if gate_input == "pool5" else f"{spec}@{gate_input}"
                     run_variants(args, net, gate_dm, cfg, test, y_test, row, key, built, fold)
         for mode, k in dict.fromkeys((m, k) for m, k, _ in specs):
@@ -183,7 +182,7 @@ def main() -> None:
             full = gate_datamodule(net, dm, members, cache, sub, seed=0)
             built = time.perf_counter() - start
             n = full.info["scans"]
-            net.fit_typicality(GateInputs(*(t[:n] for t in full.inputs)), full.y[:n])
+            net.fit_typicality(*full.reference)
             s = net.typicality_scores(test.depth, test.reflectance)
             diag = typicality_diagnosis(s, test.p_depth, test.p_reflectance, y_test)
             row[f"typicality/{mode}:{k}"] = diag
@@ -192,7 +191,7 @@ def main() -> None:
                 for m, v in diag.items()), flush=True)
             for v in sorted({int(v) for m, kk, v in specs if (m, kk) == (mode, k)}):
                 gate_dm = GateDataModule(dm, GateInputs(*(t[:v * n] for t in full.inputs)),
-                                         full.y[:v * n], full.batch_size, full.info)
+                                         full.y[:v * n], full.batch_size, full.info, full.reference)
                 run_variants(args, net, gate_dm, cfg, test, y_test, row, f"{mode}:{k}:{v}", built, fold)
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(results, indent=1))

@@ -22,7 +22,7 @@ model:
   gate_prior: ${oc.select:gate_by_model.adaptive_fusion.prior,0.05}
   # out of training, + this x (s_depth - s_reflectance) on the gate's log-odds of reflectance,
   # s a member's typicality (standardised log Mahalanobis distance of its fc1 features to the
-  # gate's scans' class means; high: unlike what it trained on). 0: off, the paper's gate;
+  # class means of the scans it trained on; high: unlike them). 0: off, the paper's gate;
   # 1 chosen with the prior on the development world
   gate_typicality: ${oc.select:gate_by_model.adaptive_fusion.typicality,1.0}
   # what the gate reads: pool5 (both members' pool5, the paper's), probs (their

@@ -73,7 +73,7 @@ def _within(path: str | None, run_dir: Path) -> str | None:
 
 def gate_training_data(cfg: DictConfig, net, datamodule, members: dict, trainer):
     """The adaptive fusion's gate data (``model.gate_data``), built from the set-up fold."""
-    from .models.gate_data import GateInputs, gate_datamodule
+    from .models.gate_data import gate_datamodule
 
     if net.gate_data == "oof" and trainer.world_size > 1:
         raise ConfigError("model.gate_data=oof trains its cross-fitted members in this process: "
@@ -85,11 +85,10 @@ def gate_training_data(cfg: DictConfig, net, datamodule, members: dict, trainer)
            "precision": t.get("precision", "32-true"), "deterministic": t.get("deterministic"),
            "benchmark": t.get("benchmark")}
     gate = gate_datamodule(net, datamodule, members, Path(cfg.run_dir), sub, int(cfg.seed))
-    if getattr(net, "typicality", None) is not None:  # model.gate_typicality: on the scans' first view
-        n = gate.info["scans"]
-        net.fit_typicality(GateInputs(*(t[:n] for t in gate.inputs)), gate.y[:n])
-        log.info("model.gate_typicality=%g: each member's class means and covariance from the "
-                 "gate's %d scans", net.gate_typicality, n)
+    if getattr(net, "typicality", None) is not None:  # on the members' training scans, one view
+        net.fit_typicality(*gate.reference)
+        log.info("model.gate_typicality=%g: each member's class means and covariance from its "
+                 "%d training scans", net.gate_typicality, len(gate.reference[1]))
     return gate
 
 

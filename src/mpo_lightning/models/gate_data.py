@@ -254,9 +254,14 @@ class GateDataModule(L.LightningDataModule):
     """The gate's training data (:class:`GateInputs` batches, shuffled) around the run's data
     module, whose validation and test scans the fusion sees whole."""
 
-    def __init__(self, base, inputs: GateInputs, y: torch.Tensor, batch_size: int, info: dict):
+    def __init__(self, base, inputs: GateInputs, y: torch.Tensor, batch_size: int, info: dict,
+                 reference: tuple[GateInputs, torch.Tensor] | None = None):
         super().__init__()
         self.base, self.inputs, self.y, self.batch_size, self.info = base, inputs, y, batch_size, info
+        n = info.get("scans", len(y))
+        # the scans each member's typicality is measured against: those it trained on (by
+        # default the first view of the gate's, which are the members' training scans)
+        self.reference = reference or (GateInputs(*(t[:n] for t in inputs)), y[:n])
 
     def prepare_data(self) -> None:
         if self.base is not None:
@@ -332,12 +337,19 @@ def gate_datamodule(fusion, base, members: dict, run_dir: Path | None, trainer_k
         pd, pr = _oof(fusion, recipes, base, x, y, x_views, trainer_kwargs, seed, run_dir)
         inputs = inputs._replace(p_depth=pd, p_reflectance=pr)
     info["train"] = summary(inputs.p_depth, inputs.p_reflectance, yv)
+    reference = None
+    if mode == "val" and getattr(fusion, "typicality", None) is not None:
+        # typicality asks how unlike the scans a member trained on: not the validation set's
+        xt, yt = base.tensors("train")
+        ref = member_outputs(fusion, xt, int(base.hparams.eval_batch_size), bf16)
+        reference = (GateInputs(*(t.cpu() for t in ref)), yt.cpu())
+        info["typicality_reference"] = {"split": "train", "scans": len(yt)}
     log.info("gate_data=%s: the gate trains on %d scans x %d views; depth %.1f %% right, "
              "reflectance %.1f %%, exactly one right on %.1f %%", mode, len(y), len(x_views),
              100 * info["train"]["depth"]["acc"], 100 * info["train"]["reflectance"]["acc"],
              100 * info["train"]["one_right"])
     batch = int(base.hparams.batch_size)
-    return GateDataModule(base, GateInputs(*(t.cpu() for t in inputs)), yv, batch, info)
+    return GateDataModule(base, GateInputs(*(t.cpu() for t in inputs)), yv, batch, info, reference)
 
 
 def _oof(fusion, recipes, base, x, y, x_views, trainer_kwargs, seed, run_dir):

@@ -129,6 +129,9 @@ def gate_seconds(cfg, timing: dict, n: dict[str, int]) -> tuple[float, int]:
     views, batch = int(m.get("gate_views", 1)), int(cfg.data.batch_size)
     scans = n["val"] if m.get("gate_data") == "val" else n["train"]
     seconds = views * scans * timing["eval_scan_s"]
+    typicality = m.get("gate_typicality") or "typicality" in str(m.get("gate_input"))
+    if m.get("gate_data") == "val" and typicality:  # its reference: the training scans
+        seconds += n["train"] * timing["eval_scan_s"]
     if m.get("gate_data") == "oof":
         k = int(m.get("gate_folds", 2))  # each copy as many steps as its member (at most)
         epochs = math.ceil(int(cfg.trainer.max_epochs) * k / (k - 1))

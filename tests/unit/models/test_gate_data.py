@@ -103,6 +103,25 @@ def test_gate_data_val_never_puts_a_training_scan_into_the_gates_loss(cache_dir,
     assert (closest["train"] > 0).all()  # and none is a training scan's
 
 
+def test_under_gate_data_val_typicality_is_measured_against_the_members_training_scans(
+        cache_dir, tmp_path):
+    # how unlike what a member trained on: the validation set is the gate's data, not that
+    members = _members(tmp_path, "set")
+    dm = _fold(cache_dir, tmp_path)
+    fusion = _fusion(members, gate_data="val", gate_typicality=1.0)
+    gate_dm = gate_datamodule(fusion, dm, members, tmp_path, {"accelerator": "cpu"})
+    reference, y = gate_dm.reference
+    x_train, y_train = dm.tensors("train")
+    assert len(y) == dm.counts["train"] != len(gate_dm.y) == dm.counts["val"]
+    assert torch.equal(y, y_train.cpu())
+    want = member_outputs(fusion, x_train, int(dm.hparams.eval_batch_size)).depth
+    torch.testing.assert_close(reference.depth, want, rtol=0, atol=0)
+    assert gate_dm.info["typicality_reference"] == {"split": "train", "scans": len(y)}
+    # train's gate scans are the members' training scans: their first view is the reference
+    train_dm = gate_datamodule(_fusion(members, gate_typicality=1.0), dm, members, tmp_path, {})
+    torch.testing.assert_close(train_dm.reference[0].depth, want, rtol=0, atol=0)
+
+
 def test_gate_data_val_refuses_members_that_trained_on_the_validation_set(cache_dir, tmp_path):
     members = _members(tmp_path, "none")
     dm = _fold(cache_dir, tmp_path)

@@ -124,7 +124,8 @@ class AdaptiveFusion(_FrozenPair):
     :meth:`forward` takes in place of scans): see :mod:`~mpo_lightning.models.gate_data`.
     ``gate_typicality`` (beta, 0: off, the paper's) adds, out of training, beta (s_d - s_r) to
     the gate's log-odds of reflectance, s each member's typicality score on the scan
-    (:mod:`~mpo_lightning.models.typicality`, fitted on the gate's scans before it trains).
+    (:mod:`~mpo_lightning.models.typicality`, fitted on the members' training scans before it
+    trains).
     ``gate_input`` is what the gate reads: ``pool5`` (the paper's), ``probs`` (the members'
     log-probabilities, stacking's level-1 input: Wolpert 1992) or ``probs+typicality`` (also
     both typicality scores, so that the gate learns the lean from its corrupted views)."""
@@ -183,7 +184,7 @@ class AdaptiveFusion(_FrozenPair):
 
     @torch.no_grad()
     def fit_typicality(self, inputs, y: torch.Tensor) -> None:
-        """Each member's class means and covariance on the gate's scans (``inputs``:
+        """Each member's class means and covariance on its training scans (``inputs``:
         :class:`~mpo_lightning.models.gate_data.GateInputs` of their first view)."""
         for t, m, f in zip(self.typicality, (self.depth_model, self.reflectance_model),
                            (inputs.depth, inputs.reflectance)):
