@@ -153,8 +153,10 @@ def main() -> None:
             if spec.count(":") == 3:  # train, its views after the first corrupted (model.gate_corrupt)
                 mode, _, v, corruption = spec.split(":")
                 start = time.perf_counter()
+                # built by a gate with the lean, so that val's data carries its reference
                 gate_dm = gate_datamodule(Variant(*nets, gate_data=mode, gate_views=int(v),
-                                                  gate_corrupt=CORRUPTIONS[corruption]),
+                                                  gate_corrupt=CORRUPTIONS[corruption],
+                                                  gate_typicality=1.0),
                                           dm, members, None, {}, seed=0)
                 built = time.perf_counter() - start
                 c = gate_dm.info["corrupted_views"]
