@@ -348,8 +348,11 @@ def test_estimate_counts_the_gates_member_passes_and_its_cross_fitted_members():
     assert train_s("model.gate_data=train", "model.gate_views=4") == 4 * 1080 * 2 + 8 * 68
     # two copies a member, each 16 epochs (its member's steps) of ceil(540 / 64) = 9, scoring
     assert train_s("model.gate_data=oof", *one) == 2 * 1080 * 2 + 2 * 9 * 16 * (3 + 5) + 8 * 17
-    # val: the 120 scans of set k + 1, and no validation pass (they are the gate's data)
-    assert train_s("model.gate_data=val", "data.val_split=set", *one) == 120 * 2 + 8 * 2
+    # val: the 120 scans of set k + 1, and no validation pass (they are the gate's data); with
+    # the default's lean, one pass over the 960 training scans too (the typicality's reference)
+    val = ("model.gate_data=val", "data.val_split=set", *one)
+    assert train_s(*val, "model.gate_typicality=0") == 120 * 2 + 8 * 2
+    assert train_s(*val) == 120 * 2 + 960 * 2 + 8 * 2
 
 
 def test_the_timing_measures_what_each_model_does_at_train_and_test():
