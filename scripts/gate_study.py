@@ -1,8 +1,8 @@
 """The adaptive fusion's gate, measured (issue 54): for each fold, what the gate trains on
 (``model.gate_data``, ``gate_folds``, ``gate_views``) and what else might help it generalise
 (an entropy term, a temperature, dropping one member's features, the members' typicality,
-extra views of the training scans corrupted so that one member may fail: ``train:2:V:NAME``,
-``CORRUPTIONS``), each fitted as ``train``
+extra views of the gate's scans corrupted so that one member may fail: ``MODE:2:V:NAME``,
+``CORRUPTIONS``; what the gate reads, ``--gate-input``), each fitted as ``train``
 fits it (Lightning, the quick profile's schedule) over several seeds and scored on the fold's
 test scans: accuracy, the AUROC of w_reflectance where exactly one member is right, and the
 members' and softmax average's accuracy beside it. Choose on a development world
@@ -11,7 +11,9 @@ members' and softmax average's accuracy beside it. Choose on a development world
     python scripts/gate_study.py --root DIR --sim-seed 1 --folds 0..4 --out gate_study.json
 
 ``DIR`` holds the members as ``reproduce table3 --quick`` writes them
-(``DIR/table3_quick/{vgg/depth,vgg_hcc_rwmp/reflectance}/fold=K/checkpoints/best.ckpt``);
+(``DIR/table3_quick/{vgg/depth,vgg_hcc_rwmp/reflectance}/fold=K/checkpoints/best.ckpt``;
+``--experiment-name`` for another folder than ``table3_quick``, e.g. members trained with
+``data.val_split=set`` for gate data ``val``, passing that override after the options);
 out-of-fold probabilities are kept in ``DIR/gate_study/`` and reused.
 """
 
