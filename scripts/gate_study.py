@@ -152,7 +152,7 @@ def main() -> None:
         specs = [(spec.split(":") + ["2", "1"])[:3] for spec in args.data.split(",")
                  if spec.count(":") < 3]
         for spec in args.data.split(","):
-            if spec.count(":") == 3:  # train, its views after the first corrupted (model.gate_corrupt)
+            if spec.count(":") == 3:  # its views after the first corrupted (model.gate_corrupt)
                 mode, _, v, corruption = spec.split(":")
                 start = time.perf_counter()
                 # built by a gate with the lean, so that val's data carries its reference

@@ -416,7 +416,8 @@ def test_sim2real_trains_from_nothing_scores_the_labelled_scans_and_writes_its_f
     args = [f"outputs={out}", f"eval={labels}", "--", "data.preset=tiny",
             "model_width=0.125", "trainer.max_epochs=1", f"paths.cache_dir={randomised_cache}",
             "data.randomize.sensors=null", "data.randomize.mount_height=null",
-            "data.randomize.areas_per_set=null", *RANDOMISED, *NO_TEST_FIGURES]  # the module's cache
+            # one area a set, so that the run reuses the module's cache (built without it)
+            "data.randomize.areas_per_set=null", *RANDOMISED, *NO_TEST_FIGURES]
     assert sim2real.main(args) == 0
     folder = out / "sim2real"
     assert (folder / "model.ckpt").stat().st_size > 10000

@@ -129,7 +129,7 @@ def gate_seconds(cfg, timing: dict, n: dict[str, int]) -> tuple[float, int]:
     views, batch = int(m.get("gate_views", 1)), int(cfg.data.batch_size)
     scans = n["val"] if m.get("gate_data") == "val" else n["train"]
     seconds = views * scans * timing["eval_scan_s"]
-    typicality = m.get("gate_typicality") or "typicality" in str(m.get("gate_input"))
+    typicality = m.get("gate_typicality") or m.get("gate_input") == "probs+typicality"
     if m.get("gate_data") == "val" and typicality:  # its reference: the training scans
         seconds += n["train"] * timing["eval_scan_s"]
     if m.get("gate_data") == "oof":

@@ -353,6 +353,8 @@ def test_estimate_counts_the_gates_member_passes_and_its_cross_fitted_members():
     val = ("model.gate_data=val", "data.val_split=set", *one)
     assert train_s(*val, "model.gate_typicality=0") == 120 * 2 + 8 * 2
     assert train_s(*val) == 120 * 2 + 960 * 2 + 8 * 2
+    assert train_s(*val, "model.gate_typicality=0", "model.gate_input=probs+typicality") == (
+        120 * 2 + 960 * 2 + 8 * 2)  # the scores read as input need the same reference
 
 
 def test_the_timing_measures_what_each_model_does_at_train_and_test():

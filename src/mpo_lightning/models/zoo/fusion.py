@@ -165,7 +165,7 @@ class AdaptiveFusion(_FrozenPair):
         reads_typicality = self.gate_typicality or gate_input == "probs+typicality"
         self.typicality = self._typicality(probe) if reads_typicality else None
         self.last_weights: torch.Tensor | None = None
-        self.last_typicality: torch.Tensor | None = None  # (N, 2) of the last leaned batch
+        self.last_typicality: torch.Tensor | None = None  # (N, 2) of the last scored batch
         self.last_probs: tuple[torch.Tensor, torch.Tensor] | None = None
 
     def _typicality(self, probe: torch.Tensor) -> nn.ModuleList:
