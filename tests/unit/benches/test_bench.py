@@ -5,6 +5,7 @@ import pytest
 from mpo_lightning import bench
 from mpo_lightning.benches.deploy import bench_deploy
 from mpo_lightning.benches.training import int8_gemm_per_s
+from tests.conftest import real_file
 
 
 def test_projection_bench_agrees_with_the_per_point_loop_and_writes_json(tmp_path, capsys):
@@ -33,11 +34,12 @@ def test_deploy_bench_measures_the_int8_model_beside_the_model_it_replaces(cache
     """``only=deploy ckpt=M reference=R``: M's int8 export streamed over the bench's drive,
     and what it loses against R on the same test scans and probe. With R = M, R's fp32 figures
     are M's own, so any other scans or options would show; R of another fold is refused."""
-    import pytest
     import torch
 
     from mpo_lightning.core.errors import ConfigError
     from tests.unit.deploy.test_export import FIXTURE
+
+    real_file("hdl32e_road.pcap")  # the bench's drive: skipped where ../shared is not beside
 
     cache = str(cache_dir / "synthetic-tiny-seed0")
     out = bench_deploy(str(FIXTURE), str(FIXTURE), cache=cache, copies=2, calib_n=32, rounds=1)
@@ -77,6 +79,7 @@ def test_a_refused_int8_export_leaves_the_deploy_bench_measuring_the_rest(cache_
     from mpo_lightning.deploy import quantize
     from tests.unit.deploy.test_export import FIXTURE
 
+    real_file("hdl32e_road.pcap")  # the bench's drive
     monkeypatch.setattr(quantize, "AGREEMENT", 1.01)  # no int8 model agrees that well
     out = bench_deploy(str(FIXTURE), cache=str(cache_dir / "synthetic-tiny-seed0"),
                              copies=2, calib_n=32, rounds=1)
