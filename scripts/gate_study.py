@@ -78,7 +78,7 @@ class Variant(AdaptiveFusion):
             drop = torch.rand(len(fd), device=fd.device) < self.member_dropout
             which = torch.rand(len(fd), device=fd.device) < 0.5
             f = torch.cat([fd * ~(drop & which)[:, None], fr * ~(drop & ~which)[:, None]], 1)
-        return self.lean(self.gate(f) / self.temperature, fd5, fr5).softmax(-1)
+        return self.shrink(self.lean(self.gate(f) / self.temperature, fd5, fr5).softmax(-1))
 
 
 def fit_gate(net: Variant, gate_dm, cfg, entropy: float, seed: int) -> None:
@@ -122,6 +122,9 @@ def main() -> None:
     ap.add_argument("--experiment-name", default="table3_quick",
                     help="where under ROOT the members are (members trained with "
                     "data.val_split=set for gate data val: pass that override too)")
+    ap.add_argument("--shrink", default="1",
+                    help="model.gate_shrink values each fitted gate is scored at, comma-separated "
+                    "(keys of values other than 1 end in /shrinkL)")
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("overrides", nargs="*", help="train config overrides after the profile's")
@@ -207,20 +210,31 @@ def run_variants(args, net, gate_dm, cfg, test, y_test, row, spec, built, fold) 
         entropy, temperature, dropout, beta = REGULARISERS[name]
         net.set_variant(temperature, dropout)
         net.gate_typicality = beta
-        runs = []
+        shrinks = [float(x) for x in args.shrink.split(",")]
+        runs = {lam: [] for lam in shrinks}
         for s in range(args.seeds):
             fit_gate(net, gate_dm, cfg, entropy, seed=s)
-            runs.append(score(net, test, y_test))
-        key = f"{spec}/{name}"
-        row[key] = {"runs": runs, "built_s": round(built, 1), "gate_train": gate_dm.info["train"]}
-        aurocs = [r["auroc"] for r in runs if r["auroc"] is not None]
-        print(f"fold {fold} {key:24s} acc {np.mean([r['acc'] for r in runs]) * 100:6.2f} "
-              f"auroc {np.mean(aurocs) if aurocs else float('nan'):.3f} "
-              f"w_r {np.mean([r['w_reflectance'] for r in runs]):.2f}  "
-              f"(members {row['members']['depth'] * 100:.1f} / "
-              f"{row['members']['reflectance'] * 100:.1f}, average "
-              f"{row['members']['softmax_average'] * 100:.1f}; data {built:.0f} s)",
-              flush=True)
+            for lam in shrinks:  # one fit scored at each shrink: it only acts out of training
+                net.gate_shrink = lam
+                runs[lam].append(score(net, test, y_test))
+            net.gate_shrink = 1.0
+        for lam in shrinks:
+            key = f"{spec}/{name}" + ("" if lam == 1 else f"/shrink{lam:g}")
+            row[key] = {"runs": runs[lam], "built_s": round(built, 1),
+                        "gate_train": gate_dm.info["train"]}
+            report(row, key, fold, built)
+
+
+def report(row, key, fold, built) -> None:
+    runs = row[key]["runs"]
+    aurocs = [r["auroc"] for r in runs if r["auroc"] is not None]
+    print(f"fold {fold} {key:24s} acc {np.mean([r['acc'] for r in runs]) * 100:6.2f} "
+          f"auroc {np.mean(aurocs) if aurocs else float('nan'):.3f} "
+          f"w_r {np.mean([r['w_reflectance'] for r in runs]):.2f}  "
+          f"(members {row['members']['depth'] * 100:.1f} / "
+          f"{row['members']['reflectance'] * 100:.1f}, average "
+          f"{row['members']['softmax_average'] * 100:.1f}; data {built:.0f} s)",
+          flush=True)
 
 
 def summarise(results: dict) -> None:

@@ -8,8 +8,8 @@ data:
 trainer:
   max_epochs: 300
 # The paper's gate: trained on the members' training scans, each once and as it is, with
-# nothing pulling its weights to even ones nor leaning them by the members' typicality (the
-# profile's own choice: a lookup, left out of every other model's config key)
+# nothing pulling or shrinking its weights to even ones nor leaning them by the members'
+# typicality (the profile's own choice: a lookup, left out of every other model's config key)
 gate_by_model:
   adaptive_fusion:
     data: train
@@ -18,6 +18,7 @@ gate_by_model:
     prior: 0.0
     typicality: 0.0
     input: pool5
+    shrink: 1.0
 callbacks:
   early_stopping:
     patience: 10

@@ -29,5 +29,9 @@ model:
   # log-probabilities: stacking's level-1 input) or probs+typicality (also both typicality
   # scores, the lean learned from the corrupted views; needs gate_typicality 0)
   gate_input: ${oc.select:gate_by_model.adaptive_fusion.input,pool5}
+  # out of training, the weights taken to 1/2 + this x (w - 1/2): towards softmax average's
+  # even weights, the gate's ranking kept. 1: off, the paper's gate; 0.25 chosen on the
+  # development world (docs/models.md)
+  gate_shrink: ${oc.select:gate_by_model.adaptive_fusion.shrink,0.25}
 data:
   modality: both

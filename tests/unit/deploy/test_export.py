@@ -24,8 +24,10 @@ def _model(name):
 
         gate_input = name.split("@")[1] if "@" in name else "pool5"  # @: model.gate_input
         lean = 1.0 if name.endswith("+typicality") and gate_input == "pool5" else 0.0
+        # +typicality: the pool5 gate with its lean and its weights shrunk (model.gate_shrink)
         net = AdaptiveFusion(create("vgg", width=0.125), create("vgg_hcc_rwmp", width=0.125),
-                             gate_typicality=lean, gate_input=gate_input)
+                             gate_typicality=lean, gate_input=gate_input,
+                             gate_shrink=0.5 if lean else 1.0)
         if net.typicality is not None:
             net.fit_typicality(member_outputs(net, torch.rand(160, 2, 32, 384), 32),
                                torch.arange(160) % 6)

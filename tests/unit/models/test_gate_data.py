@@ -328,3 +328,35 @@ def test_bad_gate_inputs_are_refused_naming_the_key():
     with pytest.raises(ConfigError, match=r"model.gate_input=probs\+typicality .* "
                        r"model.gate_typicality=1.0 would add them twice"):
         AdaptiveFusion(d, r, gate_input="probs+typicality", gate_typicality=1.0)
+
+
+def test_gate_shrink_takes_the_weights_towards_even_ones_out_of_training_and_keeps_their_order():
+    torch.manual_seed(0)
+    d, r = create("vgg", width=0.125).eval(), create("vgg_hcc_rwmp", width=0.125).eval()
+    n = 32
+    with torch.no_grad():
+        fd, fr = (m.forward_features(torch.rand(n, 1, 32, 384)) for m in (d, r))
+    p = torch.softmax(torch.randn(2, n, 6) * 3, -1)
+    inputs = GateInputs(fd, fr, p[0], p[1])
+    plain = AdaptiveFusion(d, r)
+    shrunk = AdaptiveFusion(d, r, gate_shrink=0.25)
+    torch.nn.init.normal_(plain.gate[3].weight, std=5.0)  # weights far from even ones
+    shrunk.gate.load_state_dict(plain.gate.state_dict())
+
+    def weights(fusion, training):
+        fusion.train(training)
+        fusion.gate[2].p = 0.0  # dropout off, so that the two modes compare
+        with torch.no_grad():
+            logp = fusion(inputs)
+        return fusion.last_weights, logp
+
+    (w, _), (ws, logp) = weights(plain, False), weights(shrunk, False)
+    torch.testing.assert_close(ws, 0.5 + 0.25 * (w - 0.5))
+    assert (ws - 0.5).abs().max() <= 0.125 + 1e-6 and (w - 0.5).abs().max() > 0.125
+    assert torch.equal(ws[:, 1].argsort(), w[:, 1].argsort())  # the gate's ranking (its AUROC) kept
+    torch.testing.assert_close(logp.exp(), ws[:, :1] * p[0] + ws[:, 1:] * p[1])  # what it mixes
+    # the gate learns its weights unshrunk: in training the two gates are one
+    torch.testing.assert_close(weights(shrunk, True)[0], weights(plain, True)[0])
+    for bad in (0, 1.5, -0.2):
+        with pytest.raises(ConfigError, match=rf"model.gate_shrink={bad}: in \(0, 1\]"):
+            AdaptiveFusion(d, r, gate_shrink=bad)

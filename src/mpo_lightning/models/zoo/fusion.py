@@ -128,12 +128,16 @@ class AdaptiveFusion(_FrozenPair):
     trains).
     ``gate_input`` is what the gate reads: ``pool5`` (the paper's), ``probs`` (the members'
     log-probabilities, stacking's level-1 input: Wolpert 1992) or ``probs+typicality`` (also
-    both typicality scores, so that the gate learns the lean from its corrupted views)."""
+    both typicality scores, so that the gate learns the lean from its corrupted views).
+    ``gate_shrink`` (lambda, 1: off) takes the weights, out of training, to
+    1/2 + lambda (w - 1/2): towards softmax average's even weights, their ranking kept (the
+    forecast-combination remedy for weights estimated from few telling samples)."""
 
     def __init__(self, depth: nn.Module, reflectance: nn.Module, hidden: int = 128,
                  dropout: float = 0.5, gate_data: str = "train", gate_folds: int = 2,
                  gate_views: int = 1, gate_prior: float = 0.0, gate_typicality: float = 0.0,
-                 gate_corrupt: dict | None = None, gate_input: str = "pool5"):
+                 gate_corrupt: dict | None = None, gate_input: str = "pool5",
+                 gate_shrink: float = 1.0):
         super().__init__(depth, reflectance)
         from ..gate_data import check_gate_corrupt, check_gate_options
 
@@ -153,6 +157,10 @@ class AdaptiveFusion(_FrozenPair):
                               f"model.gate_typicality={gate_typicality} would add them twice; "
                               "set it to 0")
         self.gate_input = gate_input
+        if not 0 < float(gate_shrink) <= 1:
+            raise ConfigError(f"model.gate_shrink={gate_shrink}: in (0, 1] (1: off; 0 would be "
+                              "model=softmax_average)")
+        self.gate_shrink = float(gate_shrink)
         self._live_weights: torch.Tensor | None = None
         with torch.no_grad():
             probe = torch.zeros(1, 1, 32, 384)
@@ -222,7 +230,14 @@ class AdaptiveFusion(_FrozenPair):
               pr: torch.Tensor) -> torch.Tensor:
         # The gate is small: run it in fp32 so that (w_d, w_r) sums to 1 under bf16 autocast.
         with torch.autocast(fd.device.type, enabled=False):
-            return self.lean(self.gate(self.gate_features(fd, fr, pd, pr)), fd, fr).softmax(-1)
+            logits = self.lean(self.gate(self.gate_features(fd, fr, pd, pr)), fd, fr)
+            return self.shrink(logits.softmax(-1))
+
+    def shrink(self, w: torch.Tensor) -> torch.Tensor:
+        """``gate_shrink``, out of training only: the gate learns its weights unshrunk."""
+        if self.training or self.gate_shrink == 1:
+            return w
+        return 0.5 + self.gate_shrink * (w - 0.5)
 
     def lean(self, logits: torch.Tensor, fd: torch.Tensor, fr: torch.Tensor) -> torch.Tensor:
         """The gate's logits leaned by ``gate_typicality``, out of training only: on its own
