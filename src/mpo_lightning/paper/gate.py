@@ -40,10 +40,12 @@ def gate_table(root: Path) -> str:
         first = next(iter(folds.values()))["gate"]
         views = f", {first['views']} view{'s' if first['views'] > 1 else ''} a scan"
         cross = f", cross-fitted in {first['folds']} groups of sets" if "folds" in first else ""
+        shrink = ((next(iter(folds.values())).get("config") or {}).get("model") or {}).get("gate_shrink", 1)
+        shrunk = f", its weights shrunk by `gate_shrink={shrink:g}`" if shrink != 1 else ""
         val = all("val" in m["gate"] for m in folds.values())  # runs with a validation set
         typ = all("typicality" in m["gate"]["test"] for m in folds.values())  # gate_typicality
         out += [f"**adaptive_fusion{f' ({variant})' if variant else ''}: the gate trained on "
-                f"`gate_data={first['data']}`{cross}{views}**", "",
+                f"`gate_data={first['data']}`{cross}{views}{shrunk}**", "",
                 "| fold | its data: depth / reflectance right, % (confidence) | exactly one right | "
                 + ("validation: depth / reflectance | exactly one right | " if val else "")
                 + "test: depth / reflectance right, % (confidence) | exactly one right | "

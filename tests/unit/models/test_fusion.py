@@ -164,7 +164,8 @@ def test_member_fusions_from_checkpoints(cache_dir, tmp_path, table3_tiny):
                       cache_dir=cache_dir, output_root=tmp_path))
     run = tmp_path / "default" / "adaptive_fusion" / "both" / "fold=0"
     ada = json.loads((run / "metrics.json").read_text())
-    assert (ada["config"]["model"]["gate_prior"], ada["config"]["model"]["gate_typicality"]) == (0.05, 1.0)
+    assert (ada["config"]["model"]["gate_prior"], ada["config"]["model"]["gate_typicality"],
+            ada["config"]["model"]["gate_shrink"]) == (0.05, 1.0, 0.25)
     # its gate trained on the scans and two corrupted views of each, where one member fails more
     info = ada["gate"]
     assert info["views"] == 3 and set(info["corrupt"]) == {"depth_scale", "ray_drop", "intensity_gain",
@@ -176,6 +177,7 @@ def test_member_fusions_from_checkpoints(cache_dir, tmp_path, table3_tiny):
     assert (paper["config"]["model"]["gate_prior"], paper["config"]["model"]["gate_typicality"]) == (0, 0)
     assert paper["config"]["variant"] == "paper_gate" and "typicality" not in paper["gate"]["test"]
     assert (paper["config"]["model"]["gate_views"], paper["config"]["model"]["gate_corrupt"]) == (1, None)
+    assert paper["config"]["model"]["gate_shrink"] == 1.0
     from mpo_lightning.models.checkpoints import read_checkpoint
 
     state = read_checkpoint(run / "checkpoints" / "best.ckpt")["state_dict"]

@@ -10,14 +10,15 @@ def _part(d, r, one, n=120):
             "one_right": one, "n": n}
 
 
-def _run(root, fold, total, auroc, typicality=None, variant=None):
+def _run(root, fold, total, auroc, typicality=None, variant=None, shrink=None):
     test = {**_part(0.9, 0.95, 0.1), "auroc_w_reflectance": auroc, "w_reflectance": 0.4}
     if typicality:
         test["typicality"] = typicality
     run = root / (variant or "") / "adaptive_fusion" / "both" / f"fold={fold}"
     run.mkdir(parents=True)
     (run / "metrics.json").write_text(json.dumps({
-        "model": "adaptive_fusion", "fold": fold, "total": total, "config": {"variant": variant},
+        "model": "adaptive_fusion", "fold": fold, "total": total,
+        "config": {"variant": variant, "model": {} if shrink is None else {"gate_shrink": shrink}},
         "gate": {"data": "train", "views": 1, "train": _part(0.99, 0.98, 0.01, 1080), "test": test}}))
 
 
@@ -26,9 +27,14 @@ def test_the_gate_table_gives_every_fold_and_the_typicality_column_where_the_run
     _run(tmp_path, 0, 99.17, 0.7, typ, variant="lean")
     _run(tmp_path, 6, 91.94, None, typ, variant="lean")
     _run(tmp_path, 0, 98.33, 0.9)
+    _run(tmp_path, 0, 98.33, 0.9, variant="shrunk", shrink=0.25)
     text = gate_table(tmp_path)
     plain, lean = text.split("**adaptive_fusion (lean)")
+    lean, shrunk = lean.split("**adaptive_fusion (shrunk)")
     assert "typicality" not in plain and "| 0 |" in plain and "98.33 |" in plain
+    assert "shrunk" not in plain + lean
+    assert shrunk.startswith(": the gate trained on `gate_data=train`, 1 view a scan, its weights shrunk "
+                             "by `gate_shrink=0.25`**")
     assert "typicality's AUROC for a wrong depth / reflectance" in lean
     rows = [line for line in lean.splitlines() if line.startswith("| 6 |")]
     assert rows and "| n/a | 0.40 | 0.79 / n/a | 91.94 |" in rows[0]
