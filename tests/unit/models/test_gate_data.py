@@ -281,14 +281,19 @@ def test_gate_corrupt_refuses_what_a_view_cannot_take_naming_the_key():
                        gate_views=2, gate_corrupt={"blur": 1})
 
 
-def test_the_gate_reads_what_gate_input_names_and_nothing_else():
+def _members_and_gate_inputs(n: int):
+    """Two untrained members and n scans' gate inputs: their pool5s and random probabilities."""
     torch.manual_seed(0)
     d, r = create("vgg", width=0.125).eval(), create("vgg_hcc_rwmp", width=0.125).eval()
-    n = 16
     with torch.no_grad():
         fd, fr = (m.forward_features(torch.rand(n, 1, 32, 384)) for m in (d, r))
     p = torch.softmax(torch.randn(2, n, 6) * 3, -1)
-    inputs = GateInputs(fd, fr, p[0], p[1])
+    return d, r, fd, fr, p, GateInputs(fd, fr, p[0], p[1])
+
+
+def test_the_gate_reads_what_gate_input_names_and_nothing_else():
+    n = 16
+    d, r, fd, fr, p, inputs = _members_and_gate_inputs(n)
     other_pool5 = inputs._replace(depth=fd.flip(0), reflectance=fr.flip(0))  # other scans' pool5
     other_probs = inputs._replace(p_depth=p[0].flip(0))
 
@@ -331,13 +336,7 @@ def test_bad_gate_inputs_are_refused_naming_the_key():
 
 
 def test_gate_shrink_takes_the_weights_towards_even_ones_out_of_training_and_keeps_their_order():
-    torch.manual_seed(0)
-    d, r = create("vgg", width=0.125).eval(), create("vgg_hcc_rwmp", width=0.125).eval()
-    n = 32
-    with torch.no_grad():
-        fd, fr = (m.forward_features(torch.rand(n, 1, 32, 384)) for m in (d, r))
-    p = torch.softmax(torch.randn(2, n, 6) * 3, -1)
-    inputs = GateInputs(fd, fr, p[0], p[1])
+    d, r, fd, fr, p, inputs = _members_and_gate_inputs(32)
     plain = AdaptiveFusion(d, r)
     shrunk = AdaptiveFusion(d, r, gate_shrink=0.25)
     torch.nn.init.normal_(plain.gate[3].weight, std=5.0)  # weights far from even ones
