@@ -36,3 +36,4 @@ optim:
   momentum: 0.9
   weight_decay: 5.0e-4
   schedule: constant     # constant (the paper's) | cosine (annealed to 0 over max_epochs)
+  label_smoothing: 0.0   # training targets (1 - e) one-hot + e / classes (0: off, the paper's)

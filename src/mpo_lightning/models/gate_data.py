@@ -90,7 +90,8 @@ def member_recipe(spec: dict, modality: str) -> dict:
         raise ConfigError(f"{where} was trained with {'freeze' if hp.get('freeze') else 'data.target'}"
                           ", which a cross-fitted copy (model.gate_data=oof) cannot repeat")
     return {"model_name": hp["model_name"], "model_kwargs": dict(hp.get("model_kwargs") or {}),
-            "optim": {k: hp[k] for k in ("lr", "momentum", "weight_decay", "schedule") if k in hp},
+            "optim": {k: hp[k] for k in ("lr", "momentum", "weight_decay", "schedule", "label_smoothing")
+                      if k in hp},
             "epochs": int(ckpt.get("epoch", 0)) + 1, "val_split": data.get("val_split"),
             "batch_size": int(data.get("batch_size") or 64), "path": str(spec["ckpt"])}
 

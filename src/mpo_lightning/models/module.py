@@ -28,13 +28,15 @@ class PlaceClassifier(L.LightningModule):
                  fold: int | None = None,
                  data_fingerprint: str = "", input_sensor: dict | None = None,
                  input_intensity_scale: float | str = "auto", input_reflectance: str = "raw",
-                 freeze: str | None = None):
+                 freeze: str | None = None, label_smoothing: float = 0.0):
         # fold and data_fingerprint travel in the checkpoint: a fusion refuses a member trained
         # on another fold (whose training set held this fold's test set) or other data. The
         # sensor, intensity scale and reflectance scale do too: predict projects new scans as training did.
         super().__init__()
         if schedule not in SCHEDULES:
             raise ConfigError(f"optim.schedule={schedule!r}: expected one of {', '.join(SCHEDULES)}")
+        if not 0 <= float(label_smoothing) < 1:
+            raise ConfigError(f"optim.label_smoothing={label_smoothing}: in [0, 1) (0: off)")
         self.save_hyperparameters(ignore=["net"])
         self.net = net
         from .parents import frozen_features
@@ -62,9 +64,12 @@ class PlaceClassifier(L.LightningModule):
     def _step(self, batch, stage: str) -> dict:
         x, y = batch
         target = self._target_batch(len(x)) if stage == "train" else None
+        # label smoothing shapes training only: the val and test losses stay comparable
+        smooth = float(self.hparams.get("label_smoothing", 0.0)) if stage == "train" else 0.0
         if target is None:
             out = self(x)
-            loss = F.cross_entropy(out, y)  # on log-probabilities too: their log-softmax is themselves
+            # on log-probabilities too: their log-softmax is themselves
+            loss = F.cross_entropy(out, y, label_smoothing=smooth)
             if stage == "train" and hasattr(self.net, "penalty"):  # the gate's pull to even weights
                 loss = loss + self.net.penalty()
         else:  # data.target: one forward of source and target scans, CORAL on fc1's features
@@ -79,7 +84,8 @@ class PlaceClassifier(L.LightningModule):
             out, n = both[:len(x)], len(x)
             coral = coral_loss(features["fc1"][:n], features["fc1"][n:])
             self.log("train/coral", coral, on_step=True, on_epoch=True)
-            loss = F.cross_entropy(out, y) + self.trainer.datamodule.target_weight * coral
+            loss = (F.cross_entropy(out, y, label_smoothing=smooth)
+                    + self.trainer.datamodule.target_weight * coral)
         acc = getattr(self, f"{stage}_acc")
         acc(out, y.argmax(1) if y.ndim == 2 else y)  # sector_mix's soft targets: their larger part
         train = stage == "train"

@@ -28,7 +28,8 @@ LATER_OPTIONS = (("data", "reflectance", "raw"), ("data", "randomize", "falloff"
                  ("data", "randomize", "areas_per_set", None), ("data", "augment", "ray_drop", None),
                  ("model", "gate_typicality", 0.0), ("data", "world", "embedded"),
                  ("model", "gate_corrupt", None), ("model", "row_pool", "max"),
-                 ("model", "gate_input", "pool5"), ("model", "gate_shrink", 1.0))
+                 ("model", "gate_input", "pool5"), ("model", "gate_shrink", 1.0),
+                 ("optim", "label_smoothing", 0.0))
 # Options that keyed runs for a while before they joined LATER_OPTIONS: a run of those days holds
 # a key with the option in, at its off value too, and still counts as done (config_keys).
 KEYED_FOR_A_WHILE = (("data", "world", "embedded"),)  # 2026-12-23 to 2026-12-25
