@@ -564,6 +564,53 @@ def test_the_second_machine_s_invariance_table_is_the_ledger_s():
     assert cfg.data.randomize.areas_per_set == 6 and cfg.data.augment.ray_drop == 0.15
 
 
+def test_the_label_smoothing_table_is_the_ledger_s():
+    """docs/sim-to-real.md's label smoothing rows: the ledger's profile (results/sim2real/32-true)
+    and results/heldout/sim2real-32-true-epyc-avx512, every cell, and the rule's verdict."""
+    import csv
+    import re
+
+    folder = LEDGER / "heldout" / "sim2real-32-true-epyc-avx512"
+    doc = (REPO / "docs" / "sim-to-real.md").read_text().split("**Label smoothing, measured", 1)[1]
+
+    def join(values, fmt):
+        return " / ".join(format(v, fmt) for v in values)
+
+    def row(name):
+        return re.search(rf"^\| {re.escape(name)} \| (.*) \|$", doc, re.M)[1].split(" | ")
+
+    def shared(runs):
+        return ", ".join(f"{r['right']}/4" for r in runs), join((r["mean_p_true"] for r in runs), ".2f")
+
+    profile, ledger_shared = [], []
+    for p in SIM2REAL:
+        profile.append(json.loads((p / "sim2real" / "heldout.json").read_text()))
+        rows = list(csv.DictReader(open(p / "sim2real" / "eval.csv")))
+        ledger_shared.append({"right": sum(int(r["correct"]) for r in rows),
+                              "mean_p_true": np.mean([float(r[f"p_{r['label']}"]) for r in rows])})
+    fold0 = [json.loads((p / "sim2real" / "vgg" / "depth" / "fold=0" / "metrics.json").read_text())["total"]
+             for p in SIM2REAL]
+    smooth = [json.loads((folder / f"label_smoothing_seed={s}.json").read_text()) for s in range(3)]
+    sensed = [json.loads((folder / "sensed" / f"label_smoothing_seed={s}.json").read_text())
+              for s in range(3)]
+    assert all(r["seed"] == s and "fp32" in r["machine"] for s, r in enumerate(smooth))
+    for name, runs, share, synthetic, five in (
+            ("the profile (the ledger's `sim2real` rows)", profile, ledger_shared, fold0,
+             "not measured here"),
+            ("+ label smoothing (`optim.label_smoothing=0.1`)", smooth,
+             [r["shared_scans"] for r in smooth], [r["synthetic_fold0"] for r in smooth],
+             f"{np.mean([r['accuracy'] for r in sensed]):.1f} %")):
+        assert row(name) == [join((r["accuracy"] for r in runs), ".2f") + " %",
+                             f"{np.mean([r['accuracy'] for r in runs]):.2f}",
+                             join((r["wrong_confident"] for r in runs), "d"),
+                             join((r["ece"] for r in runs), ".3f"), five, *shared(share),
+                             join(synthetic, ".2f") + " %"], name
+    # the rule: a held-out gain above the profile's spread, or it is not taken
+    spread = np.ptp([r["accuracy"] for r in profile])
+    assert np.mean([r["accuracy"] for r in smooth]) <= np.mean([r["accuracy"] for r in profile]) + spread
+    assert "Not taken: the held-out world, the judge, sees no gain" in doc.split("\n\n**", 1)[0]
+
+
 def test_the_real_and_simulated_statistics_table_is_the_ledger_s():
     """docs/sim-to-real.md's per-category statistics of real and simulated scans, from
     results/realism/real_places_geometry.json (``realism labels=``'s JSON)."""
