@@ -2,7 +2,8 @@
 (``model.gate_data``, ``gate_folds``, ``gate_views``) and what else might help it generalise
 (an entropy term, a temperature, dropping one member's features, the members' typicality,
 extra views of the gate's scans corrupted so that one member may fail: ``MODE:2:V:NAME``,
-``CORRUPTIONS``; what the gate reads, ``--gate-input``), each fitted as ``train``
+``CORRUPTIONS``; what the gate reads, ``--gate-input``; its weights shrunk out of training,
+``--shrink``, each fit scored at every value), each fitted as ``train``
 fits it (Lightning, the quick profile's schedule) over several seeds and scored on the fold's
 test scans: accuracy, the AUROC of w_reflectance where exactly one member is right, and the
 members' and softmax average's accuracy beside it. Choose on a development world
