@@ -3,7 +3,8 @@
 (an entropy term, a temperature, dropping one member's features, the members' typicality,
 extra views of the gate's scans corrupted so that one member may fail: ``MODE:2:V:NAME``,
 ``CORRUPTIONS``; what the gate reads, ``--gate-input``; its weights shrunk out of training,
-``--shrink``, each fit scored at every value), each fitted as ``train``
+``--shrink``; the lean and the shrink act out of training, so one fit is scored at every
+value of both), each fitted as ``train``
 fits it (Lightning, the quick profile's schedule) over several seeds and scored on the fold's
 test scans: accuracy, the AUROC of w_reflectance where exactly one member is right, and the
 members' and softmax average's accuracy beside it. Choose on a development world
@@ -207,21 +208,27 @@ def main() -> None:
 
 
 def run_variants(args, net, gate_dm, cfg, test, y_test, row, spec, built, fold) -> None:
-    for name in args.regularisers.split(","):
-        entropy, temperature, dropout, beta = REGULARISERS[name]
+    names = args.regularisers.split(",")
+    shrinks = [float(x) for x in args.shrink.split(",")]
+    # the lean (beta) and the shrink act out of training only: the variants that differ in
+    # nothing else share their fits, each fit scored at every beta and shrink
+    fits = {}
+    for name in names:
+        fits.setdefault(REGULARISERS[name][:3], []).append(name)
+    for (entropy, temperature, dropout), group in fits.items():
         net.set_variant(temperature, dropout)
-        net.gate_typicality = beta
-        shrinks = [float(x) for x in args.shrink.split(",")]
-        runs = {lam: [] for lam in shrinks}
+        runs = {(name, lam): [] for name in group for lam in shrinks}
         for s in range(args.seeds):
             fit_gate(net, gate_dm, cfg, entropy, seed=s)
-            for lam in shrinks:  # one fit scored at each shrink: it only acts out of training
-                net.gate_shrink = lam
-                runs[lam].append(score(net, test, y_test))
+            for name in group:
+                net.gate_typicality = REGULARISERS[name][3]
+                for lam in shrinks:
+                    net.gate_shrink = lam
+                    runs[name, lam].append(score(net, test, y_test))
             net.gate_shrink = 1.0
-        for lam in shrinks:
+        for (name, lam), scores in runs.items():
             key = f"{spec}/{name}" + ("" if lam == 1 else f"/shrink{lam:g}")
-            row[key] = {"runs": runs[lam], "built_s": round(built, 1),
+            row[key] = {"runs": scores, "built_s": round(built, 1),
                         "gate_train": gate_dm.info["train"]}
             report(row, key, fold, built)
 

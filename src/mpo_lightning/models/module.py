@@ -37,6 +37,7 @@ class PlaceClassifier(L.LightningModule):
             raise ConfigError(f"optim.schedule={schedule!r}: expected one of {', '.join(SCHEDULES)}")
         if not 0 <= float(label_smoothing) < 1:
             raise ConfigError(f"optim.label_smoothing={label_smoothing}: in [0, 1) (0: off)")
+        self.label_smoothing = float(label_smoothing)
         self.save_hyperparameters(ignore=["net"])
         self.net = net
         from .parents import frozen_features
@@ -65,7 +66,7 @@ class PlaceClassifier(L.LightningModule):
         x, y = batch
         target = self._target_batch(len(x)) if stage == "train" else None
         # label smoothing shapes training only: the val and test losses stay comparable
-        smooth = float(self.hparams.get("label_smoothing", 0.0)) if stage == "train" else 0.0
+        smooth = self.label_smoothing if stage == "train" else 0.0
         if target is None:
             out = self(x)
             # on log-probabilities too: their log-softmax is themselves

@@ -37,10 +37,11 @@ def gate_table(root: Path) -> str:
     """One Markdown table per variant of the adaptive fusion's runs under ``root``."""
     out = []
     for (variant, _), folds in sorted(_runs(root).items(), key=lambda kv: (kv[0][0] or "", kv[0][1])):
-        first = next(iter(folds.values()))["gate"]
+        run = next(iter(folds.values()))
+        first = run["gate"]
         views = f", {first['views']} view{'s' if first['views'] > 1 else ''} a scan"
         cross = f", cross-fitted in {first['folds']} groups of sets" if "folds" in first else ""
-        shrink = ((next(iter(folds.values())).get("config") or {}).get("model") or {}).get("gate_shrink", 1)
+        shrink = ((run.get("config") or {}).get("model") or {}).get("gate_shrink", 1)
         shrunk = f", its weights shrunk by `gate_shrink={shrink:g}`" if shrink != 1 else ""
         val = all("val" in m["gate"] for m in folds.values())  # runs with a validation set
         typ = all("typicality" in m["gate"]["test"] for m in folds.values())  # gate_typicality
