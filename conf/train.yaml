@@ -37,3 +37,4 @@ optim:
   weight_decay: 5.0e-4
   schedule: constant     # constant (the paper's) | cosine (annealed to 0 over max_epochs)
   label_smoothing: 0.0   # training targets (1 - e) one-hot + e / classes (0: off, the paper's)
+  average_from: null     # a share s in [0, 1): the model kept is the mean of the weights over the steps after s (null: off)

@@ -108,6 +108,7 @@ def train(cfg: DictConfig) -> dict:
         FitStart,
         GateWeights,
         PreviousCheckpoint,
+        averaging,
         collect_reports,
     )
     from .data.inputs import CHANNELS
@@ -176,6 +177,7 @@ def train(cfg: DictConfig) -> dict:
     # what metrics.json needs always runs; Grad-CAM, rotation and the rest come from the config
     callbacks = [ConfusionMatrix(), GateWeights(), FitStart(), PreviousCheckpoint(resumable[0]),
                  BatchNormWarmStart(), EpochLines(),  # not in the config: a run's key is unchanged
+                 *averaging(cfg.optim.get("average_from")),  # optim's: it keys the run
                  *(instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c)]
     loggers = [instantiate(c) for c in (cfg.get("logger") or {}).values() if c]
     trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)

@@ -2,6 +2,7 @@
 gate weights, Grad-CAM maps and rotation robustness. Those that report into ``metrics.json``
 subclass :class:`Reports`."""
 
+from .averaging import WeightAverage, averaging
 from .batchnorm import BatchNormWarmStart
 from .confusion import ConfusionMatrix
 from .gate import GateWeights
@@ -12,4 +13,5 @@ from .report import FitStart, Reports, collect_reports
 from .rotation import RotationRobustness
 
 __all__ = ["BatchNormWarmStart", "ConfusionMatrix", "EpochLines", "FitStart", "GateWeights", "GradCAM",
-           "PreviousCheckpoint", "Reports", "RotationRobustness", "collect_reports"]
+           "PreviousCheckpoint", "Reports", "RotationRobustness", "WeightAverage",
+           "averaging", "collect_reports"]

@@ -90,7 +90,8 @@ def member_recipe(spec: dict, modality: str) -> dict:
         raise ConfigError(f"{where} was trained with {'freeze' if hp.get('freeze') else 'data.target'}"
                           ", which a cross-fitted copy (model.gate_data=oof) cannot repeat")
     return {"model_name": hp["model_name"], "model_kwargs": dict(hp.get("model_kwargs") or {}),
-            "optim": {k: hp[k] for k in ("lr", "momentum", "weight_decay", "schedule", "label_smoothing")
+            "optim": {k: hp[k] for k in ("lr", "momentum", "weight_decay", "schedule", "label_smoothing",
+                                                    "average_from")
                       if k in hp},
             "epochs": int(ckpt.get("epoch", 0)) + 1, "val_split": data.get("val_split"),
             "batch_size": int(data.get("batch_size") or 64), "path": str(spec["ckpt"])}
@@ -192,6 +193,7 @@ def cross_fit(recipes: dict, base, x: torch.Tensor, y: torch.Tensor, sets: np.nd
     """Out-of-fold probabilities of every view of every training scan, per member: for each
     group of sets, a fresh copy of the member trained on the other groups' scans scores the
     group's. Returns (p_depth, p_reflectance), each (views x N, classes)."""
+    from ..callbacks.averaging import averaging
     from . import create
     from .module import PlaceClassifier
 
@@ -216,7 +218,8 @@ def cross_fit(recipes: dict, base, x: torch.Tensor, y: torch.Tensor, sets: np.nd
                                     enable_checkpointing=False,
                                     enable_model_summary=False, enable_progress_bar=False,
                                     num_sanity_val_steps=0, limit_val_batches=0,
-                                    callbacks=list(callbacks), **trainer_kwargs)
+                                    callbacks=[*callbacks, *averaging(r["optim"].get("average_from"))],
+                                    **trainer_kwargs)
                 keep = torch.from_numpy(~scored)
                 data = MemberData(base, x[keep][:, channel:channel + 1], y[keep], channel,
                                   r["batch_size"])

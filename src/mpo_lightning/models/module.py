@@ -28,7 +28,8 @@ class PlaceClassifier(L.LightningModule):
                  fold: int | None = None,
                  data_fingerprint: str = "", input_sensor: dict | None = None,
                  input_intensity_scale: float | str = "auto", input_reflectance: str = "raw",
-                 freeze: str | None = None, label_smoothing: float = 0.0):
+                 freeze: str | None = None, label_smoothing: float = 0.0,
+                 average_from: float | None = None):
         # fold and data_fingerprint travel in the checkpoint: a fusion refuses a member trained
         # on another fold (whose training set held this fold's test set) or other data. The
         # sensor, intensity scale and reflectance scale do too: predict projects new scans as training did.
@@ -38,6 +39,9 @@ class PlaceClassifier(L.LightningModule):
         if not 0 <= float(label_smoothing) < 1:
             raise ConfigError(f"optim.label_smoothing={label_smoothing}: in [0, 1) (0: off)")
         self.label_smoothing = float(label_smoothing)
+        from ..callbacks.averaging import check_average_from
+
+        self.average_from = check_average_from(average_from)  # train.py adds the averaging
         self.save_hyperparameters(ignore=["net"])
         self.net = net
         from .parents import frozen_features

@@ -29,7 +29,7 @@ LATER_OPTIONS = (("data", "reflectance", "raw"), ("data", "randomize", "falloff"
                  ("model", "gate_typicality", 0.0), ("data", "world", "embedded"),
                  ("model", "gate_corrupt", None), ("model", "row_pool", "max"),
                  ("model", "gate_input", "pool5"), ("model", "gate_shrink", 1.0),
-                 ("optim", "label_smoothing", 0.0))
+                 ("optim", "label_smoothing", 0.0), ("optim", "average_from", None))
 # Options that keyed runs for a while before they joined LATER_OPTIONS: a run of those days holds
 # a key with the option in, at its off value too, and still counts as done (config_keys).
 KEYED_FOR_A_WHILE = (("data", "world", "embedded"),)  # 2026-12-23 to 2026-12-25
