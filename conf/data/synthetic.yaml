@@ -2,7 +2,7 @@
 _target_: mpo_lightning.data.datamodule.MPODataModule
 source: synthetic
 root: null
-preset: small            # tiny (4 scans per set) | quick (20) | small (30) | full (the paper's 34,200)
+preset: small            # tiny (4 scans per set) | quick (20) | small (30) | medium (60) | full (the paper's 34,200)
 sim_seed: 0
 world: embedded          # embedded | heldout (data/synthetic/heldout.py: never trained on; train refuses it)
 cache_dir: ${paths.cache_dir}

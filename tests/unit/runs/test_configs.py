@@ -40,7 +40,7 @@ def test_every_model_config_builds_its_model(name):
 @pytest.mark.parametrize("name", options("experiment"))
 def test_every_experiment_profile_composes(name):
     cfg = composed(f"experiment={name}")
-    assert cfg.experiment_name == name and cfg.data.preset in ("tiny", "quick", "small", "full")
+    assert cfg.experiment_name == name and cfg.data.preset in ("tiny", "quick", "small", "medium", "full")
     assert cfg.run_dir.startswith(f"outputs/{name}/vgg/depth/fold=0")
     if name == "paper":  # the paper's protocol: early stopping, only a safety cap on epochs
         assert cfg.callbacks.early_stopping.patience == 10 and cfg.trainer.max_epochs >= 100

@@ -564,14 +564,20 @@ def test_the_second_machine_s_invariance_table_is_the_ledger_s():
     assert cfg.data.randomize.areas_per_set == 6 and cfg.data.augment.ray_drop == 0.15
 
 
-def test_the_label_smoothing_table_is_the_ledger_s():
-    """docs/sim-to-real.md's label smoothing rows: the ledger's profile (results/sim2real/32-true)
-    and results/heldout/sim2real-32-true-epyc-avx512, every cell, and the rule's verdict."""
+REMEDIES = {"label_smoothing": "+ label smoothing (`optim.label_smoothing=0.1`)",
+            "weight_average": "+ weight averaging (`optim.average_from=0.5`)",
+            "more_scans": "+ twice the scans at the same steps (`data.preset=medium trainer.max_epochs=6`)"}
+
+
+def test_the_generic_remedies_table_is_the_ledger_s():
+    """docs/sim-to-real.md's table of three generic remedies: the ledger's profile
+    (results/sim2real/32-true) and results/heldout/sim2real-32-true-epyc-avx512, every cell,
+    each one's rule written before its runs, and the rule's verdict."""
     import csv
     import re
 
     folder = LEDGER / "heldout" / "sim2real-32-true-epyc-avx512"
-    doc = (REPO / "docs" / "sim-to-real.md").read_text().split("**Label smoothing, measured", 1)[1]
+    doc = (REPO / "docs" / "sim-to-real.md").read_text().split("**Three generic remedies, measured", 1)[1]
 
     def join(values, fmt):
         return " / ".join(format(v, fmt) for v in values)
@@ -582,6 +588,11 @@ def test_the_label_smoothing_table_is_the_ledger_s():
     def shared(runs):
         return ", ".join(f"{r['right']}/4" for r in runs), join((r["mean_p_true"] for r in runs), ".2f")
 
+    def sensed(stem):
+        runs = [json.loads((folder / "sensed" / f"{stem}_seed={s}.json").read_text()) for s in range(3)]
+        assert all(r["seed"] == s and "fp32" in r["machine"] for s, r in enumerate(runs))
+        return f"{np.mean([r['accuracy'] for r in runs]):.1f} %"
+
     profile, ledger_shared = [], []
     for p in SIM2REAL:
         profile.append(json.loads((p / "sim2real" / "heldout.json").read_text()))
@@ -590,25 +601,23 @@ def test_the_label_smoothing_table_is_the_ledger_s():
                               "mean_p_true": np.mean([float(r[f"p_{r['label']}"]) for r in rows])})
     fold0 = [json.loads((p / "sim2real" / "vgg" / "depth" / "fold=0" / "metrics.json").read_text())["total"]
              for p in SIM2REAL]
-    smooth = [json.loads((folder / f"label_smoothing_seed={s}.json").read_text()) for s in range(3)]
-    sensed = [json.loads((folder / "sensed" / f"label_smoothing_seed={s}.json").read_text())
-              for s in range(3)]
-    assert all(r["seed"] == s and "fp32" in r["machine"] for s, r in enumerate(smooth))
-    for name, runs, share, synthetic, five in (
-            ("the profile (the ledger's `sim2real` rows)", profile, ledger_shared, fold0,
-             "not measured here"),
-            ("+ label smoothing (`optim.label_smoothing=0.1`)", smooth,
-             [r["shared_scans"] for r in smooth], [r["synthetic_fold0"] for r in smooth],
-             f"{np.mean([r['accuracy'] for r in sensed]):.1f} %")):
+    table = [("the profile (the ledger's `sim2real` rows)", profile, ledger_shared, fold0, sensed("profile"))]
+    spread = np.ptp([r["accuracy"] for r in profile])
+    for stem, name in REMEDIES.items():
+        runs = [json.loads((folder / f"{stem}_seed={s}.json").read_text()) for s in range(3)]
+        assert all(r["seed"] == s and "fp32" in r["machine"] for s, r in enumerate(runs))
+        assert (folder / f"RULE_{stem}.md").exists(), stem
+        table.append((name, runs, [r["shared_scans"] for r in runs], [r["synthetic_fold0"] for r in runs],
+                      sensed(stem)))
+        # the rule: a held-out gain above the profile's spread, or it is not taken
+        assert np.mean([r["accuracy"] for r in runs]) <= np.mean([r["accuracy"] for r in profile]) + spread
+    for name, runs, share, synthetic, five in table:
         assert row(name) == [join((r["accuracy"] for r in runs), ".2f") + " %",
                              f"{np.mean([r['accuracy'] for r in runs]):.2f}",
                              join((r["wrong_confident"] for r in runs), "d"),
                              join((r["ece"] for r in runs), ".3f"), five, *shared(share),
                              join(synthetic, ".2f") + " %"], name
-    # the rule: a held-out gain above the profile's spread, or it is not taken
-    spread = np.ptp([r["accuracy"] for r in profile])
-    assert np.mean([r["accuracy"] for r in smooth]) <= np.mean([r["accuracy"] for r in profile]) + spread
-    assert "Not taken: the held-out world, the judge, sees no gain" in doc.split("\n\n**", 1)[0]
+    assert "None is taken: the held-out world, the judge, sees no gain" in doc.split("\n\n**", 1)[0]
 
 
 def test_the_real_and_simulated_statistics_table_is_the_ledger_s():

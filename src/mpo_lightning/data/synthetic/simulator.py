@@ -52,7 +52,7 @@ SIM_VERSION = 6  # bump when the scenes or the sensor model change: caches rebui
 # percentiles of the nuScenes and pcap streets for urban, residential and parking_out, of the
 # indoor scan for parking_in; docs/simulator.md, "Realism"). v1 read two to five times too bright.
 INTENSITY = {"gain": 0.9, "near": 5.0, "power": 1.5, "speckle": 0.4, "floor": 1.0}
-PRESETS = {"tiny": 4, "quick": 20, "small": 30, "full": None}
+PRESETS = {"tiny": 4, "quick": 20, "small": 30, "medium": 60, "full": None}
 N_SETS = PAPER_COUNTS.shape[1]  # sets per category: an area's number past them names a set's other areas
 MAX_AREAS_PER_SET = 8  # a set's areas are built once each and kept while its scans are simulated
 
@@ -168,7 +168,8 @@ def scan_setting(spec: dict, category: str, set_index: int, scan_index: int, see
 
 
 def scans_per_set(preset: str) -> np.ndarray:
-    """(6, 10) scan counts of a size preset: ``tiny``, ``small`` or ``full`` (the paper's)."""
+    """(6, 10) scan counts of a size preset: ``tiny``, ``quick``, ``small``, ``medium`` or
+    ``full`` (the paper's)."""
     if preset not in PRESETS:
         from ...core.errors import ConfigError
 
