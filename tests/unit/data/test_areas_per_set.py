@@ -15,7 +15,7 @@ def test_areas_per_set_is_checked_and_one_is_the_default():
     assert simulator.check_randomize({"areas_per_set": 1}) == {}  # one area a set: off
     assert synthetic_fingerprint("tiny", 0, HDL32E, {"areas_per_set": 1}) == synthetic_fingerprint("tiny", 0)
     assert synthetic_fingerprint("tiny", 0, HDL32E, {"areas_per_set": 3}) != synthetic_fingerprint("tiny", 0)
-    for bad in (0, 9, 2.5, True, "3"):
+    for bad in (0, 17, 2.5, True, "3"):
         with pytest.raises(ConfigError, match="data.randomize.areas_per_set"):
             simulator.check_randomize({"areas_per_set": bad})
 
@@ -49,6 +49,27 @@ def test_a_set_of_k_areas_builds_k_layouts_and_keeps_its_first_scan(monkeypatch)
     np.testing.assert_array_equal(three[0], one[0])  # scan 0: area 0, at the start of its drive
     for i in (1, 2, 3):  # other areas, or area 0 further along its drive than scan i of one area
         assert not np.array_equal(three[i], one[i])
+
+
+def test_more_areas_than_the_scene_cache_holds_build_each_area_once(monkeypatch):
+    from mpo_lightning.data.projection import to_panorama
+
+    built = []
+    builders = dict(simulator.BUILDERS)
+
+    def build(rng, **kwargs):
+        built.append(1)
+        return builders["coast"](rng, **kwargs)
+
+    monkeypatch.setattr(simulator, "BUILDERS", {**builders, "coast": build})
+    simulator._scene.cache_clear()
+    k = simulator._scene.cache_info().maxsize + 2  # scan i is of area i mod k: in index order
+    out, rows, _ = _simulate_set("coast", 1, k + 2, 0, HDL32E, {"areas_per_set": k})  # each would be lost
+    assert len(built) == k  # area by area: each built once
+    assert [r[2] for r in rows] == list(range(k + 2))
+    last = simulator.simulate_scan("coast", 1, k + 1, 0, HDL32E, areas_per_set=k)
+    np.testing.assert_array_equal(out[k + 1], to_panorama(last, HDL32E).astype(np.float16))
+    simulator._scene.cache_clear()
 
 
 def test_the_heldout_world_refuses_it():

@@ -23,7 +23,9 @@ def _simulate_set(category: str, set_index: int, n: int, seed: int, sensor: Sens
 
     randomize = randomize or {}
     out = np.empty((n, 2, sensor.height, sensor.width), np.float16)
-    for i in range(n):  # each scan with its own sensor, mount and roof under data.randomize
+    k = int(randomize.get("areas_per_set", 1))
+    # area by area (scan i is of area i mod k): each area's scene is built once, whatever k
+    for i in sorted(range(n), key=lambda i: (i % k, i)):  # each scan with its own sensor, mount, roof
         scan_sensor, height, rings, intensity = scan_setting(randomize, category, set_index, i, seed, sensor)
         points = simulate_scan(category, set_index, i, seed, scan_sensor, height, rings,
                                intensity=intensity, open_streets=randomize.get("open_streets", 0.0),

@@ -54,7 +54,7 @@ SIM_VERSION = 6  # bump when the scenes or the sensor model change: caches rebui
 INTENSITY = {"gain": 0.9, "near": 5.0, "power": 1.5, "speckle": 0.4, "floor": 1.0}
 PRESETS = {"tiny": 4, "quick": 20, "small": 30, "medium": 60, "full": None}
 N_SETS = PAPER_COUNTS.shape[1]  # sets per category: an area's number past them names a set's other areas
-MAX_AREAS_PER_SET = 8  # a set's areas are built once each and kept while its scans are simulated
+MAX_AREAS_PER_SET = 16  # a set's scans are simulated area by area (build.py), each area built once
 
 
 # Sim-to-real domain randomisation of the simulated sensor (``data.randomize``), per scan:
