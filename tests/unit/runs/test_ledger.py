@@ -741,3 +741,32 @@ def test_the_ledger_s_sim2real_runs_count_as_done_under_today_s_config(seed):
     root = LEDGER / "sim2real" / "32-true" / f"seed={seed}"
     cfg = compose_train(train_overrides(root, [f"seed={seed}", "trainer.precision=32-true"]))
     assert finished_metrics(Path(cfg.run_dir), config_keys(cfg)) is not None, cfg.run_dir
+
+
+def test_the_gate_s_pooled_auroc_is_the_ledger_s():
+    """docs/models.md's pooled AUROC of w_r on world 0 (scripts/gate_pooled.py's JSON): the
+    default and the paper's gate over all folds' pairs, fold 3's share, and the rest; each
+    fold's AUROC as the ledger's run recorded it."""
+    folder = LEDGER / "gate_study" / "world-0"
+    doc = (REPO / "docs" / "models.md").read_text().split("**How sure a fold's AUROC is**", 1)[1]
+    doc = " ".join(doc.split("\n**", 1)[0].split())
+    default, paper = (json.loads((folder / f"pooled_{n}.json").read_text())
+                      for n in ("adaptive_fusion", "paper_gate"))
+    runs = LEDGER / "32-true" / "table3_quick" / "adaptive_fusion" / "both"
+    for name, fold in default["folds"].items():
+        recorded = json.loads((runs / name / "metrics.json").read_text())["gate"]["test"]["auroc_w_reflectance"]
+        assert (fold["auroc"] is None) == (recorded is None)
+        assert fold["auroc"] is None or abs(fold["auroc"] - recorded) < 1e-4, name
+    for name, interval in (("fold=2", "fold 2: {:.2f}–{:.2f}"), ("fold=5", "fold 5: {:.2f}–{:.2f}"),
+                           ("fold=0", "fold 0: {:.2f}–{:.2f}")):
+        assert interval.format(*default["folds"][name]["interval_90"]) in doc
+    pooled = default["pooled"]
+    assert f"all {pooled['pairs_within_folds']} pairs" in doc
+    assert f"**{pooled['auroc_within_folds']:.3f}**" in doc
+    assert f"**{paper['pooled']['auroc_within_folds']:.3f}**" in doc
+    three = default["folds"]["fold=3"]
+    n3 = three["reflectance_right"] * (three["scans"] - three["reflectance_right"])
+    rest = (pooled["auroc_within_folds"] * pooled["pairs_within_folds"] - three["auroc"] * n3) / (
+        pooled["pairs_within_folds"] - n3)
+    assert f"fold 3's ({n3}, where it has {three['auroc']:.2f})" in doc
+    assert f"without it the default gate has {rest:.2f}" in doc
