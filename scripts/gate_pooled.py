@@ -92,8 +92,8 @@ def main() -> None:
                          "pairs_within_folds": int(sum(n for _, n in pairs)), "auroc_within_folds": within}}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1) + "\n")
-    print(f"pooled: {len(w)} scans ({int(r.sum())} reflectance right), AUROC {result['pooled']['auroc']:.3f}; "
-          f"within folds ({result['pooled']['pairs_within_folds']} pairs) {within:.3f}")
+    print(f"pooled: {len(w)} scans ({int(r.sum())} reflectance right), "
+          f"AUROC {result['pooled']['auroc']:.3f}; within folds ({result['pooled']['pairs_within_folds']} pairs) {within:.3f}")
 
 
 if __name__ == "__main__":

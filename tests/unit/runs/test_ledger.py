@@ -754,7 +754,8 @@ def test_the_gate_s_pooled_auroc_is_the_ledger_s():
                       for n in ("adaptive_fusion", "paper_gate"))
     runs = LEDGER / "32-true" / "table3_quick" / "adaptive_fusion" / "both"
     for name, fold in default["folds"].items():
-        recorded = json.loads((runs / name / "metrics.json").read_text())["gate"]["test"]["auroc_w_reflectance"]
+        recorded = json.loads((runs / name / "metrics.json").read_text())["gate"]["test"]
+        recorded = recorded["auroc_w_reflectance"]
         assert (fold["auroc"] is None) == (recorded is None)
         assert fold["auroc"] is None or abs(fold["auroc"] - recorded) < 1e-4, name
     for name, interval in (("fold=2", "fold 2: {:.2f}–{:.2f}"), ("fold=5", "fold 5: {:.2f}–{:.2f}"),
