@@ -93,7 +93,8 @@ def main() -> None:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1) + "\n")
     print(f"pooled: {len(w)} scans ({int(r.sum())} reflectance right), "
-          f"AUROC {result['pooled']['auroc']:.3f}; within folds ({result['pooled']['pairs_within_folds']} pairs) {within:.3f}")
+          f"AUROC {result['pooled']['auroc']:.3f}; within folds "
+          f"({result['pooled']['pairs_within_folds']} pairs) {within:.3f}")
 
 
 if __name__ == "__main__":
