@@ -566,18 +566,20 @@ def test_the_second_machine_s_invariance_table_is_the_ledger_s():
 
 REMEDIES = {"label_smoothing": "+ label smoothing (`optim.label_smoothing=0.1`)",
             "weight_average": "+ weight averaging (`optim.average_from=0.5`)",
-            "more_scans": "+ twice the scans at the same steps (`data.preset=medium trainer.max_epochs=6`)"}
+            "more_scans": "+ twice the scans at the same steps (`data.preset=medium trainer.max_epochs=6`)",
+            "more_areas": "+ twice the layouts at the same steps (`data.preset=medium "
+                          "data.randomize.areas_per_set=12 trainer.max_epochs=6`)"}
 
 
 def test_the_generic_remedies_table_is_the_ledger_s():
-    """docs/sim-to-real.md's table of three generic remedies: the ledger's profile
+    """docs/sim-to-real.md's table of generic remedies and the data's dose: the ledger's profile
     (results/sim2real/32-true) and results/heldout/sim2real-32-true-epyc-avx512, every cell,
     each one's rule written before its runs, and the rule's verdict."""
     import csv
     import re
 
     folder = LEDGER / "heldout" / "sim2real-32-true-epyc-avx512"
-    doc = (REPO / "docs" / "sim-to-real.md").read_text().split("**Three generic remedies, measured", 1)[1]
+    doc = (REPO / "docs" / "sim-to-real.md").read_text().split("**Generic remedies and the data's dose", 1)[1]
 
     def join(values, fmt):
         return " / ".join(format(v, fmt) for v in values)
