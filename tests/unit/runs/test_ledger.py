@@ -773,3 +773,31 @@ def test_the_gate_s_pooled_auroc_is_the_ledger_s():
         pooled["pairs_within_folds"] - n3)
     assert f"fold 3's ({n3}, where it has {three['auroc']:.2f})" in doc
     assert f"without it the default gate has {rest:.2f}" in doc
+
+
+def test_the_adabn_table_is_the_ledger_s():
+    """docs/sim-to-real.md's batch norm re-estimated on the held-out world's seed 1: every cell
+    from scripts/adabn_study.py's JSON, its unadapted row the ledger's profile, and the rule."""
+    import re
+
+    study = LEDGER / "heldout" / "sim2real-32-true-epyc-avx512" / "adabn_study.json"
+    study = json.loads(study.read_text())
+    doc = (REPO / "docs" / "sim-to-real.md").read_text()
+    doc = doc.split("**Batch norm re-estimated on an unseen", 1)[1]
+    profile = [json.loads((p / "sim2real" / "heldout.json").read_text()) for p in SIM2REAL]
+
+    def join(values, fmt):
+        return " / ".join(format(v, fmt) for v in values)
+
+    rows = (("none", "none (the profile)"), ("1", "1"), ("2", "2"), ("conv", "conv (predict's default)"))
+    for layers, name in rows:
+        runs = [m[layers] for m in study["models"]]
+        cells = re.search(rf"^\| {re.escape(name)} \| (.*) \|$", doc, re.M)[1].split(" | ")
+        assert cells == [join((r["accuracy"] for r in runs), ".2f") + " %",
+                         f"{np.mean([r['accuracy'] for r in runs]):.2f}",
+                         join((r["wrong_confident"] for r in runs), "d"),
+                         join((r["ece"] for r in runs), ".3f")], name
+    assert [m["none"]["accuracy"] for m in study["models"]] == [p["accuracy"] for p in profile]
+    spread = np.ptp([p["accuracy"] for p in profile])
+    assert study["mean"]["conv"] <= np.mean([p["accuracy"] for p in profile]) + spread  # "not taken"
+    assert "it is not taken" in doc.split("\n\n**", 1)[0]
