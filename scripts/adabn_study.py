@@ -5,8 +5,9 @@ world's accuracy (``predict adapt=bn``; docs/sim-to-real.md)::
 
 For each checkpoint: its held-out figures (``api.heldout.summarize``, seed 0) as trained, and
 with batch norm re-estimated (:func:`~mpo_lightning.models.adapt.adapt_batchnorm`) on the
-held-out world's seed 1 (other areas; their labels never read) at each ``--layers``. Evaluation
-only."""
+held-out world's seed 1 (other areas; their labels never read) at each ``--layers``; both seeds
+sensed as ``--sensing`` says (heldout's ``randomize=``: another sensor, say) where given.
+Evaluation only."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from omegaconf import OmegaConf
 
 from mpo_lightning.api.heldout import heldout_inputs, summarize
 from mpo_lightning.models.adapt import adapt_batchnorm
@@ -26,15 +28,19 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ckpt", action="append", required=True, type=Path)
     ap.add_argument("--layers", default="none,1,2,conv", help="adapt_layers values (none: as trained)")
+    ap.add_argument("--sensing", default=None,
+                    help="how both seeds' scans are sensed: heldout's randomize= (YAML), "
+                    "e.g. '{sensors: [vlp16]}'")
     ap.add_argument("--cache-dir", default="data/cache")
     ap.add_argument("--out", required=True, type=Path)
     args = ap.parse_args()
+    sensing = None if args.sensing is None else OmegaConf.to_container(OmegaConf.create(args.sensing))
     result = {"adapt_on": "the held-out world, seed 1 (quick: 1,200 scans, labels unread)",
-              "scored_on": "the held-out world, seed 0", "models": []}
+              "scored_on": "the held-out world, seed 0", "sensing": sensing, "models": []}
     for ckpt in args.ckpt:
         _, hp = load_predictor(ckpt, "32")
-        x, y = heldout_inputs(hp, "quick", 0, args.cache_dir)
-        unlabelled, _ = heldout_inputs(hp, "quick", 1, args.cache_dir)
+        x, y = heldout_inputs(hp, "quick", 0, args.cache_dir, randomize=sensing)
+        unlabelled, _ = heldout_inputs(hp, "quick", 1, args.cache_dir, randomize=sensing)
         row = {"ckpt": str(ckpt)}
         for layers in args.layers.split(","):
             which = int(layers) if layers.isdigit() else layers
