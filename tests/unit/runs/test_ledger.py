@@ -801,3 +801,30 @@ def test_the_adabn_table_is_the_ledger_s():
     spread = np.ptp([p["accuracy"] for p in profile])
     assert study["mean"]["conv"] <= np.mean([p["accuracy"] for p in profile]) + spread  # "not taken"
     assert "it is not taken" in doc.split("\n\n**", 1)[0]
+
+
+def test_the_adabn_vlp16_table_is_the_ledger_s():
+    """docs/sim-to-real.md's AdaBN on VLP-16 scans: every cell from the study's JSON, and the
+    rule's verdict (the adapted mean above the unadapted one by more than its spread)."""
+    import re
+
+    study = LEDGER / "heldout" / "sim2real-32-true-epyc-avx512" / "adabn_vlp16_study.json"
+    study = json.loads(study.read_text())
+    assert study["sensing"] == {"sensors": ["vlp16"]}
+    doc = (REPO / "docs" / "sim-to-real.md").read_text()
+    doc = doc.split("**A sensor no model here trained with", 1)[1]
+
+    def join(values, fmt):
+        return " / ".join(format(v, fmt) for v in values)
+
+    for layers, name in (("none", "none (the profile)"), ("conv", "conv (predict's default)")):
+        runs = [m[layers] for m in study["models"]]
+        cells = re.search(rf"^\| {re.escape(name)} \| (.*) \|$", doc, re.M)[1].split(" | ")
+        assert cells == [join((r["accuracy"] for r in runs), ".2f") + " %",
+                         f"{np.mean([r['accuracy'] for r in runs]):.2f}",
+                         join((r["wrong_confident"] for r in runs), "d"),
+                         join((r["ece"] for r in runs), ".3f")], name
+    plain = [m["none"]["accuracy"] for m in study["models"]]
+    gain = study["mean"]["conv"] - study["mean"]["none"]
+    assert gain > np.ptp(plain)  # the rule: taken
+    assert f"+{gain:.2f} points against a spread of {np.ptp(plain):.2f}: **taken**" in " ".join(doc.split())
