@@ -828,3 +828,17 @@ def test_the_adabn_vlp16_table_is_the_ledger_s():
     gain = study["mean"]["conv"] - study["mean"]["none"]
     assert gain > np.ptp(plain)  # the rule: taken
     assert f"+{gain:.2f} points against a spread of {np.ptp(plain):.2f}: **taken**" in " ".join(doc.split())
+    # the check on an OS1-128: its table, and the loss the text states
+    check = LEDGER / "heldout" / "sim2real-32-true-epyc-avx512" / "adabn_os1-128_study.json"
+    check = json.loads(check.read_text())
+    assert check["sensing"] == {"sensors": ["os1-128"]}
+    table = doc.split("Checked on a second such sensor", 1)[1]
+    for layers, name in (("none", "none (the profile)"), ("conv", "conv (predict's default)")):
+        runs = [m[layers] for m in check["models"]]
+        cells = re.search(rf"^\| {re.escape(name)} \| (.*) \|$", table, re.M)[1].split(" | ")
+        assert cells == [join((r["accuracy"] for r in runs), ".2f") + " %",
+                         f"{np.mean([r['accuracy'] for r in runs]):.2f}",
+                         join((r["wrong_confident"] for r in runs), "d"),
+                         join((r["ece"] for r in runs), ".3f")], name
+    loss = check["mean"]["none"] - check["mean"]["conv"]
+    assert loss > 0 and f"adapting loses {loss:.1f} points" in " ".join(table.split())
