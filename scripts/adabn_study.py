@@ -38,7 +38,7 @@ def main() -> None:
     result = {"adapt_on": "the held-out world, seed 1 (quick: 1,200 scans, labels unread)",
               "scored_on": "the held-out world, seed 0", "sensing": sensing, "models": []}
     for ckpt in args.ckpt:
-        _, hp = load_predictor(ckpt, "32")
+        as_trained, hp = load_predictor(ckpt, "32")
         x, y = heldout_inputs(hp, "quick", 0, args.cache_dir, randomize=sensing)
         unlabelled, _ = heldout_inputs(hp, "quick", 1, args.cache_dir, randomize=sensing)
         row = {"ckpt": str(ckpt)}
@@ -47,7 +47,7 @@ def main() -> None:
             def adapt(net, hp, w=which, scans=unlabelled):
                 return adapt_batchnorm(net, scans, w)
 
-            predict, _ = load_predictor(ckpt, "32", adapt=None if layers == "none" else adapt)
+            predict = as_trained if layers == "none" else load_predictor(ckpt, "32", adapt=adapt)[0]
             with torch.no_grad():
                 p = np.concatenate([predict(x[i:i + 256].float()).numpy() for i in range(0, len(x), 256)])
             s = summarize(p, y, list(hp["class_names"]))

@@ -25,11 +25,12 @@ from mpo_lightning.runs.config import datamodule
 
 
 def auroc(w: np.ndarray, positive: np.ndarray) -> float | None:
-    """The probability that a positive scan's w_r is above a negative's (ties count half)."""
-    pos, neg = w[positive], w[~positive]
-    if not len(pos) or not len(neg):
+    """torchmetrics' AUROC of ``w`` for ``positive``; None where one side is empty."""
+    from torchmetrics.functional.classification import binary_auroc
+
+    if positive.all() or not positive.any():
         return None
-    return float(((pos[:, None] > neg[None]) + 0.5 * (pos[:, None] == neg[None])).mean())
+    return float(binary_auroc(torch.from_numpy(w).double(), torch.from_numpy(positive).long()))
 
 
 def fold_scans(run: Path) -> tuple[dict, np.ndarray, np.ndarray]:

@@ -41,7 +41,7 @@ class PlaceClassifier(L.LightningModule):
         self.label_smoothing = float(label_smoothing)
         from ..callbacks.averaging import check_average_from
 
-        self.average_from = check_average_from(average_from)  # train.py adds the averaging
+        check_average_from(average_from)  # refused here by key; train.py adds the averaging
         self.save_hyperparameters(ignore=["net"])
         self.net = net
         from .parents import frozen_features

@@ -775,28 +775,33 @@ def test_the_gate_s_pooled_auroc_is_the_ledger_s():
     assert f"without it the default gate has {rest:.2f}" in doc
 
 
+ADABN = LEDGER / "heldout" / "sim2real-32-true-epyc-avx512"
+ADABN_ROWS = {"none": "none (the profile)", "1": "1", "2": "2", "conv": "conv (predict's default)"}
+
+
+def _adabn_study(name: str, doc: str, layers=("none", "conv")) -> dict:
+    """scripts/adabn_study.py's JSON ``name``, its table in ``doc`` checked cell by cell (the
+    held-out world per seed and their mean, wrong answers above p 0.8, calibration error)."""
+    import re
+
+    study = json.loads((ADABN / name).read_text())
+    for k in layers:
+        runs = [m[k] for m in study["models"]]
+        cells = re.search(rf"^\| {re.escape(ADABN_ROWS[k])} \| (.*) \|$", doc, re.M)[1].split(" | ")
+        assert cells == [" / ".join(f"{r['accuracy']:.2f}" for r in runs) + " %",
+                         f"{np.mean([r['accuracy'] for r in runs]):.2f}",
+                         " / ".join(f"{r['wrong_confident']:d}" for r in runs),
+                         " / ".join(f"{r['ece']:.3f}" for r in runs)], (name, k)
+    return study
+
+
 def test_the_adabn_table_is_the_ledger_s():
     """docs/sim-to-real.md's batch norm re-estimated on the held-out world's seed 1: every cell
     from scripts/adabn_study.py's JSON, its unadapted row the ledger's profile, and the rule."""
-    import re
-
-    study = LEDGER / "heldout" / "sim2real-32-true-epyc-avx512" / "adabn_study.json"
-    study = json.loads(study.read_text())
     doc = (REPO / "docs" / "sim-to-real.md").read_text()
     doc = doc.split("**Batch norm re-estimated on an unseen", 1)[1]
     profile = [json.loads((p / "sim2real" / "heldout.json").read_text()) for p in SIM2REAL]
-
-    def join(values, fmt):
-        return " / ".join(format(v, fmt) for v in values)
-
-    rows = (("none", "none (the profile)"), ("1", "1"), ("2", "2"), ("conv", "conv (predict's default)"))
-    for layers, name in rows:
-        runs = [m[layers] for m in study["models"]]
-        cells = re.search(rf"^\| {re.escape(name)} \| (.*) \|$", doc, re.M)[1].split(" | ")
-        assert cells == [join((r["accuracy"] for r in runs), ".2f") + " %",
-                         f"{np.mean([r['accuracy'] for r in runs]):.2f}",
-                         join((r["wrong_confident"] for r in runs), "d"),
-                         join((r["ece"] for r in runs), ".3f")], name
+    study = _adabn_study("adabn_study.json", doc, ("none", "1", "2", "conv"))
     assert [m["none"]["accuracy"] for m in study["models"]] == [p["accuracy"] for p in profile]
     spread = np.ptp([p["accuracy"] for p in profile])
     assert study["mean"]["conv"] <= np.mean([p["accuracy"] for p in profile]) + spread  # "not taken"
@@ -805,40 +810,18 @@ def test_the_adabn_table_is_the_ledger_s():
 
 def test_the_adabn_vlp16_table_is_the_ledger_s():
     """docs/sim-to-real.md's AdaBN on VLP-16 scans: every cell from the study's JSON, and the
-    rule's verdict (the adapted mean above the unadapted one by more than its spread)."""
-    import re
-
-    study = LEDGER / "heldout" / "sim2real-32-true-epyc-avx512" / "adabn_vlp16_study.json"
-    study = json.loads(study.read_text())
-    assert study["sensing"] == {"sensors": ["vlp16"]}
+    rule's verdict (the adapted mean above the unadapted one by more than its spread); then
+    its check on OS1-128 scans and the loss the text states."""
     doc = (REPO / "docs" / "sim-to-real.md").read_text()
     doc = doc.split("**A sensor no model here trained with", 1)[1]
-
-    def join(values, fmt):
-        return " / ".join(format(v, fmt) for v in values)
-
-    for layers, name in (("none", "none (the profile)"), ("conv", "conv (predict's default)")):
-        runs = [m[layers] for m in study["models"]]
-        cells = re.search(rf"^\| {re.escape(name)} \| (.*) \|$", doc, re.M)[1].split(" | ")
-        assert cells == [join((r["accuracy"] for r in runs), ".2f") + " %",
-                         f"{np.mean([r['accuracy'] for r in runs]):.2f}",
-                         join((r["wrong_confident"] for r in runs), "d"),
-                         join((r["ece"] for r in runs), ".3f")], name
+    study = _adabn_study("adabn_vlp16_study.json", doc.split("Checked on a second such sensor", 1)[0])
+    assert study["sensing"] == {"sensors": ["vlp16"]}
     plain = [m["none"]["accuracy"] for m in study["models"]]
     gain = study["mean"]["conv"] - study["mean"]["none"]
     assert gain > np.ptp(plain)  # the rule: taken
     assert f"+{gain:.2f} points against a spread of {np.ptp(plain):.2f}: **taken**" in " ".join(doc.split())
-    # the check on an OS1-128: its table, and the loss the text states
-    check = LEDGER / "heldout" / "sim2real-32-true-epyc-avx512" / "adabn_os1-128_study.json"
-    check = json.loads(check.read_text())
-    assert check["sensing"] == {"sensors": ["os1-128"]}
     table = doc.split("Checked on a second such sensor", 1)[1]
-    for layers, name in (("none", "none (the profile)"), ("conv", "conv (predict's default)")):
-        runs = [m[layers] for m in check["models"]]
-        cells = re.search(rf"^\| {re.escape(name)} \| (.*) \|$", table, re.M)[1].split(" | ")
-        assert cells == [join((r["accuracy"] for r in runs), ".2f") + " %",
-                         f"{np.mean([r['accuracy'] for r in runs]):.2f}",
-                         join((r["wrong_confident"] for r in runs), "d"),
-                         join((r["ece"] for r in runs), ".3f")], name
+    check = _adabn_study("adabn_os1-128_study.json", table)
+    assert check["sensing"] == {"sensors": ["os1-128"]}
     loss = check["mean"]["none"] - check["mean"]["conv"]
     assert loss > 0 and f"adapting loses {loss:.1f} points" in " ".join(table.split())
